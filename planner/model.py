@@ -1,0 +1,584 @@
+"""The simplified planar bounding model with closed-form dynamics (Sec. V-A, V-B).
+
+A planar rigid body with massless legs, q = (x, z, θ):
+
+    ẍ = u_x,   z̈ = u_z − g,   θ̈ = α (−(x − p_foot) u_z + z u_x),   α = m / I,
+
+with u = F / m and p_foot the horizontal position of the stance foot, fixed
+for the whole stance at the shoulder's position at touchdown plus the swing
+curve's touchdown offset. A jump stride runs through four phases: front
+stance [0, t1], aerial I [t1, t2], hind stance [t2, t3] and the jumping
+aerial [t3, t4]. Each stance force is two adjoined cubic Béziers (rise and
+fall shapes of :class:`~planner.params.GaitParams`) scaled by α_x, α_z of
+that leg pair, so the stride has six polynomial pieces. On each piece x and z
+are degree-5 Béziers and θ is degree 10, found by repeated antidifferentiation
+(the closed form of the paper's eqs. 18, 19, 21); aerial pieces use the same
+formulas with zero force. The state at any time follows without numerical
+integration.
+
+:func:`build_stride` accepts numbers or CasADi symbols for the state, the
+scalings, the flight time and the shapes; the resulting
+:class:`StrideTrajectory` answers sample queries per piece in either backend,
+and time queries (``state(t)``, ``feet(t)``...) when numeric.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import least_squares
+
+from planner import bezier
+from planner.params import GaitParams, RobotParams, check_finite, check_range
+
+FRONT, HIND = "front", "hind"
+# Piece index → (phase name, leg in stance or None). Stances are split at mid-stance.
+PIECES: tuple[tuple[str, str | None], ...] = (
+    ("front_stance", FRONT),
+    ("front_stance", FRONT),
+    ("aerial_1", None),
+    ("hind_stance", HIND),
+    ("hind_stance", HIND),
+    ("aerial_2", None),
+)
+STATE_NAMES = ("x_m", "z_m", "pitch_rad", "vx_mps", "vz_mps", "pitch_rate_radps")
+
+
+@dataclass(frozen=True)
+class BodyState:
+    """Planar CoM state in the world frame; pitch θ positive nose-up (Sec. V-A).
+
+    Attributes:
+        x_m: Horizontal CoM position.
+        z_m: CoM height above the ground.
+        pitch_rad: Body pitch θ, positive nose-up.
+        vx_mps: Horizontal CoM velocity.
+        vz_mps: Vertical CoM velocity.
+        pitch_rate_radps: Pitch rate θ̇.
+    """
+
+    x_m: float
+    z_m: float
+    pitch_rad: float
+    vx_mps: float
+    vz_mps: float
+    pitch_rate_radps: float
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, check_finite(f.name, getattr(self, f.name)))
+
+    def as_array(self) -> np.ndarray:
+        """The state as (x, z, θ, ẋ, ż, θ̇)."""
+        return np.array([getattr(self, name) for name in STATE_NAMES], dtype=float)
+
+    @classmethod
+    def from_array(cls, values: Any) -> BodyState:
+        """Build a state from (x, z, θ, ẋ, ż, θ̇)."""
+        values = np.asarray(values, dtype=float).reshape(-1)
+        if values.size != 6:
+            raise ValueError(f"a body state has 6 entries, got {values.size}")
+        return cls(*(float(v) for v in values))
+
+
+@dataclass(frozen=True)
+class ForceShapes:
+    """Bézier shapes of the four stance force channels, rise and fall halves.
+
+    Each entry is 4 cubic coefficients; the channel's force is α · shape. The
+    paper uses one common shape for all channels (Sec. V-C); the studio can
+    edit each one.
+    """
+
+    front_x: tuple[Any, Any]
+    front_z: tuple[Any, Any]
+    hind_x: tuple[Any, Any]
+    hind_z: tuple[Any, Any]
+
+    @classmethod
+    def from_gait(cls, gait: GaitParams) -> ForceShapes:
+        """All four channels with the gait's common rise and fall shapes."""
+        pair = (np.asarray(gait.shape_rise, dtype=float), np.asarray(gait.shape_fall, dtype=float))
+        return cls(pair, pair, pair, pair)
+
+
+@dataclass(frozen=True)
+class StanceScalings:
+    """Scalings α of the Bézier force shapes (N), one per leg pair and axis (Sec. V-C)."""
+
+    alpha_x_front: Any
+    alpha_z_front: Any
+    alpha_x_hind: Any
+    alpha_z_hind: Any
+
+
+def _backend(*values: Any):
+    """Return (cos, sin, fmin, fmax, stack) for numpy or CasADi arguments."""
+    if any(bezier.is_symbolic(v) for v in values):
+        return ca.cos, ca.sin, ca.fmin, ca.fmax
+    return np.cos, np.sin, np.minimum, np.maximum
+
+
+@dataclass
+class Piece:
+    """One polynomial piece of the stride.
+
+    Attributes:
+        name: Phase name (front_stance, aerial_1, hind_stance, aerial_2).
+        leg: Leg pair in stance, or None in flight.
+        t_start_s: Start time (number or expression).
+        duration_s: Duration (number or expression).
+        foot_x_m: Stance foot position (None in flight).
+        ux, uz: Bézier coefficients of u = F/m (degree 3).
+        x, z, pitch: Bézier coefficients of position (degrees 5, 5, 10).
+        vx, vz, pitch_rate: Bézier coefficients of velocity w.r.t. *time* (degrees 4, 4, 9).
+    """
+
+    name: str
+    leg: str | None
+    t_start_s: Any
+    duration_s: Any
+    foot_x_m: Any
+    ux: Any
+    uz: Any
+    x: Any
+    z: Any
+    pitch: Any
+    vx: Any
+    vz: Any
+    pitch_rate: Any
+
+    def end_state(self) -> tuple[Any, ...]:
+        """(x, z, θ, ẋ, ż, θ̇) at the end of the piece: the last Bézier coefficients."""
+        return tuple(c[-1] for c in (self.x, self.z, self.pitch, self.vx, self.vz, self.pitch_rate))
+
+
+def integrate_piece(
+    state: tuple[Any, ...],
+    ux: Any,
+    uz: Any,
+    duration_s: Any,
+    foot_x_m: Any,
+    alpha: float,
+    gravity: float,
+) -> tuple[Any, ...]:
+    """Closed-form solution of the model over one piece of duration T.
+
+    With s = (t − t0)/T, velocities are antiderivatives of the accelerations
+    scaled by T and positions antiderivatives of the velocities scaled by T
+    (c_{k+1} = c_k + T β_k/(n+1)); θ̈ is assembled from Bernstein products,
+    which is where the degree 2n + 4 of eq. (20) comes from.
+
+    Args:
+        state: (x, z, θ, ẋ, ż, θ̇) at the start of the piece.
+        ux: Bézier coefficients of u_x = F_x / m.
+        uz: Bézier coefficients of u_z = F_z / m.
+        duration_s: Piece duration T.
+        foot_x_m: Stance foot position (any value in flight, where u = 0).
+        alpha: m / I.
+        gravity: g.
+
+    Returns:
+        Coefficients (x, z, θ, ẋ, ż, θ̇).
+    """
+    x0, z0, th0, vx0, vz0, w0 = state
+    vx = bezier.antiderivative(ux, vx0, duration_s)
+    x = bezier.antiderivative(vx, x0, duration_s)
+    vz = bezier.antiderivative(uz - gravity, vz0, duration_s)
+    z = bezier.antiderivative(vz, z0, duration_s)
+    # θ̈ = α(−(x − p) u_z + z u_x); subtracting p from every coefficient shifts the polynomial.
+    pitch_acc = alpha * (bezier.product(z, ux) - bezier.product(x - foot_x_m, uz))
+    pitch_rate = bezier.antiderivative(pitch_acc, w0, duration_s)
+    pitch = bezier.antiderivative(pitch_rate, th0, duration_s)
+    return x, z, pitch, vx, vz, pitch_rate
+
+
+def shoulder_position(
+    x: Any, z: Any, pitch: Any, leg: str, robot: RobotParams
+) -> tuple[Any, Any]:
+    """World position of a leg pair's shoulder (hip axis) from the CoM pose.
+
+    Args:
+        x: CoM x.
+        z: CoM z.
+        pitch: Body pitch θ (nose-up positive).
+        leg: "front" or "hind".
+        robot: Robot parameters.
+
+    Returns:
+        (x, z) of the shoulder in the world.
+    """
+    cos, sin, _, _ = _backend(x, z, pitch)
+    d = robot.front_shoulder_in_body_m if leg == FRONT else robot.hind_shoulder_in_body_m
+    return x + d * cos(pitch), z + d * sin(pitch)
+
+
+def body_point(
+    x: Any, z: Any, pitch: Any, point_in_body: tuple[float, float]
+) -> tuple[Any, Any]:
+    """World position of a point given in the body frame (x forward, z up)."""
+    cos, sin, _, _ = _backend(x, z, pitch)
+    a, b = point_in_body
+    return x + a * cos(pitch) - b * sin(pitch), z + a * sin(pitch) + b * cos(pitch)
+
+
+def body_lower_corners(robot: RobotParams) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Lower front and lower rear corners of the torso box, in the body frame."""
+    half_l, half_h = 0.5 * robot.body_length_m, 0.5 * robot.body_height_m
+    return (half_l, -half_h), (-half_l, -half_h)
+
+
+def build_stride(
+    state: BodyState | tuple[Any, ...],
+    scalings: StanceScalings,
+    flight_time_s: Any,
+    robot: RobotParams = RobotParams(),
+    gait: GaitParams = GaitParams(),
+    shapes: ForceShapes | None = None,
+) -> StrideTrajectory:
+    """Build the analytic trajectory of one stride from front touchdown.
+
+    Works with numbers (returning a numeric trajectory) and with CasADi
+    symbols for any of ``state``, ``scalings``, ``flight_time_s`` or the
+    shapes (returning expressions for the jump NLP).
+
+    Args:
+        state: State at front touchdown, a :class:`BodyState` or a 6-tuple of
+            numbers/expressions (x, z, θ, ẋ, ż, θ̇).
+        scalings: The four force scalings α (N).
+        flight_time_s: Duration T_air2 of the final (jumping) aerial phase.
+        robot: Robot parameters.
+        gait: Gait timing and default shapes.
+        shapes: Per-channel force shapes; the gait's common shape when None.
+
+    Returns:
+        The stride's :class:`StrideTrajectory`.
+
+    Raises:
+        ValueError: If numeric inputs are not finite or the flight time is negative.
+    """
+    symbolic_inputs = [flight_time_s, *vars(scalings).values()]
+    if isinstance(state, BodyState):
+        state = tuple(state.as_array())
+    else:
+        state = tuple(state)
+        if len(state) != 6:
+            raise ValueError(f"state must have 6 entries (x, z, θ, ẋ, ż, θ̇), got {len(state)}")
+        symbolic_inputs += list(state)
+    for name, value in vars(scalings).items():
+        if not bezier.is_symbolic(value):
+            check_finite(name, value)
+    if not bezier.is_symbolic(flight_time_s):
+        check_range("flight_time_s", flight_time_s, 0.0, 5.0)
+    for value in state:
+        if not bezier.is_symbolic(value):
+            check_finite("state", value)
+    shapes = shapes or ForceShapes.from_gait(gait)
+
+    m, g, alpha = robot.mass_kg, robot.gravity_mps2, robot.inertia_ratio
+    half = 0.5 * gait.stance_duration_s
+    durations = (half, half, gait.aerial_duration_s, half, half, flight_time_s)
+    channel = {
+        FRONT: (scalings.alpha_x_front, scalings.alpha_z_front, shapes.front_x, shapes.front_z),
+        HIND: (scalings.alpha_x_hind, scalings.alpha_z_hind, shapes.hind_x, shapes.hind_z),
+    }
+    touchdown_dx = {FRONT: gait.swing_front.x_m[-1], HIND: gait.swing_hind.x_m[-1]}
+    zero = np.zeros(4)
+
+    pieces: list[Piece] = []
+    t_start: Any = 0.0
+    foot_x: Any = None
+    for k, ((name, leg), duration) in enumerate(zip(PIECES, durations, strict=True)):
+        if leg is None:
+            ux = uz = zero
+            foot_x = None
+        else:
+            ax, az, shape_x, shape_z = channel[leg]
+            half_index = 0 if PIECES[k - 1][1] != leg else 1
+            if half_index == 0:  # touchdown: place the foot relative to the shoulder
+                xs, _ = shoulder_position(state[0], state[1], state[2], leg, robot)
+                foot_x = xs + touchdown_dx[leg]
+            ux = ax / m * shape_x[half_index]
+            uz = az / m * shape_z[half_index]
+        coeffs = integrate_piece(state, ux, uz, duration, 0.0 if foot_x is None else foot_x, alpha, g)
+        piece = Piece(name, leg, t_start, duration, foot_x, ux, uz, *coeffs)
+        pieces.append(piece)
+        state = piece.end_state()
+        t_start = t_start + duration
+    return StrideTrajectory(pieces, robot, gait)
+
+
+class StrideTrajectory:
+    """Analytic trajectory of one stride: six Bézier pieces, queried in closed form.
+
+    Per-piece sample queries (``sample_*``) work for numeric and symbolic
+    trajectories; time queries (``state``, ``shoulders``, ``feet``,
+    ``forces``, ``body_corners``) need a numeric one.
+    """
+
+    def __init__(self, pieces: list[Piece], robot: RobotParams, gait: GaitParams):
+        self.pieces = pieces
+        self.robot = robot
+        self.gait = gait
+        self.symbolic = any(
+            bezier.is_symbolic(c) for p in pieces for c in (p.x, p.pitch, p.duration_s)
+        )
+
+    # ------------------------------------------------------------------ phase times
+    @property
+    def phase_times(self) -> tuple[Any, Any, Any, Any]:
+        """(t1, t2, t3, t4): end of front stance, start/end of hind stance, landing."""
+        ends = [p.t_start_s + p.duration_s for p in self.pieces]
+        return ends[1], ends[2], ends[4], ends[5]
+
+    @property
+    def duration_s(self) -> Any:
+        """Total stride duration t4."""
+        return self.phase_times[3]
+
+    @property
+    def breakpoints(self) -> np.ndarray:
+        """Start times of the six pieces plus t4 (numeric trajectories only)."""
+        self._require_numeric()
+        return np.array([float(p.t_start_s) for p in self.pieces] + [float(self.duration_s)])
+
+    def final_state(self) -> tuple[Any, ...]:
+        """State at t4 (landing), as numbers or expressions."""
+        return self.pieces[-1].end_state()
+
+    # ------------------------------------------------------------------ per-piece samples
+    def sample_state(self, k: int, s: Any) -> tuple[Any, ...]:
+        """(x, z, θ, ẋ, ż, θ̇) at normalised times s of piece k."""
+        p = self.pieces[k]
+        return tuple(
+            bezier.evaluate(c, s) for c in (p.x, p.z, p.pitch, p.vx, p.vz, p.pitch_rate)
+        )
+
+    def sample_time(self, k: int, s: Any) -> Any:
+        """Absolute times of the normalised samples s of piece k."""
+        p = self.pieces[k]
+        s = np.asarray(s, dtype=float)
+        return p.t_start_s + s * p.duration_s if self.symbolic else p.t_start_s + s * float(
+            p.duration_s
+        )
+
+    def sample_forces(self, k: int, s: Any) -> tuple[Any, Any, Any, Any]:
+        """Ground forces (F_x front, F_z front, F_x hind, F_z hind) in N at samples of piece k."""
+        p = self.pieces[k]
+        fx = bezier.evaluate(p.ux, s) * self.robot.mass_kg
+        fz = bezier.evaluate(p.uz, s) * self.robot.mass_kg
+        zero = 0.0 * fx
+        if p.leg == FRONT:
+            return fx, fz, zero, zero
+        if p.leg == HIND:
+            return zero, zero, fx, fz
+        return zero, zero, zero, zero
+
+    def sample_shoulder(self, k: int, s: Any, leg: str) -> tuple[Any, Any]:
+        """Shoulder (x, z) of a leg pair at samples of piece k."""
+        x, z, th = self.sample_state(k, s)[:3]
+        return shoulder_position(x, z, th, leg, self.robot)
+
+    def sample_body_corners(self, k: int, s: Any) -> list[tuple[Any, Any]]:
+        """World (x, z) of the torso's lower front and rear corners at samples of piece k."""
+        x, z, th = self.sample_state(k, s)[:3]
+        return [body_point(x, z, th, c) for c in body_lower_corners(self.robot)]
+
+    def _swing(self, leg: str) -> tuple[Any, Any, Any, Any]:
+        """(lift-off time, touchdown time, foot offset at lift-off x, z) of a leg's flight.
+
+        The front pair lifts off at t1 and lands at t4. The hind pair touches
+        down at t2 after a flight that began before this stride; it is taken
+        to have lifted off one nominal aerial phase before front touchdown at
+        the mirror image of its touchdown offset (an assumption: the state at
+        front touchdown does not record it). Its next flight starts at t3.
+        """
+        t1, t2, t3, t4 = self.phase_times
+        if leg == FRONT:
+            p = self.pieces[1]
+            xs, zs = shoulder_position(p.x[-1], p.z[-1], p.pitch[-1], FRONT, self.robot)
+            return t1, t4, self.pieces[0].foot_x_m - xs, -zs
+        p = self.pieces[4]
+        xs, zs = shoulder_position(p.x[-1], p.z[-1], p.pitch[-1], HIND, self.robot)
+        return t3, None, self.pieces[3].foot_x_m - xs, -zs
+
+    def sample_foot(self, k: int, s: Any, leg: str) -> tuple[Any, Any]:
+        """Foot (x, z) of a leg pair at samples of piece k: on the ground in stance,
+        following its swing curve relative to the shoulder in flight (Fig. 6)."""
+        p = self.pieces[k]
+        s = np.asarray(s, dtype=float)
+        ones = np.ones_like(s)
+        if p.leg == leg:
+            x = p.foot_x_m * ones
+            return x, 0.0 * x
+        curve = self.gait.swing_front if leg == FRONT else self.gait.swing_hind
+        t = self.sample_time(k, s)
+        t1, t2, t3, t4 = self.phase_times
+        if leg == FRONT:
+            t_lift, t_land, dx0, dz0 = self._swing(FRONT)
+        elif k >= 5:  # hind flight after its stance
+            t_lift, dx0, dz0 = t3, *self._swing(HIND)[2:]
+            # Expected hind flight: aerial II plus the next front stance and aerial I.
+            t_land = t4 + self.gait.stance_duration_s + self.gait.aerial_duration_s
+        else:  # hind flight before its touchdown at t2
+            t_lift = -self.gait.aerial_duration_s
+            t_land = t2
+            dx0, dz0 = -curve.x_m[-1], curve.z_m[-1]
+        _, _, fmin, fmax = _backend(t, t_land)
+        tau = fmax(fmin((t - t_lift) / (self.gait.swing_fraction * (t_land - t_lift)), 1.0), 0.0)
+        dx = bezier.evaluate_at((dx0, *curve.x_m), tau)
+        dz = bezier.evaluate_at((dz0, *curve.z_m), tau)
+        xs, zs = self.sample_shoulder(k, s, leg)
+        return xs + dx, zs + dz
+
+    # ------------------------------------------------------------------ time queries
+    def _require_numeric(self) -> None:
+        if self.symbolic:
+            raise TypeError("time queries need a numeric trajectory; use the sample_* methods")
+
+    def _locate(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Piece index and normalised time for each t (clipped to [0, t4])."""
+        self._require_numeric()
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if t.ndim != 1 or not np.all(np.isfinite(t)):
+            raise ValueError(f"t must be a finite scalar or 1-D array, got {t!r}")
+        bp = self.breakpoints
+        t = np.clip(t, 0.0, bp[-1])
+        k = np.clip(np.searchsorted(bp, t, side="right") - 1, 0, len(self.pieces) - 1)
+        dur = bp[k + 1] - bp[k]
+        s = np.where(dur > 0.0, (t - bp[k]) / np.where(dur > 0.0, dur, 1.0), 0.0)
+        return t, k, s
+
+    def _gather(self, t: Any, fn, width: int) -> np.ndarray:
+        _, k, s = self._locate(t)
+        out = np.empty((s.size, width))
+        for piece in np.unique(k):
+            mask = k == piece
+            out[mask] = np.column_stack(fn(int(piece), s[mask]))
+        return out
+
+    def state(self, t: Any) -> np.ndarray:
+        """State (x, z, θ, ẋ, ż, θ̇) at times t (s), shape (len(t), 6)."""
+        return self._gather(t, self.sample_state, 6)
+
+    def forces(self, t: Any) -> np.ndarray:
+        """Ground forces (F_x f, F_z f, F_x h, F_z h) in N at times t, shape (len(t), 4)."""
+        return self._gather(t, self.sample_forces, 4)
+
+    def shoulders(self, t: Any) -> np.ndarray:
+        """Shoulder positions (x_f, z_f, x_h, z_h) at times t, shape (len(t), 4)."""
+        return self._gather(
+            t, lambda k, s: (*self.sample_shoulder(k, s, FRONT), *self.sample_shoulder(k, s, HIND)), 4
+        )
+
+    def feet(self, t: Any) -> np.ndarray:
+        """Foot positions (x_f, z_f, x_h, z_h) at times t, shape (len(t), 4)."""
+        return self._gather(
+            t, lambda k, s: (*self.sample_foot(k, s, FRONT), *self.sample_foot(k, s, HIND)), 4
+        )
+
+    def body_corners(self, t: Any) -> np.ndarray:
+        """Lower front and rear torso corners (x_fc, z_fc, x_rc, z_rc) at times t."""
+        return self._gather(t, lambda k, s: [v for c in self.sample_body_corners(k, s) for v in c], 4)
+
+    def phase_at(self, t: float) -> str:
+        """Name of the phase at time t."""
+        _, k, _ = self._locate(t)
+        return self.pieces[int(k[0])].name
+
+
+# --------------------------------------------------------------------------- periodic bound
+
+
+@dataclass(frozen=True)
+class PeriodicBound:
+    """A periodic orbit of the stride map: the nominal bound at one speed.
+
+    Attributes:
+        state: State at front touchdown (x = 0).
+        scalings: Force scalings that keep the orbit periodic.
+        flight_time_s: Aerial II duration (the gait's nominal aerial duration).
+        residual: Largest periodicity residual of the solution.
+    """
+
+    state: BodyState
+    scalings: StanceScalings
+    flight_time_s: float
+    residual: float
+
+
+def periodic_bound(
+    speed_mps: float, robot: RobotParams = RobotParams(), gait: GaitParams = GaitParams()
+) -> PeriodicBound:
+    """Find the periodic bound at a forward speed with the nominal force profiles.
+
+    Unknowns: the touchdown state (z, θ, ż, θ̇) and the horizontal scalings
+    α_x^f, α_x^h; the vertical scalings are the vertical impulse scaling of
+    the bounding controller (both stances together supply m g T*). Equations:
+    the stride map returns (z, θ, ẋ, ż, θ̇) to themselves, and both feet touch
+    down with the shoulder at the swing curve's touchdown height.
+
+    Args:
+        speed_mps: Forward speed ẋ at touchdown, in (0, 6] m/s.
+        robot: Robot parameters.
+        gait: Gait parameters.
+
+    Returns:
+        The periodic orbit.
+
+    Raises:
+        ValueError: If the speed is out of range.
+        RuntimeError: If no periodic orbit is found (residual above 1e-8).
+    """
+    speed = check_range("speed_mps", speed_mps, 0.0, 6.0, low_open=True)
+    az = gait.nominal_vertical_scaling_n(robot)
+    z_td_front = -gait.swing_front.z_m[-1]
+    z_td_hind = -gait.swing_hind.z_m[-1]
+
+    def residual(u: np.ndarray) -> np.ndarray:
+        z0, th0, vz0, w0, axf, axh = u
+        traj = build_stride(
+            (0.0, z0, th0, speed, vz0, w0),
+            StanceScalings(axf, az, axh, az),
+            gait.aerial_duration_s,
+            robot,
+            gait,
+        )
+        end = np.array(traj.final_state(), dtype=float)
+        p = traj.pieces[2]
+        _, zh2 = shoulder_position(p.x[-1], p.z[-1], p.pitch[-1], HIND, robot)
+        _, zf0 = shoulder_position(0.0, z0, th0, FRONT, robot)
+        return np.array(
+            [
+                end[1] - z0,
+                end[2] - th0,
+                end[3] - speed,
+                end[4] - vz0,
+                end[5] - w0,
+                zf0 - z_td_front,
+                zh2 - z_td_hind,
+            ]
+        )
+
+    guess = np.array([z_td_front, 0.0, -0.3, 0.0, 0.0, 0.0])
+    sol = least_squares(residual, guess, xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm")
+    err = float(np.max(np.abs(residual(sol.x))))
+    if err > 1e-8:
+        raise RuntimeError(f"no periodic bound found at {speed:g} m/s (residual {err:.3g})")
+    z0, th0, vz0, w0, axf, axh = (float(v) for v in sol.x)
+    return PeriodicBound(
+        BodyState(0.0, z0, th0, speed, vz0, w0),
+        StanceScalings(axf, az, axh, az),
+        gait.aerial_duration_s,
+        err,
+    )
+
+
+def nominal_touchdown_state(
+    speed_mps: float, robot: RobotParams = RobotParams(), gait: GaitParams = GaitParams()
+) -> BodyState:
+    """The periodic bound's state at front touchdown (x_m = 0): where jump plans start."""
+    return periodic_bound(speed_mps, robot, gait).state

@@ -1,0 +1,1 @@
+"""The Cheetah Jump Studio web app (viser) and the ``cheetah-jump`` command line."""

@@ -1,0 +1,89 @@
+"""The ``cheetah-jump`` command line (tyro subcommands).
+
+Each subcommand is a plain function with typed keyword arguments; tyro turns
+them into ``cheetah-jump <name> --flag value``. Later issues add ``studio``,
+``run`` and ``evaluate`` beside ``stride``.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import tyro
+
+from planner.model import build_stride, periodic_bound
+from planner.params import GaitParams, RobotParams
+
+
+def stride(speed: float = 2.4, samples: int = 12, json_output: bool = False) -> None:
+    """Plan one nominal bounding stride with the analytic model and print it.
+
+    Finds the periodic bound at ``speed`` (touchdown state and force scalings)
+    and prints the closed-form CoM, pitch and foot trajectory at evenly spaced
+    times, without numerical integration.
+
+    Args:
+        speed: Forward speed in m/s.
+        samples: Number of evenly spaced times to print (>= 2).
+        json_output: Print JSON instead of a table.
+    """
+    if samples < 2:
+        raise SystemExit(f"--samples must be >= 2, got {samples}")
+    robot, gait = RobotParams(), GaitParams()
+    try:
+        bound = periodic_bound(speed, robot, gait)
+    except (ValueError, RuntimeError) as err:
+        raise SystemExit(f"error: {err}") from None
+    traj = build_stride(bound.state, bound.scalings, bound.flight_time_s, robot, gait)
+    t = np.linspace(0.0, float(traj.duration_s), samples)
+    state, feet = traj.state(t), traj.feet(t)
+    if json_output:
+        print(
+            json.dumps(
+                {
+                    "speed_mps": speed,
+                    "touchdown_state": vars(bound.state),
+                    "scalings_n": vars(bound.scalings),
+                    "phase_times_s": [float(v) for v in traj.phase_times],
+                    "t_s": t.tolist(),
+                    "state": state.tolist(),
+                    "feet": feet.tolist(),
+                },
+                indent=2,
+            )
+        )
+        return
+    s0 = bound.state
+    print(f"Periodic bound at {speed:.2f} m/s (stride T* = {gait.stride_period_s:.3f} s)")
+    print(
+        f"  touchdown state: z = {s0.z_m:.4f} m, θ = {np.degrees(s0.pitch_rad):.2f}°, "
+        f"ż = {s0.vz_mps:.4f} m/s, θ̇ = {s0.pitch_rate_radps:.4f} rad/s"
+    )
+    sc = bound.scalings
+    print(
+        f"  scalings: α_z^f = α_z^h = {sc.alpha_z_front:.1f} N, "
+        f"α_x^f = {sc.alpha_x_front:.2e} N, α_x^h = {sc.alpha_x_hind:.2e} N"
+    )
+    print("  phases t1..t4 [s]: " + ", ".join(f"{float(v):.3f}" for v in traj.phase_times))
+    print(
+        f"{'t [s]':>7} {'phase':>13} {'x [m]':>7} {'z [m]':>7} {'θ [deg]':>8} "
+        f"{'front foot (x, z)':>19} {'hind foot (x, z)':>19}"
+    )
+    for ti, st, ft in zip(t, state, feet, strict=True):
+        print(
+            f"{ti:7.3f} {traj.phase_at(ti):>13} {st[0]:7.3f} {st[1]:7.3f} "
+            f"{np.degrees(st[2]):8.2f} ({ft[0]:7.3f}, {ft[1]:7.3f}) ({ft[2]:7.3f}, {ft[3]:7.3f})"
+        )
+
+
+COMMANDS = {"stride": stride}
+
+
+def entrypoint() -> None:
+    """Run the ``cheetah-jump`` command line."""
+    tyro.extras.subcommand_cli_from_dict(COMMANDS, prog="cheetah-jump")
+
+
+if __name__ == "__main__":
+    entrypoint()
