@@ -8,6 +8,7 @@ lidar obstacle detection.
 from planner.model import (
     BodyState,
     ForceShapes,
+    Obstacle,
     StanceScalings,
     StrideTrajectory,
     build_stride,
@@ -21,6 +22,7 @@ __all__ = [
     "BodyState",
     "ForceShapes",
     "GaitParams",
+    "Obstacle",
     "RobotParams",
     "StanceScalings",
     "StrideTrajectory",

@@ -15,7 +15,7 @@ and degree elevation used here; the paper's reference [5]).
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from math import comb
 from typing import Any
 
@@ -74,7 +74,7 @@ def evaluate(coeffs: Coeffs, s: Any) -> Coeffs:
     return bernstein_basis(degree(coeffs), s) @ coeffs
 
 
-@lru_cache(maxsize=None)
+@cache
 def derivative_matrix(n: int) -> np.ndarray:
     """Matrix D (n × (n + 1)) with d/ds coefficients = D @ c: n (c_{k+1} − c_k)."""
     n = _check_degree(n)
@@ -92,7 +92,7 @@ def derivative(coeffs: Coeffs) -> Coeffs:
     return derivative_matrix(degree(coeffs)) @ coeffs
 
 
-@lru_cache(maxsize=None)
+@cache
 def antiderivative_matrix(n: int) -> np.ndarray:
     """Matrix L ((n + 2) × (n + 1)): c_{k+1} = c_k + β_k / (n + 1), c_0 = 0."""
     n = _check_degree(n)
@@ -117,7 +117,7 @@ def antiderivative(coeffs: Coeffs, initial: Any = 0.0, scale: Any = 1.0) -> Coef
     return initial + scale * (antiderivative_matrix(degree(coeffs)) @ coeffs)
 
 
-@lru_cache(maxsize=None)
+@cache
 def elevation_matrix(n: int, r: int = 1) -> np.ndarray:
     """Matrix E ((n + r + 1) × (n + 1)) raising the degree from n to n + r exactly."""
     n = _check_degree(n)
@@ -135,7 +135,7 @@ def elevate(coeffs: Coeffs, r: int = 1) -> Coeffs:
     return elevation_matrix(degree(coeffs), r) @ coeffs
 
 
-@lru_cache(maxsize=None)
+@cache
 def product_matrix(m: int, n: int) -> np.ndarray:
     """Matrix W ((m + n + 1) × (m + 1)(n + 1)) with (f g) = W @ kron(f, g).
 
@@ -162,7 +162,7 @@ def _kron(f: Coeffs, g: Coeffs) -> Coeffs:
     f2 = f.reshape(f.shape[0], -1)
     g2 = g.reshape(g.shape[0], -1)
     out = (f2[:, None, :] * g2[None, :, :]).reshape(f2.shape[0] * g2.shape[0], -1)
-    return out.reshape((out.shape[0],) + np.broadcast_shapes(f.shape[1:], g.shape[1:]))
+    return out.reshape((out.shape[0], *np.broadcast_shapes(f.shape[1:], g.shape[1:])))
 
 
 def product(f: Coeffs, g: Coeffs) -> Coeffs:
@@ -170,7 +170,7 @@ def product(f: Coeffs, g: Coeffs) -> Coeffs:
     return product_matrix(degree(f), degree(g)) @ _kron(f, g)
 
 
-@lru_cache(maxsize=None)
+@cache
 def monomial_matrix(n: int) -> np.ndarray:
     """Matrix M with monomial coefficients a = M @ c (a_k multiplies s^k)."""
     n = _check_degree(n)
@@ -186,7 +186,7 @@ def to_monomial(coeffs: Coeffs) -> Coeffs:
     return monomial_matrix(degree(coeffs)) @ coeffs
 
 
-@lru_cache(maxsize=None)
+@cache
 def bezier_from_monomial_matrix(n: int) -> np.ndarray:
     """Inverse of :func:`monomial_matrix`: c = M⁻¹ a, exact in closed form."""
     n = _check_degree(n)

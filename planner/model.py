@@ -85,6 +85,37 @@ class BodyState:
 
 
 @dataclass(frozen=True)
+class Obstacle:
+    """An axis-aligned box obstacle on flat ground.
+
+    Attributes:
+        distance_m: Horizontal distance from a reference point named by the
+            caller to the obstacle's near face (for ``JumpPlanner.solve``: the
+            CoM at front touchdown; for ``Scenario``: the robot's initial CoM).
+        height_m: Height of the top face above the ground, in (0, 2] m.
+        depth_m: Extent along the track (near face to far face), in (0, 5] m.
+    """
+
+    distance_m: float
+    height_m: float
+    depth_m: float = 0.05  # Sec. VI: a thin board-like obstacle
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "distance_m", check_finite("distance_m", self.distance_m))
+        object.__setattr__(
+            self, "height_m", check_range("height_m", self.height_m, 0.0, 2.0, low_open=True)
+        )
+        object.__setattr__(
+            self, "depth_m", check_range("depth_m", self.depth_m, 0.0, 5.0, low_open=True)
+        )
+
+    @property
+    def far_face_m(self) -> float:
+        """Distance to the far face."""
+        return self.distance_m + self.depth_m
+
+
+@dataclass(frozen=True)
 class ForceShapes:
     """Bézier shapes of the four stance force channels, rise and fall halves.
 
@@ -196,9 +227,7 @@ def integrate_piece(
     return x, z, pitch, vx, vz, pitch_rate
 
 
-def shoulder_position(
-    x: Any, z: Any, pitch: Any, leg: str, robot: RobotParams
-) -> tuple[Any, Any]:
+def shoulder_position(x: Any, z: Any, pitch: Any, leg: str, robot: RobotParams) -> tuple[Any, Any]:
     """World position of a leg pair's shoulder (hip axis) from the CoM pose.
 
     Args:
@@ -216,9 +245,7 @@ def shoulder_position(
     return x + d * cos(pitch), z + d * sin(pitch)
 
 
-def body_point(
-    x: Any, z: Any, pitch: Any, point_in_body: tuple[float, float]
-) -> tuple[Any, Any]:
+def body_point(x: Any, z: Any, pitch: Any, point_in_body: tuple[float, float]) -> tuple[Any, Any]:
     """World position of a point given in the body frame (x forward, z up)."""
     cos, sin, _, _ = _backend(x, z, pitch)
     a, b = point_in_body
@@ -303,7 +330,8 @@ def build_stride(
                 foot_x = xs + touchdown_dx[leg]
             ux = ax / m * shape_x[half_index]
             uz = az / m * shape_z[half_index]
-        coeffs = integrate_piece(state, ux, uz, duration, 0.0 if foot_x is None else foot_x, alpha, g)
+        lever_x = 0.0 if foot_x is None else foot_x
+        coeffs = integrate_piece(state, ux, uz, duration, lever_x, alpha, g)
         piece = Piece(name, leg, t_start, duration, foot_x, ux, uz, *coeffs)
         pieces.append(piece)
         state = piece.end_state()
@@ -353,16 +381,16 @@ class StrideTrajectory:
     def sample_state(self, k: int, s: Any) -> tuple[Any, ...]:
         """(x, z, θ, ẋ, ż, θ̇) at normalised times s of piece k."""
         p = self.pieces[k]
-        return tuple(
-            bezier.evaluate(c, s) for c in (p.x, p.z, p.pitch, p.vx, p.vz, p.pitch_rate)
-        )
+        return tuple(bezier.evaluate(c, s) for c in (p.x, p.z, p.pitch, p.vx, p.vz, p.pitch_rate))
 
     def sample_time(self, k: int, s: Any) -> Any:
         """Absolute times of the normalised samples s of piece k."""
         p = self.pieces[k]
         s = np.asarray(s, dtype=float)
-        return p.t_start_s + s * p.duration_s if self.symbolic else p.t_start_s + s * float(
-            p.duration_s
+        return (
+            p.t_start_s + s * p.duration_s
+            if self.symbolic
+            else p.t_start_s + s * float(p.duration_s)
         )
 
     def sample_forces(self, k: int, s: Any) -> tuple[Any, Any, Any, Any]:
@@ -396,7 +424,7 @@ class StrideTrajectory:
         the mirror image of its touchdown offset (an assumption: the state at
         front touchdown does not record it). Its next flight starts at t3.
         """
-        t1, t2, t3, t4 = self.phase_times
+        t1, _, t3, t4 = self.phase_times
         if leg == FRONT:
             p = self.pieces[1]
             xs, zs = shoulder_position(p.x[-1], p.z[-1], p.pitch[-1], FRONT, self.robot)
@@ -406,8 +434,11 @@ class StrideTrajectory:
         return t3, None, self.pieces[3].foot_x_m - xs, -zs
 
     def sample_foot(self, k: int, s: Any, leg: str) -> tuple[Any, Any]:
-        """Foot (x, z) of a leg pair at samples of piece k: on the ground in stance,
-        following its swing curve relative to the shoulder in flight (Fig. 6)."""
+        """Foot (x, z) of a leg pair at samples of piece k.
+
+        On the ground in stance; in flight, the swing curve relative to the
+        shoulder (Fig. 6), completed in ``swing_fraction`` of the flight.
+        """
         p = self.pieces[k]
         s = np.asarray(s, dtype=float)
         ones = np.ones_like(s)
@@ -416,7 +447,7 @@ class StrideTrajectory:
             return x, 0.0 * x
         curve = self.gait.swing_front if leg == FRONT else self.gait.swing_hind
         t = self.sample_time(k, s)
-        t1, t2, t3, t4 = self.phase_times
+        _, t2, t3, t4 = self.phase_times
         if leg == FRONT:
             t_lift, t_land, dx0, dz0 = self._swing(FRONT)
         elif k >= 5:  # hind flight after its stance
@@ -470,19 +501,21 @@ class StrideTrajectory:
 
     def shoulders(self, t: Any) -> np.ndarray:
         """Shoulder positions (x_f, z_f, x_h, z_h) at times t, shape (len(t), 4)."""
-        return self._gather(
-            t, lambda k, s: (*self.sample_shoulder(k, s, FRONT), *self.sample_shoulder(k, s, HIND)), 4
-        )
+        return self._gather(t, lambda k, s: self._both(self.sample_shoulder, k, s), 4)
 
     def feet(self, t: Any) -> np.ndarray:
         """Foot positions (x_f, z_f, x_h, z_h) at times t, shape (len(t), 4)."""
-        return self._gather(
-            t, lambda k, s: (*self.sample_foot(k, s, FRONT), *self.sample_foot(k, s, HIND)), 4
-        )
+        return self._gather(t, lambda k, s: self._both(self.sample_foot, k, s), 4)
+
+    @staticmethod
+    def _both(fn, k: int, s: Any) -> tuple[Any, Any, Any, Any]:
+        return (*fn(k, s, FRONT), *fn(k, s, HIND))
 
     def body_corners(self, t: Any) -> np.ndarray:
         """Lower front and rear torso corners (x_fc, z_fc, x_rc, z_rc) at times t."""
-        return self._gather(t, lambda k, s: [v for c in self.sample_body_corners(k, s) for v in c], 4)
+        return self._gather(
+            t, lambda k, s: [v for c in self.sample_body_corners(k, s) for v in c], 4
+        )
 
     def phase_at(self, t: float) -> str:
         """Name of the phase at time t."""

@@ -286,8 +286,11 @@ class GaitParams:
         factor = self.stance_impulse_factor
         if factor <= 0.0:
             raise ValueError(f"shape mean must be positive to carry the weight, got {factor!r}")
-        return robot.mass_kg * robot.gravity_mps2 * self.stride_period_s / (
-            2.0 * factor * self.stance_duration_s
+        return (
+            robot.mass_kg
+            * robot.gravity_mps2
+            * self.stride_period_s
+            / (2.0 * factor * self.stance_duration_s)
         )
 
 
