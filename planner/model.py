@@ -5,8 +5,10 @@ A planar rigid body with massless legs, q = (x, z, θ):
     ẍ = u_x,   z̈ = u_z − g,   θ̈ = α (−(x − p_foot) u_z + z u_x),   α = m / I,
 
 with u = F / m and p_foot the horizontal position of the stance foot, fixed
-for the whole stance at the shoulder's position at touchdown plus the swing
-curve's touchdown offset. A jump stride runs through four phases: front
+for the whole stance (the paper's "fixed horizontal foot placement relative
+to the hip at the beginning of stance"): the shoulder's position at touchdown
+plus the neutral-point offset ẋ·T_stance/2 plus the swing curve's extra
+offset (see :func:`touchdown_offset_x`). A jump stride runs through four phases: front
 stance [0, t1], aerial I [t1, t2], hind stance [t2, t3] and the jumping
 aerial [t3, t4]. Each stance force is two adjoined cubic Béziers (rise and
 fall shapes of :class:`~planner.params.GaitParams`) scaled by α_x, α_z of
@@ -245,6 +247,17 @@ def shoulder_position(x: Any, z: Any, pitch: Any, leg: str, robot: RobotParams) 
     return x + d * cos(pitch), z + d * sin(pitch)
 
 
+def touchdown_offset_x(vx: Any, leg: str, gait: GaitParams) -> Any:
+    """Horizontal foot placement ahead of the shoulder at touchdown.
+
+    The neutral point ẋ·T_stance/2 (so the foot passes under the hip at
+    mid-stance) plus the swing curve's last x. ``vx`` is the CoM speed at
+    touchdown, which in the flight before touchdown is constant.
+    """
+    curve = gait.swing_front if leg == FRONT else gait.swing_hind
+    return 0.5 * gait.stance_duration_s * vx + curve.x_m[-1]
+
+
 def body_point(x: Any, z: Any, pitch: Any, point_in_body: tuple[float, float]) -> tuple[Any, Any]:
     """World position of a point given in the body frame (x forward, z up)."""
     cos, sin, _, _ = _backend(x, z, pitch)
@@ -312,7 +325,6 @@ def build_stride(
         FRONT: (scalings.alpha_x_front, scalings.alpha_z_front, shapes.front_x, shapes.front_z),
         HIND: (scalings.alpha_x_hind, scalings.alpha_z_hind, shapes.hind_x, shapes.hind_z),
     }
-    touchdown_dx = {FRONT: gait.swing_front.x_m[-1], HIND: gait.swing_hind.x_m[-1]}
     zero = np.zeros(4)
 
     pieces: list[Piece] = []
@@ -327,7 +339,7 @@ def build_stride(
             half_index = 0 if PIECES[k - 1][1] != leg else 1
             if half_index == 0:  # touchdown: place the foot relative to the shoulder
                 xs, _ = shoulder_position(state[0], state[1], state[2], leg, robot)
-                foot_x = xs + touchdown_dx[leg]
+                foot_x = xs + touchdown_offset_x(state[3], leg, gait)
             ux = ax / m * shape_x[half_index]
             uz = az / m * shape_z[half_index]
         lever_x = 0.0 if foot_x is None else foot_x
@@ -415,52 +427,53 @@ class StrideTrajectory:
         x, z, th = self.sample_state(k, s)[:3]
         return [body_point(x, z, th, c) for c in body_lower_corners(self.robot)]
 
-    def _swing(self, leg: str) -> tuple[Any, Any, Any, Any]:
-        """(lift-off time, touchdown time, foot offset at lift-off x, z) of a leg's flight.
+    def _swing(self, k: int, leg: str) -> tuple[Any, Any, Any, Any, Any]:
+        """(lift-off time, touchdown time, lift-off offset x, z, touchdown offset x).
 
-        The front pair lifts off at t1 and lands at t4. The hind pair touches
-        down at t2 after a flight that began before this stride; it is taken
-        to have lifted off one nominal aerial phase before front touchdown at
-        the mirror image of its touchdown offset (an assumption: the state at
-        front touchdown does not record it). Its next flight starts at t3.
+        Offsets are of the foot from the shoulder. The front pair flies from
+        t1 to t4. The hind pair touches down at t2 after a flight that began
+        before this stride: it is taken to have lifted off one nominal aerial
+        phase before front touchdown at the mirror image of its touchdown
+        offset (an assumption: the state at front touchdown does not record
+        it). Its next flight starts at t3 and is expected to last until after
+        the next front stance and aerial I. The touchdown offset uses the CoM
+        speed at touchdown (the neutral point), i.e. at t4 or t2.
         """
-        t1, _, t3, t4 = self.phase_times
+        t1, t2, t3, t4 = self.phase_times
+        vx_land = self.pieces[5].vx[-1]
         if leg == FRONT:
             p = self.pieces[1]
             xs, zs = shoulder_position(p.x[-1], p.z[-1], p.pitch[-1], FRONT, self.robot)
-            return t1, t4, self.pieces[0].foot_x_m - xs, -zs
+            dx_land = touchdown_offset_x(vx_land, FRONT, self.gait)
+            return t1, t4, self.pieces[0].foot_x_m - xs, -zs, dx_land
+        if k <= 2:
+            dx_land = touchdown_offset_x(self.pieces[2].vx[-1], HIND, self.gait)
+            lift = -self.gait.aerial_duration_s
+            return lift, t2, -dx_land, self.gait.swing_hind.z_m[-1], dx_land
         p = self.pieces[4]
         xs, zs = shoulder_position(p.x[-1], p.z[-1], p.pitch[-1], HIND, self.robot)
-        return t3, None, self.pieces[3].foot_x_m - xs, -zs
+        t_land = t4 + self.gait.stance_duration_s + self.gait.aerial_duration_s
+        dx_land = touchdown_offset_x(vx_land, HIND, self.gait)
+        return t3, t_land, self.pieces[3].foot_x_m - xs, -zs, dx_land
 
     def sample_foot(self, k: int, s: Any, leg: str) -> tuple[Any, Any]:
         """Foot (x, z) of a leg pair at samples of piece k.
 
         On the ground in stance; in flight, the swing curve relative to the
-        shoulder (Fig. 6), completed in ``swing_fraction`` of the flight.
+        shoulder (Fig. 6), completed in ``swing_fraction`` of the flight and
+        then held.
         """
         p = self.pieces[k]
         s = np.asarray(s, dtype=float)
-        ones = np.ones_like(s)
         if p.leg == leg:
-            x = p.foot_x_m * ones
+            x = p.foot_x_m * np.ones_like(s)
             return x, 0.0 * x
         curve = self.gait.swing_front if leg == FRONT else self.gait.swing_hind
         t = self.sample_time(k, s)
-        _, t2, t3, t4 = self.phase_times
-        if leg == FRONT:
-            t_lift, t_land, dx0, dz0 = self._swing(FRONT)
-        elif k >= 5:  # hind flight after its stance
-            t_lift, dx0, dz0 = t3, *self._swing(HIND)[2:]
-            # Expected hind flight: aerial II plus the next front stance and aerial I.
-            t_land = t4 + self.gait.stance_duration_s + self.gait.aerial_duration_s
-        else:  # hind flight before its touchdown at t2
-            t_lift = -self.gait.aerial_duration_s
-            t_land = t2
-            dx0, dz0 = -curve.x_m[-1], curve.z_m[-1]
+        t_lift, t_land, dx0, dz0, dx_land = self._swing(k, leg)
         _, _, fmin, fmax = _backend(t, t_land)
         tau = fmax(fmin((t - t_lift) / (self.gait.swing_fraction * (t_land - t_lift)), 1.0), 0.0)
-        dx = bezier.evaluate_at((dx0, *curve.x_m), tau)
+        dx = bezier.evaluate_at((dx0, *curve.x_m[:-1], dx_land), tau)
         dz = bezier.evaluate_at((dz0, *curve.z_m), tau)
         xs, zs = self.sample_shoulder(k, s, leg)
         return xs + dx, zs + dz
@@ -596,7 +609,9 @@ def periodic_bound(
             ]
         )
 
-    guess = np.array([z_td_front, 0.0, -0.3, 0.0, 0.0, 0.0])
+    # Start near the symmetric bound (nose-down, pitching down at front touchdown, α_x = 0);
+    # far-away starts can converge to a violently pitching orbit that also solves the equations.
+    guess = np.array([z_td_front, -0.09, -0.3, -2.9, 0.0, 0.0])
     sol = least_squares(residual, guess, xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm")
     err = float(np.max(np.abs(residual(sol.x))))
     if err > 1e-8:

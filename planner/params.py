@@ -195,16 +195,20 @@ class SwingCurve:
     A Bézier curve in world-aligned axes with its origin at the shoulder. Its
     first control point is replaced at run time by the foot's actual offset at
     lift-off (so the foot path is continuous); the remaining points are these.
+    The last point is the touchdown placement: its x is *added* to the
+    neutral-point offset ẋ·T_stance/2 (Raibert's rule: the foot is under the
+    hip at mid-stance at any speed), its z is the touchdown offset z̃ of (31).
     The curve is traversed in ``GaitParams.swing_fraction`` of the expected
     flight time, then the last point is held until touchdown (Sec. V-A).
 
     Attributes:
-        x_m: Horizontal control points after the first (forward positive).
+        x_m: Horizontal control points after the first (forward positive); the
+            last is an extra touchdown offset beyond the neutral point.
         z_m: Vertical control points after the first (up positive; negative is
-            below the shoulder). The last one is the touchdown offset z̃ of (31).
+            below the shoulder).
     """
 
-    x_m: tuple[float, ...] = (-0.20, 0.05, 0.12)  # estimate: tuck back, swing forward
+    x_m: tuple[float, ...] = (-0.20, 0.05, 0.0)  # estimate: tuck back, swing forward
     z_m: tuple[float, ...] = (-0.10, -0.10, -0.40)  # estimate: tuck to ~18 cm, land at 40 cm
 
     def __post_init__(self) -> None:
@@ -217,10 +221,9 @@ class SwingCurve:
         object.__setattr__(self, "x_m", x)
         object.__setattr__(self, "z_m", z)
 
-    @property
-    def touchdown_offset_m(self) -> tuple[float, float]:
-        """Foot position relative to the shoulder at the end of the swing (x, z)."""
-        return self.x_m[-1], self.z_m[-1]
+    def touchdown_offset_m(self, speed_mps: float, stance_duration_s: float) -> tuple[float, float]:
+        """Foot position relative to the shoulder at touchdown (x, z) for a forward speed."""
+        return 0.5 * speed_mps * stance_duration_s + self.x_m[-1], self.z_m[-1]
 
 
 SHAPE_RISE = (0.0, 0.8, 1.0, 1.0)  # Sec. V-C: first half-stance Bézier shape
@@ -238,10 +241,6 @@ class GaitParams:
         shape_rise: Bézier coefficients of the force shape in the first half of
             a stance (4 values, cubic), scaled by the α's of the planner.
         shape_fall: Coefficients in the second half of a stance.
-        foot_touchdown_offset_m: Horizontal foot placement ahead of the
-            shoulder at touchdown (the paper's "fixed horizontal foot placement
-            relative to the hip"); nominally v·T_stance/2 at 2.4 m/s so the foot
-            is under the hip at mid-stance.
         swing_front: Swing curve of the front feet relative to the front shoulder.
         swing_hind: Swing curve of the hind feet relative to the hind shoulder.
         swing_fraction: Fraction of the expected flight time in which the swing
@@ -252,7 +251,6 @@ class GaitParams:
     aerial_duration_s: float = 0.065  # DESIGN.md, from [16]: T* = 2(0.1 + 0.065) = 0.33 s
     shape_rise: tuple[float, ...] = SHAPE_RISE  # Sec. V-C
     shape_fall: tuple[float, ...] = SHAPE_FALL  # Sec. V-C
-    foot_touchdown_offset_m: float = 0.12  # estimate: 2.4 m/s · 0.1 s / 2
     swing_front: SwingCurve = field(default_factory=SwingCurve)  # estimate, Fig. 6
     swing_hind: SwingCurve = field(default_factory=SwingCurve)  # estimate, "similar pattern"
     swing_fraction: float = 0.9  # Fig. 6 caption
@@ -262,7 +260,6 @@ class GaitParams:
         check_range("aerial_duration_s", self.aerial_duration_s, 0.0, 1.0, low_open=True)
         object.__setattr__(self, "shape_rise", check_vector("shape_rise", self.shape_rise, 4))
         object.__setattr__(self, "shape_fall", check_vector("shape_fall", self.shape_fall, 4))
-        check_range("foot_touchdown_offset_m", self.foot_touchdown_offset_m, -0.5, 0.5)
         check_range("swing_fraction", self.swing_fraction, 0.0, 1.0, low_open=True)
         for name in ("swing_front", "swing_hind"):
             if not isinstance(getattr(self, name), SwingCurve):
