@@ -55,10 +55,18 @@ def bernstein_basis(n: int, s: Any) -> np.ndarray:
     s = np.atleast_1d(np.asarray(s, dtype=float))
     if s.ndim != 1:
         raise ValueError(f"s must be a scalar or 1-D array, got shape {s.shape}")
-    i = np.arange(n + 1)
-    binom = np.array([comb(n, k) for k in i], dtype=float)
-    # s**0 with s == 0 is 1 in numpy, which is the convention we want.
-    return binom * s[:, None] ** i * (1.0 - s[:, None]) ** (n - i)
+    # Cumulative products give s^i and (1 − s)^(n−i) without calls to pow (and 0^0 = 1).
+    up = np.ones((s.size, n + 1))
+    down = np.ones((s.size, n + 1))
+    if n > 0:
+        up[:, 1:] = np.cumprod(np.broadcast_to(s[:, None], (s.size, n)), axis=1)
+        down[:, :-1] = np.cumprod(np.broadcast_to(1.0 - s[:, None], (s.size, n)), axis=1)[:, ::-1]
+    return _binomials(n) * up * down
+
+
+@cache
+def _binomials(n: int) -> np.ndarray:
+    return np.array([comb(n, k) for k in range(n + 1)], dtype=float)
 
 
 def evaluate(coeffs: Coeffs, s: Any) -> Coeffs:
@@ -157,7 +165,7 @@ def _kron(f: Coeffs, g: Coeffs) -> Coeffs:
     f = np.asarray(f, dtype=float)
     g = np.asarray(g, dtype=float)
     if f.ndim == 1 and g.ndim == 1:
-        return np.kron(f, g)
+        return np.outer(f, g).ravel()  # np.kron is ~10x slower on short vectors
     # Columns are independent polynomials: pair column k of f with column k of g.
     f2 = f.reshape(f.shape[0], -1)
     g2 = g.reshape(g.shape[0], -1)

@@ -393,7 +393,14 @@ class StrideTrajectory:
     def sample_state(self, k: int, s: Any) -> tuple[Any, ...]:
         """(x, z, θ, ẋ, ż, θ̇) at normalised times s of piece k."""
         p = self.pieces[k]
-        return tuple(bezier.evaluate(c, s) for c in (p.x, p.z, p.pitch, p.vx, p.vz, p.pitch_rate))
+        basis: dict[int, np.ndarray] = {}  # one basis matrix per degree, shared by x and z
+        out = []
+        for c in (p.x, p.z, p.pitch, p.vx, p.vz, p.pitch_rate):
+            n = bezier.degree(c)
+            if n not in basis:
+                basis[n] = bezier.bernstein_basis(n, s)
+            out.append(basis[n] @ c)
+        return tuple(out)
 
     def sample_time(self, k: int, s: Any) -> Any:
         """Absolute times of the normalised samples s of piece k."""
