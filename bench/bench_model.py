@@ -56,11 +56,9 @@ def integrate(state: np.ndarray, t_eval: np.ndarray) -> np.ndarray:
             return [q[3], q[4], q[5], fx, fz - g, alpha * (-(q[0] - foot) * fz + q[1] * fx)]
 
         mask = (t_eval >= t0) & (t_eval <= t0 + dur)
-        sol = solve_ivp(
-            rhs, (t0, t0 + dur), y, "DOP853", t_eval=t_eval[mask], rtol=1e-10, atol=1e-12
-        )
-        out.append(sol.y.T)
-        y = solve_ivp(rhs, (t0, t0 + dur), y, "DOP853", rtol=1e-10, atol=1e-12).y[:, -1]
+        sol = solve_ivp(rhs, (t0, t0 + dur), y, "DOP853", rtol=1e-10, atol=1e-12, dense_output=True)
+        out.append(sol.sol(t_eval[mask]).T)
+        y = sol.y[:, -1]
         t0 += dur
     return np.vstack(out)
 
