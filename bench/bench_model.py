@@ -105,6 +105,7 @@ def main() -> None:
     ]
     x0 = state.as_array()
 
+    built = build_stride(state, SCALINGS, FLIGHT_S, ROBOT, GAIT)
     ref = integrate(x0, t)
     err = np.max(np.abs(closed_form() - ref))
     rows = [
@@ -112,7 +113,8 @@ def main() -> None:
             "solve_ivp (DOP853, rtol 1e-10)",
             *median_time(lambda: integrate(x0, t), max(5, args.repeats // 3)),
         ),
-        ("closed form, numpy", *median_time(closed_form, args.repeats)),
+        ("closed form, numpy (build + query)", *median_time(closed_form, args.repeats)),
+        ("closed form, numpy (query only)", *median_time(lambda: built.state(t), args.repeats)),
         (
             "closed form, compiled CasADi",
             *median_time(lambda: fun(x0, alphas, FLIGHT_S), args.repeats * 10),
@@ -121,9 +123,9 @@ def main() -> None:
     base = rows[0][1]
     print(f"Full jump stride, state at {N_TIMES} times (T_air2 = {FLIGHT_S} s)")
     print(f"max |closed form − solve_ivp| over all states: {err:.2e}")
-    print(f"{'method':<34} {'median [ms]':>12} {'p95 [ms]':>10} {'speed-up':>9}")
+    print(f"{'method':<36} {'median [ms]':>12} {'p95 [ms]':>10} {'speed-up':>9}")
     for name, med, p95 in rows:
-        print(f"{name:<34} {med * 1e3:12.3f} {p95 * 1e3:10.3f} {base / med:9.1f}x")
+        print(f"{name:<36} {med * 1e3:12.3f} {p95 * 1e3:10.3f} {base / med:9.1f}x")
 
 
 if __name__ == "__main__":

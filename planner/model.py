@@ -366,6 +366,7 @@ class StrideTrajectory:
         self.symbolic = any(
             bezier.is_symbolic(c) for p in pieces for c in (p.x, p.pitch, p.duration_s)
         )
+        self._elevated: np.ndarray | None = None  # (piece, state, degree 10) cache for state(t)
 
     # ------------------------------------------------------------------ phase times
     @property
@@ -512,8 +513,26 @@ class StrideTrajectory:
         return out
 
     def state(self, t: Any) -> np.ndarray:
-        """State (x, z, θ, ẋ, ż, θ̇) at times t (s), shape (len(t), 6)."""
-        return self._gather(t, self.sample_state, 6)
+        """State (x, z, θ, ẋ, ż, θ̇) at times t (s), shape (len(t), 6).
+
+        Every piece's six polynomials are elevated once to the common degree
+        10, so a query is one Bernstein basis for all t and one contraction
+        (no per-piece Python loop).
+        """
+        _, k, s = self._locate(t)
+        if self._elevated is None:
+            top = max(bezier.degree(p.pitch) for p in self.pieces)
+            self._elevated = np.array(
+                [
+                    [
+                        bezier.elevate(np.asarray(c, dtype=float), top - bezier.degree(c))
+                        for c in (p.x, p.z, p.pitch, p.vx, p.vz, p.pitch_rate)
+                    ]
+                    for p in self.pieces
+                ]
+            )
+        basis = bezier.bernstein_basis(self._elevated.shape[-1] - 1, s)
+        return np.einsum("ti,tji->tj", basis, self._elevated[k])
 
     def forces(self, t: Any) -> np.ndarray:
         """Ground forces (F_x f, F_z f, F_x h, F_z h) in N at times t, shape (len(t), 4)."""
