@@ -310,6 +310,9 @@ class ApproachParams:
         goal_speed_mps: Goal box on the final speed (v_F lower, upper).
         speed_bounds_mps: Speed bounds (v_min, v_max) on every predicted stride speed.
         step_period_s: The stride period T* of the model (eq. 2).
+        max_steps: Longest horizon N the planner considers. Eq. (8) bounds N for
+            any finite d0; this cap keeps a far obstacle (beyond the horizon) a
+            status instead of a QP with hundreds of variables.
     """
 
     beta: float = 0.3  # Table I
@@ -320,8 +323,14 @@ class ApproachParams:
     goal_speed_mps: tuple[float, float] = (1.8, 3.2)  # Table I
     speed_bounds_mps: tuple[float, float] = (1.0, 4.0)  # Table I
     step_period_s: float = GaitParams().stride_period_s  # Sec. IV: T*, from GaitParams
+    # estimate: covers Fig. 4 (d0 ≤ 8 m needs N ≤ (8 − 0.5)/(1.0·0.33) ≈ 22.7) with margin
+    max_steps: int = 30
 
     def __post_init__(self) -> None:
+        steps = check_range("max_steps", self.max_steps, 1, 500)
+        if isinstance(self.max_steps, bool) or steps != int(steps):
+            raise ValueError(f"max_steps must be an integer in [1, 500], got {self.max_steps!r}")
+        object.__setattr__(self, "max_steps", int(steps))
         check_range("beta", self.beta, 0.0, 1.0, low_open=True, high_open=True)
         check_range("mu", self.mu, 0.0, math.inf, low_open=True)
         check_range("mu_min", self.mu_min, 0.0, self.mu, low_open=True, high_open=True)

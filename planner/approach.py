@@ -1,0 +1,742 @@
+"""Approach adjustment: multiple-horizon MPC on the stride map (paper Sec. IV).
+
+The state at the start of stride i is x_i = [d_i, v_i] (distance to the
+obstacle, forward speed). A speed change Δv_i spread over the stride gives the
+average speed v_i + Δv_i/2, so with the nominal stride period T* (eq. 2)
+
+    x_{i+1} = A x_i + B Δv_i,   A = [[1, −T*], [0, 1]],   B = [−T*/2, 1]ᵀ.
+
+For a horizon of N strides the MPC problem is (eq. 6)
+
+    c(N) = min (x_N − x_N^d)ᵀ Q_F (x_N − x_N^d) + (1/N) Σ_{i<N} r_i Δv_i²
+    s.t.  x̲_N ≤ x_N ≤ x̄_N,   v̲ ≤ v_i ≤ v̄ (i = 1…N),   |Δv_i| ≤ β v_i (i = 0…N−1),
+
+with x_N^d the middle of the goal box (eq. 5) and c(N) = ∞ when infeasible.
+The paper prints the input sum twice in (6); it is one term (printing it
+twice would only double the weights, and (7) defines one set of r_i).
+
+Weights (eq. 7): r_i = max(μ^{i−(N−1)}, μ_min). The exponent i − (N−1) is ≤ 0,
+so r_{N−1} = 1 for the last stride before the jump and the weights fall
+towards the start. The text asks for 0 < μ_min < μ < 1, but with μ < 1 the
+weights would *grow* away from the obstacle, the opposite of the stated aim
+("penalize gait changes which happen closer to the obstacle"). Table I's
+μ = 1.1 > 1 does what the text intends, so it is the default here; the
+parameter check only demands 0 < μ_min < μ.
+
+The states are condensed out: the decision vector is z = (Δv_0 … Δv_{N−1})
+and every predicted state is affine in z and in (d0, v0). The Hessian and the
+constraint matrix depend only on N and the parameters, so one PIQP dense
+workspace per horizon is set up once; later calls only update the gradient
+and the bounds (:class:`HorizonWorkspace`).
+
+Horizon search (Sec. IV-B): ``"exhaustive"`` evaluates every N that the
+speed limits allow (eq. 8), ``"window"`` only N̂ − 1, N̂, N̂ + 1 with
+N̂ = round((d0 − d_F^d)/(v0 T*)) (eq. 9), and the default ``"estimate"``
+starts from that window and extends it until it brackets the optimum (the
+bare window is not enough on our Fig. 4 grid; see :func:`plan_approach`).
+
+Eq. (8) as printed divides by the goal-box speeds v̲_F, v̄_F; that is not a
+bound on N when the intermediate speeds may exceed them (v̄ = 4 > v̄_F = 3.2
+in Table I): starting at 4 m/s, 8 m away, N = 6 is feasible although (8)
+asks N ≥ 7. We therefore write (8) with T* and bound the speed of every
+stride by what the limits and β allow from v0 forwards and towards the goal
+box backwards; the resulting range contains every feasible N (checked
+against brute force in the tests).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+import piqp
+
+from planner.params import ApproachParams, check_finite, check_range
+
+SEARCHES = ("estimate", "window", "exhaustive")
+# PIQP tolerances: tighter than its defaults so plans meet the goal box to ~1e-9.
+PIQP_EPS_ABS = 1e-9
+PIQP_EPS_REL = 1e-10
+# A "solved" answer that violates a constraint by more than this is rejected.
+FEASIBILITY_TOL = 1e-7
+_CACHE_LIMIT = 256  # workspaces kept (one per parameter set and horizon)
+
+
+# --------------------------------------------------------------------------- the condensed QP
+
+
+def input_weights(n_steps: int, params: ApproachParams) -> np.ndarray:
+    """The weights r_i = max(μ^{i−(N−1)}, μ_min), i = 0…N−1 (eq. 7)."""
+    i = np.arange(n_steps, dtype=float)
+    return np.maximum(params.mu ** (i - (n_steps - 1)), params.mu_min)
+
+
+@dataclass(frozen=True)
+class ApproachQP:
+    """The condensed approach QP for one start (d0, v0) and horizon N.
+
+    Solve ``min ½ zᵀ P z + qᵀ z + constant`` subject to ``lower ≤ G z ≤ upper``
+    over z = (Δv_0 … Δv_{N−1}); the minimum is c(N). Infinite bounds mark
+    one-sided rows. The predicted states are ``distances = distance_offset +
+    distance_gain @ z`` and likewise for speeds, N + 1 values each (stride
+    starts 0…N).
+
+    Attributes:
+        n_steps: Horizon N.
+        hessian: P, N×N, symmetric positive definite.
+        gradient: q, N.
+        constant: The cost at z = 0 minus nothing: c(N) = ½zᵀPz + qᵀz + constant.
+        constraint_matrix: G, (3N + 2)×N.
+        lower: Lower row bounds (−∞ for one-sided rows).
+        upper: Upper row bounds (+∞ for one-sided rows).
+        distance_offset: Predicted d_i with no speed change.
+        distance_gain: ∂d_i/∂Δv_j.
+        speed_offset: Predicted v_i with no speed change.
+        speed_gain: ∂v_i/∂Δv_j.
+        row_names: What each row of G constrains.
+    """
+
+    n_steps: int
+    hessian: np.ndarray
+    gradient: np.ndarray
+    constant: float
+    constraint_matrix: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    distance_offset: np.ndarray
+    distance_gain: np.ndarray
+    speed_offset: np.ndarray
+    speed_gain: np.ndarray
+    row_names: tuple[str, ...]
+
+    def objective(self, z: Sequence[float]) -> float:
+        """The cost ½zᵀPz + qᵀz + constant of speed changes ``z``."""
+        z = np.asarray(z, dtype=float)
+        return float(0.5 * z @ self.hessian @ z + self.gradient @ z + self.constant)
+
+    def predict(self, z: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted distances and speeds at the N + 1 stride starts."""
+        z = np.asarray(z, dtype=float)
+        return (
+            self.distance_offset + self.distance_gain @ z,
+            self.speed_offset + self.speed_gain @ z,
+        )
+
+    def max_violation(self, z: Sequence[float]) -> float:
+        """The largest constraint violation of ``z`` (0 when feasible)."""
+        g = self.constraint_matrix @ np.asarray(z, dtype=float)
+        return float(max(0.0, np.max(self.lower - g), np.max(g - self.upper)))
+
+
+@dataclass(frozen=True)
+class _Template:
+    """The parts of the QP that do not depend on the start, and affine maps for the rest.
+
+    With θ = (d0, v0, 1): gradient = grad_map θ, row bounds = bound_map θ +
+    bound_inf, constant = θᵀ const_map θ, states = state_map θ + gain z.
+    """
+
+    n_steps: int
+    hessian: np.ndarray
+    constraint_matrix: np.ndarray
+    row_names: tuple[str, ...]
+    # One stacked map so an update is a single small matvec: rows are
+    # [gradient (N); lower (m); upper (m)].
+    stacked_map: np.ndarray
+    stacked_inf: np.ndarray
+    const_map: np.ndarray
+    distance_map: np.ndarray
+    distance_gain: np.ndarray
+    speed_map: np.ndarray
+    speed_gain: np.ndarray
+
+
+@lru_cache(maxsize=_CACHE_LIMIT)
+def _template(params: ApproachParams, n_steps: int) -> _Template:
+    n = n_steps
+    t = params.step_period_s
+    beta = params.beta
+    q_f = np.asarray(params.q_final, dtype=float)
+    d_goal, v_goal = params.goal_center
+    (d_lo, d_hi), (vf_lo, vf_hi) = params.goal_distance_m, params.goal_speed_mps
+    v_min, v_max = params.speed_bounds_mps
+
+    # States at stride starts 0…N: v_i = v0 + Σ_{j<i} Δv_j and
+    # d_i = d0 − T* i v0 − T* Σ_{j<i} (i − j − ½) Δv_j (eq. 2 unrolled).
+    i = np.arange(n + 1, dtype=float)[:, None]
+    j = np.arange(n, dtype=float)[None, :]
+    below = j < i
+    speed_gain = below.astype(float)
+    distance_gain = np.where(below, -t * (i - j - 0.5), 0.0)
+    distance_map = np.column_stack([np.ones(n + 1), -t * i[:, 0], np.zeros(n + 1)])
+    speed_map = np.column_stack([np.zeros(n + 1), np.ones(n + 1), np.zeros(n + 1)])
+
+    # Terminal error e = x_N − x_N^d = E θ + H z.
+    h_term = np.vstack([distance_gain[n], speed_gain[n]])
+    e_map = np.array([[1.0, -t * n, -d_goal], [0.0, 1.0, -v_goal]])
+    r = input_weights(n, params)
+    hessian = 2.0 * (h_term.T @ q_f @ h_term + np.diag(r) / n)
+    grad_map = 2.0 * h_term.T @ q_f @ e_map
+    const_map = e_map.T @ q_f @ e_map
+
+    rows: list[np.ndarray] = []
+    lo_maps: list[np.ndarray] = []
+    up_maps: list[np.ndarray] = []
+    lo_inf: list[float] = []
+    up_inf: list[float] = []
+    names: list[str] = []
+
+    def add(row, lo_map, up_map, name, lo_is_inf=False, up_is_inf=False):
+        rows.append(row)
+        lo_maps.append(np.zeros(3) if lo_is_inf else np.asarray(lo_map, dtype=float))
+        up_maps.append(np.zeros(3) if up_is_inf else np.asarray(up_map, dtype=float))
+        lo_inf.append(-math.inf if lo_is_inf else 0.0)
+        up_inf.append(math.inf if up_is_inf else 0.0)
+        names.append(name)
+
+    # Goal box on x_N (eqs. 3-4): bounds minus the free response.
+    add(distance_gain[n], [-1.0, t * n, d_lo], [-1.0, t * n, d_hi], "goal distance d_N")
+    add(speed_gain[n], [0.0, -1.0, vf_lo], [0.0, -1.0, vf_hi], "goal speed v_N")
+    for k in range(1, n + 1):
+        add(speed_gain[k], [0.0, -1.0, v_min], [0.0, -1.0, v_max], f"speed bounds v_{k}")
+    # |Δv_k| ≤ β v_k  ⇔  Δv_k − β(v_k − v0) ≤ β v0  and  Δv_k + β(v_k − v0) ≥ −β v0.
+    for k in range(n):
+        unit = np.zeros(n)
+        unit[k] = 1.0
+        add(unit - beta * speed_gain[k], None, [0.0, beta, 0.0], f"Δv_{k} ≤ β v_{k}", True)
+        add(unit + beta * speed_gain[k], [0.0, -beta, 0.0], None, f"Δv_{k} ≥ −β v_{k}", False, True)
+
+    m = len(rows)
+    stacked_map = np.vstack([grad_map, np.array(lo_maps), np.array(up_maps)])
+    stacked_inf = np.concatenate([np.zeros(n), lo_inf, up_inf])
+    assert stacked_map.shape == (n + 2 * m, 3)
+    for arr in (hessian, stacked_map, const_map, distance_gain, speed_gain):
+        arr.setflags(write=False)
+    return _Template(
+        n_steps=n,
+        hessian=np.asfortranarray(hessian),
+        constraint_matrix=np.asfortranarray(np.array(rows)),
+        row_names=tuple(names),
+        stacked_map=stacked_map,
+        stacked_inf=stacked_inf,
+        const_map=const_map,
+        distance_map=distance_map,
+        distance_gain=distance_gain,
+        speed_map=speed_map,
+        speed_gain=speed_gain,
+    )
+
+
+def _check_start(distance_m: float, speed_mps: float) -> tuple[float, float]:
+    d0 = check_range("distance_m", distance_m, 0.0, math.inf, low_open=True)
+    v0 = check_range("speed_mps", speed_mps, 0.0, math.inf, low_open=True)
+    return d0, v0
+
+
+def _check_params(params: ApproachParams) -> ApproachParams:
+    if not isinstance(params, ApproachParams):
+        raise ValueError(f"params must be an ApproachParams, got {params!r}")
+    return params
+
+
+def _check_steps(n_steps: int, params: ApproachParams) -> int:
+    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)):
+        raise ValueError(f"n_steps must be an integer in [1, {params.max_steps}], got {n_steps!r}")
+    n = int(n_steps)
+    if not 1 <= n <= params.max_steps:
+        raise ValueError(f"n_steps must be an integer in [1, {params.max_steps}], got {n_steps!r}")
+    return n
+
+
+def build_approach_qp(
+    d0: float, v0: float, n_steps: int, params: ApproachParams = ApproachParams()
+) -> ApproachQP:
+    """The condensed QP of an N-stride approach from (d0, v0) (eqs. 2-7).
+
+    Args:
+        d0: Distance to the obstacle at the start of the current stride, m (> 0).
+        v0: Forward speed at the start of the current stride, m/s (> 0).
+        n_steps: Horizon N, in [1, ``params.max_steps``].
+        params: Approach parameters (Table I).
+
+    Returns:
+        The QP's matrices, bounds and state predictions, ready for any solver.
+
+    Raises:
+        ValueError: On a non-finite or non-positive start or an invalid horizon.
+    """
+    params = _check_params(params)
+    d0, v0 = _check_start(d0, v0)
+    n = _check_steps(n_steps, params)
+    tpl = _template(params, n)
+    theta = np.array([d0, v0, 1.0])
+    stacked = tpl.stacked_map @ theta + tpl.stacked_inf
+    m = tpl.constraint_matrix.shape[0]
+    return ApproachQP(
+        n_steps=n,
+        hessian=np.array(tpl.hessian),
+        gradient=stacked[:n].copy(),
+        constant=float(theta @ tpl.const_map @ theta),
+        constraint_matrix=np.array(tpl.constraint_matrix),
+        lower=stacked[n : n + m].copy(),
+        upper=stacked[n + m :].copy(),
+        distance_offset=tpl.distance_map @ theta,
+        distance_gain=np.array(tpl.distance_gain),
+        speed_offset=tpl.speed_map @ theta,
+        speed_gain=np.array(tpl.speed_gain),
+        row_names=tpl.row_names,
+    )
+
+
+# --------------------------------------------------------------------------- PIQP workspace
+
+
+@dataclass(frozen=True)
+class HorizonSolution:
+    """One horizon's QP answer.
+
+    Attributes:
+        n_steps: Horizon N.
+        feasible: Whether PIQP solved it within tolerance.
+        speed_changes_mps: Δv_0 … Δv_{N−1} (empty when infeasible).
+        cost: c(N), ∞ when infeasible.
+        status: PIQP's status name.
+        iterations: Interior-point iterations.
+    """
+
+    n_steps: int
+    feasible: bool
+    speed_changes_mps: np.ndarray
+    cost: float
+    status: str
+    iterations: int
+
+
+class HorizonWorkspace:
+    """A PIQP dense solver for one horizon N, set up once and updated per start.
+
+    P and G depend only on N and the parameters, so after the first call only
+    the gradient and the row bounds are passed to PIQP (``update``), which
+    also lets PIQP reuse its preconditioner.
+    """
+
+    def __init__(self, params: ApproachParams, n_steps: int) -> None:
+        """Prepare the workspace; the PIQP setup itself happens at the first solve."""
+        self.params = _check_params(params)
+        self.n_steps = _check_steps(n_steps, params)
+        self._tpl = _template(self.params, self.n_steps)
+        self._m = self._tpl.constraint_matrix.shape[0]
+        self._solver = piqp.DenseSolver()
+        s = self._solver.settings
+        s.eps_abs = PIQP_EPS_ABS
+        s.eps_rel = PIQP_EPS_REL
+        s.preconditioner_reuse_on_update = True  # P and G never change
+        self._is_setup = False
+        self._lock = threading.Lock()  # a PIQP workspace is not re-entrant
+        self.solves = 0
+
+    def solve(self, d0: float, v0: float) -> HorizonSolution:
+        """Solve the QP of this horizon from a validated start (d0, v0)."""
+        tpl, n, m = self._tpl, self.n_steps, self._m
+        theta = np.array([d0, v0, 1.0])
+        stacked = tpl.stacked_map @ theta + tpl.stacked_inf
+        grad, lower, upper = stacked[:n], stacked[n : n + m], stacked[n + m :]
+        with self._lock:
+            if self._is_setup:
+                self._solver.update(c=grad, h_l=lower, h_u=upper)
+            else:
+                self._solver.setup(
+                    tpl.hessian, grad, None, None, tpl.constraint_matrix, lower, upper, None, None
+                )
+                self._is_setup = True
+            status = self._solver.solve()
+            result = self._solver.result
+            z = np.array(result.x)
+            iterations = int(result.info.iter)
+            self.solves += 1
+        name = status.name
+        if status != piqp.PIQP_SOLVED:
+            return HorizonSolution(n, False, np.empty(0), math.inf, name, iterations)
+        g = tpl.constraint_matrix @ z
+        violation = max(0.0, float(np.max(lower - g)), float(np.max(g - upper)))
+        if not violation <= FEASIBILITY_TOL:
+            return HorizonSolution(
+                n, False, np.empty(0), math.inf, f"{name}, violation {violation:.1e}", iterations
+            )
+        cost = float(0.5 * z @ tpl.hessian @ z + grad @ z + theta @ tpl.const_map @ theta)
+        return HorizonSolution(n, True, z, cost, name, iterations)
+
+
+_WORKSPACES: dict[tuple[ApproachParams, int], HorizonWorkspace] = {}
+_WORKSPACES_LOCK = threading.Lock()
+
+
+def workspace(params: ApproachParams, n_steps: int) -> HorizonWorkspace:
+    """The shared PIQP workspace of ``params`` and horizon ``n_steps`` (created once)."""
+    key = (params, n_steps)
+    ws = _WORKSPACES.get(key)
+    if ws is None:
+        with _WORKSPACES_LOCK:
+            ws = _WORKSPACES.get(key)
+            if ws is None:
+                if len(_WORKSPACES) >= _CACHE_LIMIT:
+                    _WORKSPACES.clear()  # a studio session sweeping parameters
+                ws = _WORKSPACES[key] = HorizonWorkspace(params, n_steps)
+    return ws
+
+
+# --------------------------------------------------------------------------- horizon range
+
+
+@lru_cache(maxsize=64)
+def _power_tables(params: ApproachParams) -> tuple[np.ndarray, np.ndarray]:
+    k = np.arange(params.max_steps + 1, dtype=float)
+    return (1.0 + params.beta) ** k, (1.0 - params.beta) ** k
+
+
+def horizon_range(
+    distance_m: float, speed_mps: float, params: ApproachParams = ApproachParams()
+) -> tuple[list[int], str]:
+    """Every horizon N ≤ ``max_steps`` that the speed limits do not rule out (eq. 8).
+
+    Eq. (8) with T*: the distance covered in N strides lies between T* times the
+    sums of the smallest and largest possible stride speeds. Speeds are bounded
+    by the limits v̲, v̄, by β from v0 forwards (v0 (1 ± β)^i) and by β from the
+    goal speeds backwards (v_F / (1 ± β)^{N−i}); each stride's average speed is
+    (v_i + v_{i+1})/2. This is a necessary condition, so the range holds every
+    feasible N (and possibly a few infeasible ones, which the QP rejects).
+
+    Args:
+        distance_m: d0, m (> 0).
+        speed_mps: v0, m/s (> 0).
+        params: Approach parameters.
+
+    Returns:
+        The candidate horizons in increasing order, and a reason when there are none.
+    """
+    params = _check_params(params)
+    d0, v0 = _check_start(distance_m, speed_mps)
+    t, n_max = params.step_period_s, params.max_steps
+    (d_lo, d_hi), (vf_lo, vf_hi) = params.goal_distance_m, params.goal_speed_mps
+    v_min, v_max = params.speed_bounds_mps
+    up, down = _power_tables(params)
+    # Rows: horizon N = 1…n_max; columns: stride start i = 0…n_max.
+    n = np.arange(1, n_max + 1)[:, None]
+    i = np.arange(n_max + 1)[None, :]
+    valid = i <= n
+    back = np.clip(n - i, 0, n_max)
+    low = np.maximum(np.maximum(v0 * down[i], v_min), vf_lo / up[back])
+    high = np.minimum(np.minimum(v0 * up[i], v_max), vf_hi / down[back])
+    low = np.where(i == n, np.maximum(low, vf_lo), low)
+    high = np.where(i == n, np.minimum(high, vf_hi), high)
+    low[:, 0] = high[:, 0] = v0  # the current speed is given
+    speeds_ok = np.all((low <= high + 1e-12) | ~valid, axis=1)
+    low = np.where(valid, low, 0.0)
+    high = np.where(valid, high, 0.0)
+    # Σ_{k<N} (v_k + v_{k+1})/2 = Σ_{k≤N} v_k − (v_0 + v_N)/2.
+    v_n_low = low[np.arange(n_max), np.arange(1, n_max + 1)]
+    v_n_high = high[np.arange(n_max), np.arange(1, n_max + 1)]
+    shortest = t * (low.sum(axis=1) - 0.5 * (v0 + v_n_low))
+    longest = t * (high.sum(axis=1) - 0.5 * (v0 + v_n_high))
+    tol = 1e-9
+    not_too_close = shortest <= d0 - d_lo + tol
+    not_too_far = longest >= d0 - d_hi - tol
+    ok = speeds_ok & not_too_close & not_too_far
+    horizons = [int(k) for k in np.flatnonzero(ok) + 1]
+    if horizons:
+        return horizons, ""
+    if not not_too_close[0]:
+        reason = (
+            f"too close: d0 = {d0:.3f} m at v0 = {v0:.3f} m/s; even braking by β = "
+            f"{params.beta:g} per stride the robot covers {shortest[0]:.3f} m in one stride "
+            f"and cannot stop in the goal box d_F ≥ {d_lo:g} m"
+        )
+    elif not not_too_far[-1]:
+        reason = (
+            f"too far for the horizon range: d0 = {d0:.3f} m needs more than max_steps = "
+            f"{n_max} strides at v0 = {v0:.3f} m/s (at most {longest[-1]:.3f} m reachable)"
+        )
+    else:
+        reason = (
+            f"no horizon N ≤ {n_max} satisfies the speed limits and the goal box from "
+            f"d0 = {d0:.3f} m, v0 = {v0:.3f} m/s"
+        )
+    return [], reason
+
+
+def paper_horizon_bounds(distance_m: float, params: ApproachParams = ApproachParams()) -> tuple:
+    """Eq. (8) exactly as printed, with T*: ⌈(d0 − d̄_F)/(v̄_F T*)⌉ … ⌊(d0 − d̲_F)/(v̲_F T*)⌋.
+
+    Kept for comparison only; see the module docstring for why the planner
+    uses :func:`horizon_range` instead.
+    """
+    params = _check_params(params)
+    d0 = check_range("distance_m", distance_m, 0.0, math.inf, low_open=True)
+    t = params.step_period_s
+    (d_lo, d_hi), (vf_lo, vf_hi) = params.goal_distance_m, params.goal_speed_mps
+    return (
+        max(1, math.ceil((d0 - d_hi) / (vf_hi * t))),
+        math.floor((d0 - d_lo) / (vf_lo * t)),
+    )
+
+
+def estimate_horizon(
+    distance_m: float, speed_mps: float, params: ApproachParams = ApproachParams()
+) -> int:
+    """N̂ = round((d0 − d_F^d)/(v0 T*)) (eq. 9), clipped to [1, max_steps]; halves round up."""
+    d0, v0 = _check_start(distance_m, speed_mps)
+    n_hat = math.floor((d0 - params.goal_center[0]) / (v0 * params.step_period_s) + 0.5)
+    return min(max(n_hat, 1), params.max_steps)
+
+
+# --------------------------------------------------------------------------- the plan
+
+
+@dataclass(frozen=True)
+class ApproachPlan:
+    """The approach chosen by the multiple-horizon MPC (Sec. IV).
+
+    Attributes:
+        feasible: Whether some horizon has a feasible approach.
+        n_steps: N*, strides until the jump stride starts (0 when infeasible).
+        speed_changes_mps: Δv*_0 … Δv*_{N*−1}.
+        distances_m: Predicted distance to the obstacle at stride starts 0…N*.
+        speeds_mps: Predicted speed at stride starts 0…N*.
+        cost: c(N*), ∞ when infeasible.
+        costs_by_horizon: c(N) for every horizon tried, ∞ when infeasible.
+        reason: Why there is no plan ("" when feasible).
+        solve_time_s: Wall time of the whole decision.
+        search: How the plan was found: "window", "estimate" (N̂ was best),
+            "estimate+walk" (the window was extended), "estimate→exhaustive"
+            (nothing feasible in the window) or "exhaustive".
+    """
+
+    feasible: bool
+    n_steps: int
+    speed_changes_mps: np.ndarray
+    distances_m: np.ndarray
+    speeds_mps: np.ndarray
+    cost: float
+    costs_by_horizon: dict[int, float] = field(default_factory=dict)
+    reason: str = ""
+    solve_time_s: float = 0.0
+    search: str = "estimate"
+
+    @property
+    def next_distance_m(self) -> float:
+        """Predicted distance at the next stride start, d0 − T*(v0 + Δv*_0/2) (Sec. V-C)."""
+        return float(self.distances_m[1]) if self.feasible else math.nan
+
+    @property
+    def next_speed_mps(self) -> float:
+        """Speed commanded for the next stride start, v0 + Δv*_0."""
+        return float(self.speeds_mps[1]) if self.feasible else math.nan
+
+    @property
+    def jump_next(self) -> bool:
+        """The paper plans a jump when N* ≤ 2 (precautionary at N* = 2, Sec. V-C)."""
+        return self.feasible and self.n_steps <= 2
+
+
+def predict_next_state(
+    distance_m: float, speed_mps: float, speed_change_mps: float, params: ApproachParams
+) -> tuple[float, float]:
+    """One stride of eq. (2): (d0 − T*(v0 + Δv/2), v0 + Δv)."""
+    d0 = check_finite("distance_m", distance_m)
+    v0 = check_finite("speed_mps", speed_mps)
+    dv = check_finite("speed_change_mps", speed_change_mps)
+    t = params.step_period_s
+    return d0 - t * (v0 + 0.5 * dv), v0 + dv
+
+
+def _solve_horizons(
+    horizons: Sequence[int],
+    d0: float,
+    v0: float,
+    params: ApproachParams,
+    solutions: dict[int, HorizonSolution],
+) -> None:
+    for n in horizons:
+        if n not in solutions:
+            solutions[n] = workspace(params, n).solve(d0, v0)
+
+
+def _best(solutions: dict[int, HorizonSolution]) -> HorizonSolution | None:
+    best = None
+    for sol in solutions.values():
+        if sol.feasible and (best is None or sol.cost < best.cost):
+            best = sol
+    return best
+
+
+def plan_approach(
+    distance_m: float,
+    speed_mps: float,
+    params: ApproachParams = ApproachParams(),
+    search: str = "estimate",
+) -> ApproachPlan:
+    """Choose the number of strides and the speed changes before the jump (Sec. IV-B).
+
+    Searches:
+
+    - ``"window"``: exactly the paper's N̂ − 1, N̂, N̂ + 1 (eq. 9).
+    - ``"estimate"`` (default): the same window; when its best horizon is on
+      the window's edge, the window is extended one horizon at a time in that
+      direction until c(N) rises again (or leaves :func:`horizon_range`), and
+      when none of the three is feasible every horizon of the range is tried.
+      The bare window misses N* on 430 of the 2064 feasible cells of the
+      Fig. 4 grid (d0 = 1…8 m, v0 = 1…4 m/s in 0.1 steps): slow (v0 ≤ 2 m/s)
+      and fast (v0 ≥ 3.3 m/s) starts, where the goal box forces a speed change
+      that (9), using v0 alone, ignores (off by up to 9 strides). The extended
+      search agrees with the exhaustive one on every cell, with 3.8 QPs on
+      average.
+    - ``"exhaustive"``: every horizon of :func:`horizon_range` (eq. 8).
+
+    Args:
+        distance_m: d0, distance to the obstacle at the current stride start, m (> 0).
+        speed_mps: v0, forward speed at the current stride start, m/s (> 0).
+        params: Approach parameters (Table I).
+        search: ``"estimate"``, ``"window"`` or ``"exhaustive"``.
+
+    Returns:
+        The plan; an infeasible start gives ``feasible=False`` with a reason.
+
+    Raises:
+        ValueError: On a non-finite or non-positive start, bad params or search.
+    """
+    start = time.perf_counter()
+    params = _check_params(params)
+    d0, v0 = _check_start(distance_m, speed_mps)
+    if search not in SEARCHES:
+        raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
+    solutions: dict[int, HorizonSolution] = {}
+    used = search
+    best = None
+    if search != "exhaustive":
+        n_hat = estimate_horizon(d0, v0, params)
+        lo, hi = max(n_hat - 1, 1), min(n_hat + 1, params.max_steps)
+        _solve_horizons(range(lo, hi + 1), d0, v0, params, solutions)
+        best = _best(solutions)
+        if search == "window" and best is None:
+            reason = (
+                f"no feasible horizon in the window N = {lo}…{hi} of eq. (9) from "
+                f"d0 = {d0:.3f} m, v0 = {v0:.3f} m/s"
+            )
+            return _infeasible(d0, v0, solutions, reason, start, used)
+        if search == "window" or (best is not None and best.n_steps == n_hat):
+            return _feasible(d0, v0, params, best, solutions, start, used)
+        if best is not None:
+            # The window's best is on its edge, so c(N) may keep falling outside
+            # it: extend one horizon at a time until the optimum is bracketed.
+            used = "estimate+walk"
+            step = -1 if best.n_steps == lo else 1
+            horizons, _ = horizon_range(d0, v0, params)
+            n = best.n_steps + step
+            while n in horizons:
+                _solve_horizons((n,), d0, v0, params, solutions)
+                if not solutions[n].cost < best.cost:
+                    break
+                best = solutions[n]
+                n += step
+            return _feasible(d0, v0, params, best, solutions, start, used)
+    horizons, reason = horizon_range(d0, v0, params)
+    if search == "estimate":
+        used = "estimate→exhaustive"
+    _solve_horizons(horizons, d0, v0, params, solutions)
+    best = _best(solutions)
+    if best is not None:
+        return _feasible(d0, v0, params, best, solutions, start, used)
+    if not reason:
+        reason = (
+            f"every horizon tried (N = {min(solutions)}…{max(solutions)}) is infeasible "
+            f"from d0 = {d0:.3f} m, v0 = {v0:.3f} m/s"
+        )
+    return _infeasible(d0, v0, solutions, reason, start, used)
+
+
+def _infeasible(
+    d0: float, v0: float, solutions: dict, reason: str, start: float, used: str
+) -> ApproachPlan:
+    return ApproachPlan(
+        feasible=False,
+        n_steps=0,
+        speed_changes_mps=np.empty(0),
+        distances_m=np.array([d0]),
+        speeds_mps=np.array([v0]),
+        cost=math.inf,
+        costs_by_horizon={n: solutions[n].cost for n in sorted(solutions)},
+        reason=reason,
+        solve_time_s=time.perf_counter() - start,
+        search=used,
+    )
+
+
+def _feasible(
+    d0: float,
+    v0: float,
+    params: ApproachParams,
+    best: HorizonSolution,
+    solutions: dict,
+    start: float,
+    used: str,
+) -> ApproachPlan:
+    tpl = _template(params, best.n_steps)
+    theta = np.array([d0, v0, 1.0])
+    z = best.speed_changes_mps
+    return ApproachPlan(
+        feasible=True,
+        n_steps=best.n_steps,
+        speed_changes_mps=z,
+        distances_m=tpl.distance_map @ theta + tpl.distance_gain @ z,
+        speeds_mps=tpl.speed_map @ theta + tpl.speed_gain @ z,
+        cost=best.cost,
+        costs_by_horizon={n: solutions[n].cost for n in sorted(solutions)},
+        reason="",
+        solve_time_s=time.perf_counter() - start,
+        search=used,
+    )
+
+
+def approach_map(
+    d0_grid: Sequence[float],
+    v0_grid: Sequence[float],
+    params: ApproachParams = ApproachParams(),
+    search: str = "exhaustive",
+) -> tuple[np.ndarray, np.ndarray]:
+    """N* and c(N*) over a grid of starts: the data of Fig. 4.
+
+    Args:
+        d0_grid: Distances d0, m (each > 0).
+        v0_grid: Speeds v0, m/s (each > 0).
+        params: Approach parameters.
+        search: The horizon search, as in :func:`plan_approach`.
+
+    Returns:
+        ``(n_star, cost)``, each of shape (len(d0_grid), len(v0_grid)) with
+        ``[i, j]`` the start (d0_grid[i], v0_grid[j]); n_star is 0 and cost ∞
+        where no approach is feasible.
+
+    Raises:
+        ValueError: On an empty grid or an invalid entry.
+    """
+    d0s = np.asarray(d0_grid, dtype=float).ravel()
+    v0s = np.asarray(v0_grid, dtype=float).ravel()
+    if d0s.size == 0 or v0s.size == 0:
+        raise ValueError(f"d0_grid and v0_grid must be non-empty, got {d0s.size} and {v0s.size}")
+    for name, values in (("d0_grid", d0s), ("v0_grid", v0s)):
+        for k, value in enumerate(values):
+            check_range(f"{name}[{k}]", value, 0.0, math.inf, low_open=True)
+    n_star = np.zeros((d0s.size, v0s.size), dtype=int)
+    cost = np.full((d0s.size, v0s.size), math.inf)
+    for a, d in enumerate(d0s):
+        for b, v in enumerate(v0s):
+            plan = plan_approach(d, v, params, search)
+            if plan.feasible:
+                n_star[a, b] = plan.n_steps
+                cost[a, b] = plan.cost
+    return n_star, cost
