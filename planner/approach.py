@@ -59,9 +59,12 @@ import piqp
 from planner.params import ApproachParams, check_finite, check_range
 
 SEARCHES = ("estimate", "window", "exhaustive")
-# PIQP tolerances: tighter than its defaults so plans meet the goal box to ~1e-9.
+# PIQP tolerances, tighter than its defaults: residuals so plans meet the goal
+# box to ~1e-9, and the duality gap because the input weights (1/N) r_i are
+# small, so a gap of 1e-8 (the default) still leaves Δv off by ~1e-4.
 PIQP_EPS_ABS = 1e-9
 PIQP_EPS_REL = 1e-10
+PIQP_EPS_GAP = 1e-12
 # A "solved" answer that violates a constraint by more than this is rejected.
 FEASIBILITY_TOL = 1e-7
 _CACHE_LIMIT = 256  # workspaces kept (one per parameter set and horizon)
@@ -335,6 +338,8 @@ class HorizonWorkspace:
         s = self._solver.settings
         s.eps_abs = PIQP_EPS_ABS
         s.eps_rel = PIQP_EPS_REL
+        s.eps_duality_gap_abs = PIQP_EPS_GAP
+        s.eps_duality_gap_rel = PIQP_EPS_GAP
         s.preconditioner_reuse_on_update = True  # P and G never change
         self._is_setup = False
         self._lock = threading.Lock()  # a PIQP workspace is not re-entrant
