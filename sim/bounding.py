@@ -33,7 +33,7 @@ an optional :class:`StrideOverride` for the next stride (jump or landing).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import mujoco
@@ -94,7 +94,7 @@ class BoundingParams:
     swing_kd_nspm: tuple[float, float] = (60.0, 60.0)  # estimate, tuned in MuJoCo
     pitch_kp_per_s2: float = 100.0  # estimate, tuned in MuJoCo
     pitch_kd_per_s: float = 10.0  # estimate, tuned in MuJoCo
-    speed_gain: float = 0.6  # estimate, tuned in MuJoCo
+    speed_gain: float = 1.0  # tuned in MuJoCo (speed steps 2.4→1.8→3.0)
     vertical_gain: float = 0.5  # estimate, tuned in MuJoCo
     friction_coefficient: float = 0.8  # below the MJCF's 1.0 for margin
     min_swing_fraction: float = 0.5  # estimate
@@ -103,9 +103,9 @@ class BoundingParams:
     speed_grid_mps: float = 0.1  # estimate: orbits change smoothly with speed
     impact_compensation: float = 0.8  # measured: a touchdown takes ~0.8 m_pair·v_foot
     weight_vertical: float = 0.3  # (m/s)⁻²: lift-off ż error in the stance plan, tuned
-    weight_pitch_rate: float = 0.2  # (rad/s)⁻²: lift-off θ̇ error in the stance plan, tuned
-    weight_speed: float = 2.0  # (m/s)⁻²: lift-off ẋ error in the stance plan, tuned
-    speed_integral_gain: float = 0.5  # per stride, tuned
+    weight_pitch_rate: float = 0.1  # (rad/s)⁻²: lift-off θ̇ error in the stance plan, tuned
+    weight_speed: float = 10.0  # (m/s)⁻²: lift-off ẋ error in the stance plan, tuned
+    speed_integral_gain: float = 0.15  # per stride, tuned
     speed_bias_limit_mps: float = 1.0  # anti-windup
 
     def __post_init__(self) -> None:
@@ -286,8 +286,29 @@ class NominalStride:
     pitch_rate_ref: np.ndarray
 
 
+def gait_for_speed(gait: GaitParams, speed_mps: float) -> GaitParams:
+    """The gait with its swing curves' touchdown x moved to the neutral point v·T_stance/2.
+
+    ``GaitParams.foot_touchdown_offset_m`` (0.12 m) is the neutral point at
+    2.4 m/s, where this returns the curves unchanged (the planner model's
+    placement rule holds exactly). At other speeds a fixed placement would
+    need large opposing horizontal forces (the periodic orbit at 1.8 m/s has
+    α_x = ±566 N and a ±0.3 rad pitch swing), so the last control point moves
+    by (v − 2.4)·T_stance/2, as in Raibert-style bounding.
+    """
+    shift = speed_mps * gait.stance_duration_s / 2.0 - gait.foot_touchdown_offset_m
+    if abs(shift) < 1e-12:
+        return gait
+
+    def moved(curve: SwingCurve) -> SwingCurve:
+        return SwingCurve(x_m=(*curve.x_m[:-1], curve.x_m[-1] + shift), z_m=curve.z_m)
+
+    return replace(gait, swing_front=moved(gait.swing_front), swing_hind=moved(gait.swing_hind))
+
+
 @lru_cache(maxsize=128)
 def _nominal_on_grid(speed_mps: float, robot: RobotParams, gait: GaitParams) -> NominalStride:
+    gait = gait_for_speed(gait, speed_mps)
     pb = periodic_bound(speed_mps, robot, gait)
     traj = build_stride(pb.state, pb.scalings, pb.flight_time_s, robot, gait)
     t = np.arange(0.0, float(traj.duration_s) + 1e-9, 1e-3)
@@ -636,12 +657,13 @@ class BoundingController:
         leg.lift_dx, leg.lift_dz = foot[0] - xs, foot[1] - self.foot_r - zs
         ts, ta, t2 = self.gait.stance_duration_s, self.gait.aerial_duration_s, self._flight_time()
         ov = self.override
+        gait = gait_for_speed(self.gait, self.speed_command)
         if leg.name == FRONT:
             leg.expected_flight_s = ta + ts + t2
-            curve = ov.swing_front if ov is not None and ov.swing_front else self.gait.swing_front
+            curve = ov.swing_front if ov is not None and ov.swing_front else gait.swing_front
         else:
             leg.expected_flight_s = t2 + ts + ta
-            curve = ov.swing_hind if ov is not None and ov.swing_hind else self.gait.swing_hind
+            curve = ov.swing_hind if ov is not None and ov.swing_hind else gait.swing_hind
         leg.curve_x, leg.curve_z = curve.x_m, curve.z_m
         if self.current is not None:
             if leg.name == FRONT:

@@ -34,6 +34,7 @@ from sim.bounding import (
     BoundingParams,
     StrideOverride,
     StrideRecord,
+    gait_for_speed,
     robot_state,
 )
 from sim.lidar import Lidar, LidarParams, LidarScan
@@ -143,12 +144,15 @@ class Simulator:
         d.qpos[0] = x_m
         self.controller.reset(speed_mps if not standing else 0.0)
         if not standing:
-            s = nominal_touchdown_state(max(speed_mps, 0.1), self.robot, self.gait)
+            s = nominal_touchdown_state(
+                max(speed_mps, 0.1), self.robot, gait_for_speed(self.gait, speed_mps)
+            )
             d.qpos[0:3] = (x_m, s.z_m + 0.001, s.pitch_rad)
             d.qvel[0:3] = (speed_mps, s.vz_mps, s.pitch_rate_radps)
             # Feet where the model has them at front touchdown (hind pair still in flight).
-            traj = build_stride(s, periodic_bound(max(speed_mps, 0.1), self.robot, self.gait)
-                                .scalings, self.gait.aerial_duration_s, self.robot, self.gait)
+            gait = gait_for_speed(self.gait, speed_mps)
+            pb = periodic_bound(max(speed_mps, 0.1), self.robot, gait)
+            traj = build_stride(pb.state, pb.scalings, gait.aerial_duration_s, self.robot, gait)
             feet = traj.feet(0.0)[0]
             c, sn = math.cos(s.pitch_rad), math.sin(s.pitch_rad)
             for leg, (fx, fz) in ((C.FRONT, feet[0:2]), (C.HIND, feet[2:4])):
