@@ -715,6 +715,7 @@ class BoundingController:
 
         # ---- forces and torques
         tau = [0.0, 0.0, 0.0, 0.0]
+        bias = data.qfrc_bias  # gravity + Coriolis (from the last physics step)
         nom = self.nominal
         for i, leg in enumerate((front, hind)):
             mujoco.mj_jacSite(m, data, self._jac, None, leg.site_id)
@@ -740,6 +741,10 @@ class BoundingController:
                 th_k = -(jx_k * fx + jz_k * fz)
                 th_h -= p.stance_damping_nms * qd[leg.hip_dof]
                 th_k -= p.stance_damping_nms * qd[leg.knee_dof]
+                # Cancel the legs' own gravity and velocity terms: the ground then sees
+                # the commanded force, as if the legs were massless (the model's assumption).
+                th_h += bias[leg.hip_dof]
+                th_k += bias[leg.knee_dof]
                 if self.current is not None:
                     dt = p.control_period_s
                     if leg.name == FRONT:
@@ -773,9 +778,8 @@ class BoundingController:
                 leg.foot_vx = float(jv[0])
                 fx = p.swing_kp_npm[0] * (px_d - fx_pos) + p.swing_kd_nspm[0] * (vx_d - jv[0])
                 fz = p.swing_kp_npm[1] * (pz_d - fz_pos) + p.swing_kd_nspm[1] * (vz_d - jv[2])
-                fz += 2.0 * self.robot.leg_mass_kg * self.g  # carry the pair's own weight
-                th_h = jx_h * fx + jz_h * fz
-                th_k = jx_k * fx + jz_k * fz
+                th_h = jx_h * fx + jz_h * fz + bias[leg.hip_dof]
+                th_k = jx_k * fx + jz_k * fz + bias[leg.knee_dof]
             tau[2 * i], tau[2 * i + 1] = th_h, th_k
 
         sat = False
