@@ -87,6 +87,8 @@ class BoundingParams:
         speed_integral_gain: Share of each stride's mean-speed error added to the speed bias
             (integral action against unmodelled losses: leg swing, impacts).
         speed_bias_limit_mps: Bound of that bias.
+        override_leg_compensation: In an overridden stride, still return the touchdown
+            impact momentum of the legs (the planner's model has massless legs).
     """
 
     control_period_s: float = 0.001  # 1 kHz (issue: ≥ 1 kHz)
@@ -107,6 +109,7 @@ class BoundingParams:
     weight_speed: float = 10.0  # (m/s)⁻²: lift-off ẋ error in the stance plan, tuned
     speed_integral_gain: float = 0.15  # per stride, tuned
     speed_bias_limit_mps: float = 1.0  # anti-windup
+    override_leg_compensation: bool = True  # emulate massless legs in overridden strides
 
     def __post_init__(self) -> None:
         check_range("control_period_s", self.control_period_s, 1e-4, 1e-3)
@@ -405,6 +408,7 @@ class _Leg:
     pitch_ref: np.ndarray = field(default_factory=lambda: np.zeros(1))
     pitch_rate_ref: np.ndarray = field(default_factory=lambda: np.zeros(1))
     phase_start_s: float = 0.0
+    force_start_s: float = 0.0  # start of the force profile (≥ the stance start)
     # Stance.
     foot_x_m: float = 0.0
     alpha_x: float = 0.0
@@ -631,6 +635,16 @@ class BoundingController:
             leg_fb = True
         else:
             ax, az, leg_fb = ax_given, az_given, ov.feedback
+            if self.params.override_leg_compensation:
+                # The model's legs are massless: return the touchdown impact momentum.
+                mean_x = _shape_mean(shp_x)
+                ax += (
+                    self.params.impact_compensation
+                    * 2.0
+                    * self.robot.leg_mass_kg
+                    * leg.foot_vx
+                    / (mean_x * self.gait.stance_duration_s)
+                )
         # Reference for the in-stance pitch PD: the model's own prediction of this stance.
         pieces, _ = self._stance_pieces(state, ax, az, foot_x, shp_x, shp_z)
         n_half = max(int(round(0.5 * self.gait.stance_duration_s / self.params.control_period_s)), 1)
@@ -640,6 +654,10 @@ class BoundingController:
             [bezier.evaluate(pc[5], s) for pc in pieces] + [[pieces[1][5][-1]]]
         )
         leg.phase, leg.phase_start_s = STANCE, t
+        leg.force_start_s = t
+        if ov is not None and not front and self.hind_scheduled_s is not None:
+            # Time-switched like the model: an early hind foot waits, limp, for t2.
+            leg.force_start_s = max(t, self.hind_scheduled_s)
         leg.foot_x_m = foot_x
         leg.alpha_x, leg.alpha_z = ax, az
         leg.shapes = (tuple(shp_x[0]), tuple(shp_x[1])), (tuple(shp_z[0]), tuple(shp_z[1]))
@@ -647,12 +665,11 @@ class BoundingController:
         if self.current is not None:
             self.current.scalings[f"alpha_x_{leg.name}"] = ax
             self.current.scalings[f"alpha_z_{leg.name}"] = az
-            if not front:
+            if not front and self.current.hind_touchdown_s is None:
                 self.current.hind_touchdown_s = t
 
-    def _begin_swing(self, leg: _Leg, t: float, state, foot) -> None:
-        x, z, th, vx, vz, w = state
-        xs, zs, _, _ = self._shoulder(leg, *state)
+    def _begin_swing(self, leg: _Leg, t: float, state, torso, foot) -> None:
+        xs, zs, _, _ = self._shoulder(leg, *torso)
         leg.phase, leg.phase_start_s = SWING, t
         leg.lift_dx, leg.lift_dz = foot[0] - xs, foot[1] - self.foot_r - zs
         ts, ta, t2 = self.gait.stance_duration_s, self.gait.aerial_duration_s, self._flight_time()
@@ -665,12 +682,13 @@ class BoundingController:
             leg.expected_flight_s = t2 + ts + ta
             curve = ov.swing_hind if ov is not None and ov.swing_hind else gait.swing_hind
         leg.curve_x, leg.curve_z = curve.x_m, curve.z_m
-        if self.current is not None:
-            if leg.name == FRONT:
-                self.current.front_liftoff_s = t
-            else:
-                self.current.hind_liftoff_s = t
-                self.current.hind_liftoff_state = BodyState(*state)
+        rec = self.current
+        if rec is not None:
+            if leg.name == FRONT and rec.front_liftoff_s is None:
+                rec.front_liftoff_s = t
+            elif leg.name == HIND and rec.hind_touchdown_s is not None and rec.hind_liftoff_s is None:
+                rec.hind_liftoff_s = t
+                rec.hind_liftoff_state = BodyState(*state)
 
     # ------------------------------------------------------------------ control law
     def compute(self, data: mujoco.MjData) -> None:
@@ -699,9 +717,9 @@ class BoundingController:
         for leg in (front, hind):
             in_contact = data.sensordata[leg.touch_adr] > 1.0
             if leg.phase == STANCE:
-                if t - leg.phase_start_s >= ts - 1e-9:
+                if t - leg.force_start_s >= ts - 1e-9:
                     com_state = com_state or robot_state(m, data)
-                    self._begin_swing(leg, t, com_state, feet[leg.name])
+                    self._begin_swing(leg, t, com_state, state, feet[leg.name])
                 continue
             flown = t - leg.phase_start_s
             if not in_contact or flown < p.min_swing_fraction * leg.expected_flight_s:
@@ -722,10 +740,11 @@ class BoundingController:
             jx_h, jx_k = self._jac[0, leg.hip_dof], self._jac[0, leg.knee_dof]
             jz_h, jz_k = self._jac[2, leg.hip_dof], self._jac[2, leg.knee_dof]
             if leg.phase == STANCE:
-                s = (t - leg.phase_start_s) / ts
+                s = max((t - leg.force_start_s) / ts, 0.0)
                 (shx, shz) = leg.shapes
-                fz = leg.alpha_z * _shape_value(shz, s)
-                fx = leg.alpha_x * _shape_value(shx, s)
+                waiting = t < leg.force_start_s
+                fz = 0.0 if waiting else leg.alpha_z * _shape_value(shz, s)
+                fx = 0.0 if waiting else leg.alpha_x * _shape_value(shx, s)
                 if leg.feedback:
                     k = min(int(round(s * (leg.pitch_ref.size - 1))), leg.pitch_ref.size - 1)
                     th_ref, w_ref = leg.pitch_ref[k], leg.pitch_rate_ref[k]
@@ -792,11 +811,7 @@ class BoundingController:
             data.ctrl[leg.knee_act] = min(max(k, -lk), lk)
         if sat and self.current is not None:
             self.current.torque_saturated = True
-        if self.current is not None:
-            if (
-                self.current.hind_liftoff_s is not None
-                and hind.phase == SWING
-                and front.phase == SWING
-            ):
-                a = self.current.apex_height_m
-                self.current.apex_height_m = z if a is None else max(a, z)
+        rec = self.current
+        if rec is not None and rec.hind_liftoff_s is not None and front.phase == SWING:
+            zc = float(data.subtree_com[1, 2])  # whole-robot CoM height, aerial II
+            rec.apex_height_m = zc if rec.apex_height_m is None else max(rec.apex_height_m, zc)
