@@ -87,8 +87,9 @@ class BoundingParams:
         speed_integral_gain: Share of each stride's mean-speed error added to the speed bias
             (integral action against unmodelled losses: leg swing, impacts).
         speed_bias_limit_mps: Bound of that bias.
-        override_leg_compensation: In an overridden stride, still return the touchdown
-            impact momentum of the legs (the planner's model has massless legs).
+        impulse_servo_time_s: Time constant of the impulse servo of open-loop (overridden)
+            stances, which makes the ground impulse equal the profile's despite the legs'
+            mass and the touchdown impact (0 turns it off).
     """
 
     control_period_s: float = 0.001  # 1 kHz (issue: ≥ 1 kHz)
@@ -109,7 +110,7 @@ class BoundingParams:
     weight_speed: float = 10.0  # (m/s)⁻²: lift-off ẋ error in the stance plan, tuned
     speed_integral_gain: float = 0.15  # per stride, tuned
     speed_bias_limit_mps: float = 1.0  # anti-windup
-    override_leg_compensation: bool = True  # emulate massless legs in overridden strides
+    impulse_servo_time_s: float = 0.01  # estimate: fast against a 0.1 s stance
 
     def __post_init__(self) -> None:
         check_range("control_period_s", self.control_period_s, 1e-4, 1e-3)
@@ -131,6 +132,7 @@ class BoundingParams:
         check_range("speed_grid_mps", self.speed_grid_mps, 0.01, 1.0)
         check_range("impact_compensation", self.impact_compensation, 0.0, 2.0)
         check_range("speed_integral_gain", self.speed_integral_gain, 0.0, 1.0)
+        check_range("impulse_servo_time_s", self.impulse_servo_time_s, 0.0, 1.0)
         check_range("speed_bias_limit_mps", self.speed_bias_limit_mps, 0.0, 3.0)
         for name in ("weight_vertical", "weight_pitch_rate", "weight_speed"):
             check_range(name, getattr(self, name), 0.0, 1e3, low_open=True)
@@ -409,6 +411,15 @@ class _Leg:
     pitch_rate_ref: np.ndarray = field(default_factory=lambda: np.zeros(1))
     phase_start_s: float = 0.0
     force_start_s: float = 0.0  # start of the force profile (≥ the stance start)
+    grf_x: float = 0.0  # measured ground force this tick
+    grf_z: float = 0.0
+    des_x: float = 0.0  # profile force of the last tick
+    des_z: float = 0.0
+    imp_err_x: float = 0.0  # ∫(profile − measured) over the stance so far
+    imp_err_z: float = 0.0
+    imp_x: float = 0.0  # measured ground impulse of the last tick
+    imp_z: float = 0.0
+    servo_active: bool = False
     # Stance.
     foot_x_m: float = 0.0
     alpha_x: float = 0.0
@@ -455,6 +466,9 @@ class BoundingController:
             "knee": model_params.knee_torque_limit_nm,
         }
         self._jac = np.zeros((3, model.nv))
+        self._f6 = np.zeros(6)
+        self._last_com_v: tuple[float, float] | None = None
+        self._foot_geom_leg: dict[int, _Leg] = {}
         self.legs: dict[str, _Leg] = {}
         for leg in C.LEGS:
             sensor = model.sensor(C.foot_touch_sensor(leg))
@@ -468,6 +482,8 @@ class BoundingController:
                 model.actuator(C.knee_motor(leg)).id,
                 robot.front_shoulder_in_body_m if leg == FRONT else robot.hind_shoulder_in_body_m,
             )
+        for leg in C.LEGS:
+            self._foot_geom_leg[model.geom(C.foot_geom(leg)).id] = self.legs[leg]
         self._default_shapes = ForceShapes.from_gait(gait)
         self.reset(2.4)
 
@@ -488,6 +504,7 @@ class BoundingController:
         self.records: list[StrideRecord] = []
         self.saturated = False
         self.speed_bias = 0.0  # integral of the stride speed error (m/s)
+        self._last_com_v: tuple[float, float] | None = None
         for leg in self.legs.values():
             leg.phase = SWING
             leg.expected_flight_s = self.gait.aerial_duration_s * 2 + self.gait.stance_duration_s
@@ -635,16 +652,7 @@ class BoundingController:
             leg_fb = True
         else:
             ax, az, leg_fb = ax_given, az_given, ov.feedback
-            if self.params.override_leg_compensation:
-                # The model's legs are massless: return the touchdown impact momentum.
-                mean_x = _shape_mean(shp_x)
-                ax += (
-                    self.params.impact_compensation
-                    * 2.0
-                    * self.robot.leg_mass_kg
-                    * leg.foot_vx
-                    / (mean_x * self.gait.stance_duration_s)
-                )
+
         # Reference for the in-stance pitch PD: the model's own prediction of this stance.
         pieces, _ = self._stance_pieces(state, ax, az, foot_x, shp_x, shp_z)
         n_half = max(int(round(0.5 * self.gait.stance_duration_s / self.params.control_period_s)), 1)
@@ -655,6 +663,9 @@ class BoundingController:
         )
         leg.phase, leg.phase_start_s = STANCE, t
         leg.force_start_s = t
+        leg.imp_err_x = leg.imp_err_z = 0.0
+        leg.servo_active = True  # the impact of this very tick counts
+        leg.des_x = leg.des_z = 0.0
         if ov is not None and not front and self.hind_scheduled_s is not None:
             # Time-switched like the model: an early hind foot waits, limp, for t2.
             leg.force_start_s = max(t, self.hind_scheduled_s)
@@ -712,6 +723,37 @@ class BoundingController:
         for leg in (front, hind):
             fp = data.site_xpos[leg.site_id]
             feet[leg.name] = (float(fp[0]), float(fp[2]))
+            leg.grf_x = leg.grf_z = 0.0
+        # Measured ground reaction on each foot (world frame), for the impulse servo.
+        ncon = data.ncon
+        if ncon:
+            geoms = data.contact.geom
+            for k in range(ncon):
+                g1, g2 = int(geoms[k, 0]), int(geoms[k, 1])
+                leg = self._foot_geom_leg.get(g2) or self._foot_geom_leg.get(g1)
+                if leg is None:
+                    continue
+                mujoco.mj_contactForce(m, data, k, self._f6)
+                frame = data.contact.frame[k].reshape(3, 3)
+                sign = 1.0 if g2 in self._foot_geom_leg else -1.0  # force on geom2
+                f = frame.T @ self._f6[:3]
+                leg.grf_x += sign * float(f[0])
+                leg.grf_z += sign * float(f[2])
+        # Exact ground impulse of the last tick from the robot's momentum change
+        # (catches the touchdown impact between control ticks), split between the
+        # feet on the ground by their sampled forces.
+        mujoco.mj_subtreeVel(m, data)
+        cv = data.subtree_linvel[1]
+        cvx, cvz = float(cv[0]), float(cv[2])
+        last = self._last_com_v or (cvx, cvz - self.g * p.control_period_s)
+        jx = self.mass * (cvx - last[0])
+        jz = self.mass * (cvz - last[1] + self.g * p.control_period_s)
+        self._last_com_v = (cvx, cvz)
+        loaded = [leg for leg in (front, hind) if leg.grf_z > 0.0]
+        total = sum(leg.grf_z for leg in loaded)
+        for leg in (front, hind):
+            share = leg.grf_z / total if loaded and total > 0.0 else 0.0
+            leg.imp_x, leg.imp_z = share * jx, share * jz
 
         # ---- gait events
         for leg in (front, hind):
@@ -755,6 +797,21 @@ class BoundingController:
                 fz = min(max(fz, 0.0), self.robot.max_leg_force_n)
                 lim = p.friction_coefficient * fz
                 fx = min(max(fx, -lim), lim)
+                # Impulse servo: the legs' inertia and the impact make the ground force
+                # differ from the command; feed back the impulse error so that each
+                # stance delivers the impulse of its Bézier profile (what the model uses).
+                dt = p.control_period_s
+                if leg.servo_active:
+                    leg.imp_err_x += leg.des_x * dt - leg.imp_x
+                    leg.imp_err_z += leg.des_z * dt - leg.imp_z
+                leg.servo_active = True
+                leg.des_x, leg.des_z = fx, fz
+                if p.impulse_servo_time_s > 0.0 and not waiting and not leg.feedback:
+                    fz = fz + leg.imp_err_z / p.impulse_servo_time_s
+                    fx = fx + leg.imp_err_x / p.impulse_servo_time_s
+                    fz = min(max(fz, 0.0), 1.2 * self.robot.max_leg_force_n)
+                    lim = p.friction_coefficient * fz
+                    fx = min(max(fx, -lim), lim)
                 # The leg pushes the ground with −F: τ = −Jᵀ F.
                 th_h = -(jx_h * fx + jz_h * fz)
                 th_k = -(jx_k * fx + jz_k * fz)
