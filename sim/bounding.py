@@ -301,7 +301,7 @@ def gait_for_speed(gait: GaitParams, speed_mps: float) -> GaitParams:
     α_x = ±566 N and a ±0.3 rad pitch swing), so the last control point moves
     by (v − 2.4)·T_stance/2, as in Raibert-style bounding.
     """
-    shift = speed_mps * gait.stance_duration_s / 2.0 - gait.foot_touchdown_offset_m
+    shift = speed_mps * gait.stance_duration_s / 2.0  # TEMP(auto): model adds the neutral point
     if abs(shift) < 1e-12:
         return gait
 
@@ -313,7 +313,6 @@ def gait_for_speed(gait: GaitParams, speed_mps: float) -> GaitParams:
 
 @lru_cache(maxsize=128)
 def _nominal_on_grid(speed_mps: float, robot: RobotParams, gait: GaitParams) -> NominalStride:
-    gait = gait_for_speed(gait, speed_mps)
     pb = periodic_bound(speed_mps, robot, gait)
     traj = build_stride(pb.state, pb.scalings, pb.flight_time_s, robot, gait)
     t = np.arange(0.0, float(traj.duration_s) + 1e-9, 1e-3)

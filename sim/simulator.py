@@ -145,12 +145,12 @@ class Simulator:
         self.controller.reset(speed_mps if not standing else 0.0)
         if not standing:
             s = nominal_touchdown_state(
-                max(speed_mps, 0.1), self.robot, gait_for_speed(self.gait, speed_mps)
+                max(speed_mps, 0.1), self.robot, self.gait
             )
             d.qpos[0:3] = (x_m, s.z_m + 0.001, s.pitch_rad)
             d.qvel[0:3] = (speed_mps, s.vz_mps, s.pitch_rate_radps)
             # Feet where the model has them at front touchdown (hind pair still in flight).
-            gait = gait_for_speed(self.gait, speed_mps)
+            gait = self.gait
             pb = periodic_bound(max(speed_mps, 0.1), self.robot, gait)
             traj = build_stride(pb.state, pb.scalings, gait.aerial_duration_s, self.robot, gait)
             feet = traj.feet(0.0)[0]

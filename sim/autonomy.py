@@ -1,0 +1,393 @@
+"""The autonomy loop: detect → approach → jump → land → run (paper Fig. 2, Sec. VI-B).
+
+:class:`Autonomy` drives a :class:`~sim.simulator.Simulator` one control
+period at a time. Lidar scans arrive at the sensor rate and go through
+:func:`planner.perception.detect_obstacle` into an
+:class:`~planner.perception.ObstacleEstimator`. One decision is made per
+stride, at the front touchdown that starts it:
+
+- the approach MPC (:func:`planner.approach.plan_approach`) runs on the
+  *predicted* state at the start of the next stride, and its first speed
+  change is commanded for that stride;
+- when the jump is due at the next stride (the predicted distance is in the
+  goal box, or the MPC says one stride remains and the next is the jump), the
+  jump NLP is solved from the predicted touchdown state of the jump stride
+  and its force profiles are handed to the controller as an override of
+  that stride; a precautionary plan is made one stride earlier (the paper's
+  N* = 2) and used if the final one fails;
+- after the jump stride, the landing stride's front-stance profiles come
+  from :func:`planner.landing.landing_profiles`; then the robot recovers at
+  the nominal speed and forgets the obstacle, ready for the next.
+
+Timing is honest: every plan is applied at the stride *after* the one in
+which it was computed (as on the hardware, where the jump plan computed at
+(f) is applied 100 ms later), and a plan whose measured wall time exceeds
+the time left before that stride starts is discarded as late.
+
+Step counts below use the paper's convention: N* is the number of strides
+from the current touchdown to the jump stride (the MPC runs one stride
+ahead, so the paper's N* is the MPC's horizon plus one).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from enum import StrEnum
+from typing import Any
+
+import numpy as np
+
+from planner.approach import plan_approach
+from planner.jump import JumpPlanner, JumpSolution
+from planner.model import BodyState, Obstacle, nominal_touchdown_state
+from planner.params import (
+    ApproachParams,
+    GaitParams,
+    JumpParams,
+    PerceptionParams,
+    RobotParams,
+    check_range,
+)
+from planner.perception import ObstacleEstimate, ObstacleEstimator, detect_obstacle
+from sim.bounding import StrideOverride
+from sim.simulator import Simulator
+
+
+class Mode(StrEnum):
+    """States of the autonomy state machine."""
+
+    RUNNING = "running"  # nominal bound, no obstacle in view
+    APPROACHING = "approaching"  # obstacle tracked, approach MPC adjusting the speed
+    JUMPING = "jumping"  # the jump stride is armed or executing
+    LANDING = "landing"  # the landing stride is armed or executing
+    RECOVERING = "recovering"  # back to nominal speed after the landing
+    STOPPED = "stopped"  # no feasible jump: the episode is stopped before impact
+
+
+@dataclass(frozen=True)
+class AutonomyParams:
+    """Parameters of the high-level loop.
+
+    Attributes:
+        nominal_speed_mps: Running speed away from obstacles (Sec. VI: 2.4 m/s).
+        scan_period_s: Lidar period (Hokuyo UTM-30LX: 25 ms per scan).
+        recover_strides: Strides at nominal speed after landing before the
+            loop accepts a new obstacle.
+        min_detections: Consistent detections needed before the estimate is used.
+        plan_budget_fraction: Share of the stride period a plan may take and
+            still be applied at the next stride.
+        jump_distance_bounds_m: Jump-stride distances (CoM to the near face)
+            at which an emergency jump is attempted when the MPC finds no
+            approach (outside the goal box).
+    """
+
+    nominal_speed_mps: float = 2.4  # Sec. VI
+    scan_period_s: float = 0.025  # Hokuyo UTM-30LX-EW: 40 Hz
+    recover_strides: int = 2  # estimate
+    min_detections: int = 3  # estimate: ~75 ms of scans
+    plan_budget_fraction: float = 0.9  # estimate: finish before the next touchdown
+    jump_distance_bounds_m: tuple[float, float] = (0.35, 1.3)  # estimate, NLP's reach
+
+    def __post_init__(self) -> None:
+        check_range("nominal_speed_mps", self.nominal_speed_mps, 0.5, 4.0)
+        check_range("scan_period_s", self.scan_period_s, 1e-3, 1.0)
+        check_range("recover_strides", self.recover_strides, 0, 20)
+        check_range("min_detections", self.min_detections, 1, 100)
+        check_range("plan_budget_fraction", self.plan_budget_fraction, 0.0, 1.0, low_open=True)
+        lo, hi = self.jump_distance_bounds_m
+        check_range("jump_distance_bounds_m[0]", lo, 0.0, 5.0)
+        check_range("jump_distance_bounds_m[1]", hi, lo, 5.0)
+
+
+@dataclass
+class StrideLog:
+    """One stride's decisions (a row of the paper's Fig. 9).
+
+    Attributes:
+        index: Stride number.
+        time_s: Front touchdown time.
+        mode: State machine mode during the decision.
+        speed_mps: Measured forward speed at the touchdown.
+        x_m: CoM x at the touchdown.
+        detected_distance_m: Estimated CoM-to-face distance at the touchdown (None: no track).
+        detected_height_m: Estimated obstacle height.
+        height_spread_m: Spread of the height over the averaged scans.
+        detections: Number of detections in the estimate.
+        n_star: Strides to the jump (paper's convention), None without a plan.
+        speed_change_mps: First speed change Δv* of the approach plan.
+        speed_command_mps: Speed commanded for the next stride.
+        approach_solve_s: Wall time of the approach MPC.
+        approach_reason: Why the approach was infeasible, if it was.
+        jump_kind: "final", "precautionary" or "emergency" when a jump was planned.
+        jump_success: Whether the jump NLP succeeded.
+        jump_status: Solver status.
+        jump_reason: Why the jump failed, if it did.
+        jump_solve_s: Wall time of the jump NLP.
+        jump_distance_m: Obstacle distance the jump was planned for (from the jump stride's CoM).
+        note: Free-text event (e.g. "landing profiles armed", "plan late").
+    """
+
+    index: int
+    time_s: float
+    mode: str
+    speed_mps: float
+    x_m: float
+    detected_distance_m: float | None = None
+    detected_height_m: float | None = None
+    height_spread_m: float | None = None
+    detections: int = 0
+    n_star: int | None = None
+    speed_change_mps: float | None = None
+    speed_command_mps: float | None = None
+    approach_solve_s: float | None = None
+    approach_reason: str = ""
+    jump_kind: str = ""
+    jump_success: bool | None = None
+    jump_status: str = ""
+    jump_reason: str = ""
+    jump_solve_s: float | None = None
+    jump_distance_m: float | None = None
+    note: str = ""
+
+
+@dataclass
+class JumpRecord:
+    """A jump that was executed.
+
+    Attributes:
+        stride_index: Index of the jump stride.
+        solution: The NLP solution that drove it.
+        obstacle_index: Which obstacle of the course it was for (by face position).
+        face_x_m: World x of the near face as estimated when planned.
+        predicted_apex_m: Highest CoM height of the planned trajectory.
+    """
+
+    stride_index: int
+    solution: JumpSolution
+    face_x_m: float
+    predicted_apex_m: float
+    obstacle_index: int | None = None
+
+
+class Autonomy:
+    """The high-level loop on one simulator.
+
+    Args:
+        sim: The simulator to drive (reset by the caller).
+        robot: Robot parameters (must be the simulator's).
+        gait: Gait parameters (the simulator's).
+        approach: Approach MPC parameters.
+        jump: Jump NLP parameters.
+        perception: Lidar detection parameters.
+        params: Loop parameters.
+        jump_planner: A planner to reuse (built once; building takes ~1 s).
+    """
+
+    def __init__(
+        self,
+        sim: Simulator,
+        robot: RobotParams = RobotParams(),
+        gait: GaitParams = GaitParams(),
+        approach: ApproachParams = ApproachParams(),
+        jump: JumpParams = JumpParams(),
+        perception: PerceptionParams = PerceptionParams(),
+        params: AutonomyParams = AutonomyParams(),
+        jump_planner: JumpPlanner | None = None,
+    ):
+        self.sim = sim
+        self.robot, self.gait = robot, gait
+        self.approach_params = approach
+        self.jump_params = jump
+        self.perception = perception
+        self.params = params
+        self.planner = jump_planner or JumpPlanner(robot, gait, jump)
+        self.estimator = ObstacleEstimator(perception)
+        self.mode = Mode.RUNNING
+        self.log: list[StrideLog] = []
+        self.events: list[tuple[float, str]] = []
+        self.jumps: list[JumpRecord] = []
+        self.last_detection: Any = None
+        self.last_scan: Any = None
+        self._next_scan_s = 0.0
+        self._strides_seen = len(sim.strides)
+        self._precaution: tuple[JumpSolution, float] | None = None  # (plan, face x)
+        self._armed_jump: JumpRecord | None = None
+        self._recover_left = 0
+        self.stop_reason = ""
+        sim.set_speed(params.nominal_speed_mps)
+
+    # ------------------------------------------------------------------ loop
+    def step(self) -> None:
+        """One control period: scan when due, decide at a new stride, step the simulator."""
+        sim = self.sim
+        if sim.time_s + 1e-12 >= self._next_scan_s:
+            self._scan()
+            self._next_scan_s += self.params.scan_period_s
+        sim.step()
+        if len(sim.strides) != self._strides_seen:
+            self._strides_seen = len(sim.strides)
+            self._on_touchdown()
+
+    def _event(self, text: str) -> None:
+        self.events.append((self.sim.time_s, text))
+
+    def _scan(self) -> None:
+        scan = self.sim.scan()
+        self.last_scan = scan
+        if self.mode in (Mode.JUMPING, Mode.LANDING, Mode.STOPPED):
+            return  # pitching hard over the obstacle: the scans are not used
+        detection = detect_obstacle(scan.ranges_m, scan.angles_rad, scan.pitch_rad, self.perception)
+        self.last_detection = detection
+        self.estimator.update(detection, self.sim.state().x_m)
+
+    # ------------------------------------------------------------------ decisions
+    def _estimate(self) -> ObstacleEstimate | None:
+        est = self.estimator.estimate
+        if est is None or est.count < self.params.min_detections:
+            return None
+        return est
+
+    def _on_touchdown(self) -> None:
+        """Decide at the front touchdown that starts a stride."""
+        sim = self.sim
+        record = sim.controller.current
+        state = sim.state()
+        entry = StrideLog(
+            index=len(self.log),
+            time_s=sim.time_s,
+            mode=str(self.mode),
+            speed_mps=state.vx_mps,
+            x_m=state.x_m,
+        )
+        self.log.append(entry)
+        command = sim.controller.speed_command if record is None else record.speed_command_mps
+
+        if self.mode == Mode.JUMPING:
+            self._arm_landing(entry)
+            return
+        if self.mode == Mode.LANDING:
+            self.mode = Mode.RECOVERING
+            self._recover_left = self.params.recover_strides
+            sim.set_speed(self.params.nominal_speed_mps)
+            entry.speed_command_mps = self.params.nominal_speed_mps
+            entry.note = "landed; recovering at nominal speed"
+            return
+        if self.mode == Mode.RECOVERING:
+            self._recover_left -= 1
+            if self._recover_left <= 0:
+                self.mode = Mode.RUNNING
+                self.estimator.reset()
+                entry.note = "recovered; looking for the next obstacle"
+            return
+        if self.mode == Mode.STOPPED:
+            return
+
+        est = self._estimate()
+        if est is None:
+            return
+        entry.detected_distance_m = est.distance_m
+        entry.detected_height_m = est.height_m
+        entry.height_spread_m = est.height_spread_m
+        entry.detections = est.count
+        self.mode = Mode.APPROACHING
+
+        # Predict the next stride's start (eq. 2 with the speed already commanded).
+        period = self.approach_params.step_period_s
+        v_next = float(command)
+        d_next = est.distance_m - period * 0.5 * (state.vx_mps + v_next)
+        deadline = period * self.params.plan_budget_fraction
+        t_wall = time.perf_counter()
+        lo, hi = self.approach_params.goal_distance_m
+        if lo <= d_next <= hi:
+            self._plan_final_jump(entry, est, d_next, v_next, t_wall, deadline, "final")
+            return
+
+        plan = plan_approach(d_next, max(v_next, 1e-3), self.approach_params)
+        entry.approach_solve_s = plan.solve_time_s
+        if plan.feasible:
+            entry.n_star = plan.n_steps + 1
+            entry.speed_change_mps = float(plan.speed_changes_mps[0])
+            cmd = float(plan.speeds_mps[0] + plan.speed_changes_mps[0])
+            entry.speed_command_mps = cmd
+            sim.set_speed(cmd)
+            if plan.n_steps == 1:
+                # Paper's N* = 2: precautionary plan for the stride after next.
+                state_j = nominal_touchdown_state(cmd, self.robot, self.gait)
+                self._precaution = self._solve_jump(
+                    entry, est, state_j, float(plan.distances_m[1]), est.height_m, "precautionary"
+                )
+            return
+        entry.approach_reason = plan.reason
+        jlo, jhi = self.params.jump_distance_bounds_m
+        if d_next < lo and d_next >= jlo:
+            self._plan_final_jump(entry, est, d_next, v_next, t_wall, deadline, "emergency")
+        elif d_next < jlo:
+            self._stop(entry, f"obstacle seen too late: {d_next:.2f} m at the next stride ({plan.reason})")
+        # Farther than any horizon reaches: keep running; it comes into range.
+
+    def _solve_jump(
+        self, entry: StrideLog, est: ObstacleEstimate, state: BodyState, distance: float,
+        height: float, kind: str,
+    ) -> tuple[JumpSolution, float] | None:
+        obstacle = Obstacle(distance_m=max(distance, 0.0), height_m=max(height, 1e-3))
+        sol = self.planner.solve(state, obstacle)
+        entry.jump_kind = kind
+        entry.jump_success = sol.success
+        entry.jump_status = sol.status
+        entry.jump_reason = sol.reason
+        entry.jump_solve_s = sol.solve_time_s
+        entry.jump_distance_m = distance
+        return (sol, est.face_x_m) if sol.success else None
+
+    def _plan_final_jump(
+        self, entry: StrideLog, est: ObstacleEstimate, d_next: float, v_next: float,
+        t_wall: float, deadline: float, kind: str,
+    ) -> None:
+        state_j = nominal_touchdown_state(max(v_next, 0.5), self.robot, self.gait)
+        found = self._solve_jump(entry, est, state_j, d_next, est.height_m, kind)
+        elapsed = time.perf_counter() - t_wall
+        if found is not None and elapsed > deadline:
+            entry.note = f"jump plan late ({elapsed * 1e3:.0f} ms > {deadline * 1e3:.0f} ms)"
+            found = None
+        if found is None and self._precaution is not None:
+            found = self._precaution
+            entry.note = (entry.note + "; " if entry.note else "") + "using the precautionary plan"
+        if found is None:
+            self._stop(entry, f"no feasible jump: {entry.jump_reason or entry.note}")
+            return
+        sol, face_x = found
+        traj = sol.trajectory
+        apex = float(np.max(traj.state(np.linspace(0, float(traj.duration_s), 400))[:, 1]))
+        self._armed_jump = JumpRecord(entry.index + 1, sol, face_x, apex)
+        self.sim.override_next_stride(
+            StrideOverride.from_scalings(
+                sol.scalings, sol.flight_time_s, swing_front=sol.swing_front,
+                swing_hind=sol.swing_hind,
+            )
+        )
+        self.mode = Mode.JUMPING
+        self._precaution = None
+        entry.n_star = 1
+        entry.note = (entry.note + "; " if entry.note else "") + "jump armed for the next stride"
+        self._event(f"jump armed ({kind}) for stride {entry.index + 1}")
+
+    def _arm_landing(self, entry: StrideLog) -> None:
+        """The jump stride has begun: prepare the landing stride that follows it."""
+        jump = self._armed_jump
+        if jump is not None:
+            jump.stride_index = entry.index
+            self.jumps.append(jump)
+            override = landing_override(jump.solution, self.robot, self.gait)
+            self.sim.override_next_stride(override)
+            entry.note = "jump stride; landing profiles armed"
+        self._armed_jump = None
+        self.mode = Mode.LANDING
+        self.sim.set_speed(self.params.nominal_speed_mps)
+
+    def _stop(self, entry: StrideLog, reason: str) -> None:
+        self.mode = Mode.STOPPED
+        self.stop_reason = reason
+        entry.note = reason
+        self._event(f"stopped: {reason}")

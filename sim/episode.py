@@ -1,0 +1,346 @@
+"""Episodes: a course of obstacles, run by the autonomy loop in MuJoCo, and their outcome.
+
+``run_episode(Scenario(...))`` builds a simulator, places the obstacles (the
+robot is told nothing about them), starts the robot on its periodic bound at
+the scenario's speed and lets :class:`~sim.autonomy.Autonomy` run until the
+course is done, the robot falls, the loop stops for lack of a feasible jump,
+or the time is up. The result says what happened to each obstacle.
+
+Clearance is measured in the simulator, not the plan: while the robot is
+near an obstacle, ``mujoco.mj_geomDistance`` gives the signed distance from
+every robot geom to the obstacle box; its minimum over the passage is the
+obstacle's clearance margin (negative: penetration, i.e. a collision).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from planner.jump import JumpPlanner
+from planner.model import Obstacle
+from planner.params import (
+    ApproachParams,
+    GaitParams,
+    JumpParams,
+    PerceptionParams,
+    RobotParams,
+    check_range,
+)
+from sim.autonomy import Autonomy, AutonomyParams, Mode, StrideLog
+from sim.lidar import LidarParams
+from sim.simulator import Simulator
+
+NEAR_WINDOW_M = 1.2  # measure clearance while the CoM is this close to an obstacle's faces
+CLEAR_PAST_M = 0.8  # an obstacle is passed once the CoM is this far beyond its far face
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One episode's course and conditions.
+
+    Attributes:
+        obstacles: Boxes; ``distance_m`` is from the robot's initial CoM to the near face.
+        speed_mps: Initial and nominal running speed.
+        lidar_noise_m: Range noise (σ) of the lidar.
+        lidar_dropout: Drop-out probability per beam.
+        seed: Seed of every random process.
+        duration_s: Simulated time limit; None: long enough for the course.
+    """
+
+    obstacles: Sequence[Obstacle] = ()
+    speed_mps: float = 2.4  # Sec. VI
+    lidar_noise_m: float = 0.01  # Hokuyo-like
+    lidar_dropout: float = 0.0
+    seed: int = 0
+    duration_s: float | None = None
+
+    def __post_init__(self) -> None:
+        obstacles = tuple(self.obstacles)
+        for i, ob in enumerate(obstacles):
+            if not isinstance(ob, Obstacle):
+                raise ValueError(f"obstacles[{i}] must be an Obstacle, got {ob!r}")
+            check_range(f"obstacles[{i}].distance_m", ob.distance_m, 0.5, 100.0)
+        order = sorted(obstacles, key=lambda o: o.distance_m)
+        for a, b in zip(order, order[1:], strict=False):
+            if b.distance_m < a.far_face_m + 0.5:
+                raise ValueError(
+                    f"obstacles must be at least 0.5 m apart (far face to near face), got "
+                    f"{a.far_face_m:g} m and {b.distance_m:g} m"
+                )
+        object.__setattr__(self, "obstacles", tuple(order))
+        check_range("speed_mps", self.speed_mps, 1.0, 4.0)
+        check_range("lidar_noise_m", self.lidar_noise_m, 0.0, 0.2)
+        check_range("lidar_dropout", self.lidar_dropout, 0.0, 0.9)
+        if int(self.seed) != self.seed:
+            raise ValueError(f"seed must be an integer, got {self.seed!r}")
+        if self.duration_s is not None:
+            check_range("duration_s", self.duration_s, 0.1, 600.0)
+
+    @property
+    def time_limit_s(self) -> float:
+        """The duration, or the time to run the course at speed plus 3 s."""
+        if self.duration_s is not None:
+            return float(self.duration_s)
+        end = max((o.far_face_m for o in self.obstacles), default=0.0) + 3.0
+        return end / self.speed_mps + 3.0
+
+
+@dataclass
+class ObstacleOutcome:
+    """What happened at one obstacle.
+
+    Attributes:
+        obstacle: The obstacle (distance from the initial CoM).
+        cleared: Passed with no robot–obstacle contact and no fall.
+        collided: Any robot geom touched it.
+        contact_geoms: Robot geoms that touched it.
+        min_clearance_m: Smallest signed distance robot–obstacle during the passage.
+        jumped: A jump stride was executed for it.
+        predicted_apex_m: Highest CoM of the planned jump (None without a jump).
+        simulated_apex_m: Highest torso height of the jump's flight in MuJoCo.
+        speed_after_mps: Mean speeds of the strides after the landing stride.
+    """
+
+    obstacle: Obstacle
+    cleared: bool = False
+    collided: bool = False
+    contact_geoms: list[str] = field(default_factory=list)
+    min_clearance_m: float = math.inf
+    jumped: bool = False
+    predicted_apex_m: float | None = None
+    simulated_apex_m: float | None = None
+    speed_after_mps: list[float] = field(default_factory=list)
+
+
+@dataclass
+class EpisodeResult:
+    """Outcome of one episode.
+
+    Attributes:
+        cleared: Every obstacle was passed with no contact, and the robot did not fall.
+        collided: Some robot geom touched an obstacle.
+        fell: The torso touched the ground.
+        infeasible: The loop stopped before impact because no jump was feasible.
+        reason: One line saying what happened.
+        min_clearance_m: Per obstacle, the smallest robot–obstacle distance.
+        obstacles: Per-obstacle details.
+        strides: The autonomy loop's stride log.
+        apex_error_m: Per jump, simulated minus predicted apex height.
+        jump_solve_times_s: Wall times of every jump NLP solve.
+        approach_solve_times_s: Wall times of every approach MPC decision.
+        sim_time_s: Simulated time.
+        wall_time_s: Wall time of the episode.
+        scenario: The scenario.
+    """
+
+    cleared: bool
+    collided: bool
+    fell: bool
+    infeasible: bool
+    reason: str
+    min_clearance_m: list[float]
+    obstacles: list[ObstacleOutcome]
+    strides: list[StrideLog]
+    apex_error_m: list[float]
+    jump_solve_times_s: list[float]
+    approach_solve_times_s: list[float]
+    sim_time_s: float
+    wall_time_s: float
+    scenario: Scenario
+
+    @property
+    def outcome(self) -> str:
+        """One word: cleared, collided, fell, infeasible or incomplete."""
+        if self.fell:
+            return "fell"
+        if self.collided:
+            return "collided"
+        if self.infeasible:
+            return "infeasible"
+        return "cleared" if self.cleared else "incomplete"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary of the result."""
+        out = asdict(self)
+        out["outcome"] = self.outcome
+        return _jsonable(out)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float | np.floating):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    return value
+
+
+class ClearanceMonitor:
+    """Signed distances robot–obstacle while the robot is near each obstacle."""
+
+    def __init__(self, sim: Simulator):
+        self.sim = sim
+        m = sim.model
+        self._robot_geoms = [g for g in range(m.ngeom) if sim._robot_geom[g]]
+        self._obstacle_geoms = sim._obstacle_geoms[: len(sim.obstacles)]
+        self.min_distance = [math.inf] * len(sim.obstacles)
+        self._fromto = np.zeros(6)
+
+    def update(self) -> None:
+        """Measure the current distances (cheap when far from every obstacle)."""
+        sim = self.sim
+        x = float(sim.data.qpos[0])
+        for i, ob in enumerate(sim.obstacles):
+            near = sim.obstacle_x0 + ob.distance_m
+            if not near - NEAR_WINDOW_M <= x <= near + ob.depth_m + NEAR_WINDOW_M:
+                continue
+            g_ob = self._obstacle_geoms[i]
+            best = self.min_distance[i]
+            for g in self._robot_geoms:
+                dist = mujoco.mj_geomDistance(
+                    sim.model, sim.data, g, g_ob, max(best, 0.0) + 0.5, self._fromto
+                )
+                best = min(best, float(dist))
+            self.min_distance[i] = best
+
+
+def run_episode(
+    scenario: Scenario,
+    on_step: Callable[[Autonomy], None] | None = None,
+    *,
+    robot: RobotParams = RobotParams(),
+    gait: GaitParams = GaitParams(),
+    approach: ApproachParams = ApproachParams(),
+    jump: JumpParams = JumpParams(),
+    perception: PerceptionParams = PerceptionParams(),
+    autonomy: AutonomyParams | None = None,
+    jump_planner: JumpPlanner | None = None,
+    step_every: int = 1,
+) -> EpisodeResult:
+    """Run one episode of the autonomous running jump.
+
+    Args:
+        scenario: Course and conditions.
+        on_step: Called with the :class:`Autonomy` every ``step_every`` control
+            periods (the studio streams from here); exceptions it raises stop the episode.
+        robot: Robot parameters.
+        gait: Gait parameters.
+        approach: Approach MPC parameters.
+        jump: Jump NLP parameters.
+        perception: Detection parameters.
+        autonomy: Loop parameters; nominal speed from the scenario when None.
+        jump_planner: A built planner to reuse across episodes (saves ~1 s each).
+        step_every: Control periods between ``on_step`` calls.
+
+    Returns:
+        The :class:`EpisodeResult`.
+    """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a Scenario, got {scenario!r}")
+    wall0 = time.perf_counter()
+    sim = Simulator(
+        robot,
+        gait,
+        lidar_params=LidarParams(noise_m=scenario.lidar_noise_m, dropout=scenario.lidar_dropout),
+        seed=scenario.seed,
+    )
+    sim.reset(scenario.speed_mps, seed=scenario.seed)
+    sim.place_obstacles(list(scenario.obstacles), relative_to_x_m=sim.state().x_m)
+    params = autonomy or AutonomyParams(nominal_speed_mps=scenario.speed_mps)
+    loop = Autonomy(sim, robot, gait, approach, jump, perception, params, jump_planner)
+    monitor = ClearanceMonitor(sim)
+    limit = scenario.time_limit_s
+    last_far = max((sim.obstacle_x0 + o.far_face_m for o in scenario.obstacles), default=-math.inf)
+    steps = 0
+    while sim.time_s < limit:
+        loop.step()
+        monitor.update()
+        steps += 1
+        if on_step is not None and steps % step_every == 0:
+            on_step(loop)
+        if sim.fell or loop.mode == Mode.STOPPED:
+            break
+        done = sim.state().x_m > last_far + CLEAR_PAST_M + 3.0 * scenario.speed_mps * 0.33
+        if done and loop.mode in (Mode.RUNNING, Mode.RECOVERING):
+            break
+    return _result(scenario, sim, loop, monitor, time.perf_counter() - wall0)
+
+
+def _result(
+    scenario: Scenario, sim: Simulator, loop: Autonomy, monitor: ClearanceMonitor, wall: float
+) -> EpisodeResult:
+    x_end = sim.state().x_m
+    contacts = sim.obstacle_contacts()
+    outcomes: list[ObstacleOutcome] = []
+    apex_errors: list[float] = []
+    for i, ob in enumerate(scenario.obstacles):
+        near = sim.obstacle_x0 + ob.distance_m
+        geom_name = sim.model.geom(sim._obstacle_geoms[i]).name
+        hits = [c.robot_geom for c in contacts if c.other_geom == geom_name]
+        out = ObstacleOutcome(ob, collided=bool(hits), contact_geoms=sorted(set(hits)))
+        out.min_clearance_m = monitor.min_distance[i]
+        passed = x_end > near + ob.depth_m + CLEAR_PAST_M
+        out.cleared = passed and not out.collided and not sim.fell
+        for jrec in loop.jumps:
+            if abs(jrec.face_x_m - near) < 0.5:
+                out.jumped = True
+                out.predicted_apex_m = jrec.predicted_apex_m
+                records = sim.strides
+                if jrec.stride_index < len(records):
+                    out.simulated_apex_m = records[jrec.stride_index].apex_height_m
+                    if out.simulated_apex_m is not None:
+                        apex_errors.append(out.simulated_apex_m - out.predicted_apex_m)
+                after = [
+                    r.mean_speed_mps
+                    for r in records[jrec.stride_index + 2 : jrec.stride_index + 5]
+                    if r.mean_speed_mps is not None
+                ]
+                out.speed_after_mps = after
+        outcomes.append(out)
+    collided = any(o.collided for o in outcomes)
+    infeasible = loop.mode == Mode.STOPPED
+    cleared = bool(outcomes) and all(o.cleared for o in outcomes) or (
+        not outcomes and not sim.fell
+    )
+    if sim.fell:
+        reason = f"fell at t = {sim.time_s:.2f} s, x = {x_end:.2f} m"
+    elif collided:
+        first = next(o for o in outcomes if o.collided)
+        reason = f"collided with the {first.obstacle.height_m * 100:.1f} cm obstacle ({', '.join(first.contact_geoms)})"
+    elif infeasible:
+        reason = f"infeasible: {loop.stop_reason}"
+    elif cleared:
+        reason = f"cleared {len(outcomes)} obstacle(s)"
+    else:
+        reason = f"time limit {scenario.time_limit_s:.1f} s reached at x = {x_end:.2f} m"
+    return EpisodeResult(
+        cleared=cleared and not infeasible,
+        collided=collided,
+        fell=sim.fell,
+        infeasible=infeasible,
+        reason=reason,
+        min_clearance_m=[o.min_clearance_m for o in outcomes],
+        obstacles=outcomes,
+        strides=loop.log,
+        apex_error_m=apex_errors,
+        jump_solve_times_s=[e.jump_solve_s for e in loop.log if e.jump_solve_s is not None],
+        approach_solve_times_s=[
+            e.approach_solve_s for e in loop.log if e.approach_solve_s is not None
+        ],
+        sim_time_s=sim.time_s,
+        wall_time_s=wall,
+        scenario=scenario,
+    )
