@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -353,3 +353,156 @@ class ApproachParams:
         return np.array(
             [sum(self.goal_distance_m) / 2.0, sum(self.goal_speed_mps) / 2.0], dtype=float
         )
+
+
+# --------------------------------------------------------------------------- jump
+
+JUMP_SOLVERS = ("sqpmethod", "ipopt")
+JUMP_OBJECTIVES = ("none", "min_peak_force", "max_clearance")
+
+# Jump swing curves (Fig. 6, estimate): a faster, deeper and longer tuck than the running
+# gait's, so that the feet clear a 43 cm box (40 cm + 3 cm margin). The front foot folds up and
+# back to 5 cm below the shoulder at once and extends only at the end of its flight; the hind
+# foot folds forward under the body and stays there past the front landing (its flight lasts
+# until the next hind touchdown). Both end at the gait's touchdown offset (x 0.12, z -0.40) so
+# the foot placement after the jump is the running gait's.
+JUMP_SWING_FRONT = SwingCurve(
+    x_m=(-0.15, -0.15, -0.10, 0.0, 0.12, 0.12),
+    z_m=(0.0, -0.05, -0.05, -0.05, -0.05, -0.40),
+)
+JUMP_SWING_HIND = SwingCurve(
+    x_m=(0.05, 0.12, 0.12, 0.12, 0.12, 0.12, 0.12, 0.12),
+    z_m=(-0.05, -0.05, -0.05, -0.05, -0.05, -0.05, -0.05, -0.40),
+)
+
+
+@dataclass(frozen=True)
+class JumpParams:
+    """Constraints, swing curves and solver settings of the jump NLP (Sec. V-C, Table II).
+
+    Table II was lost from our copy of the paper; the constraint set is the
+    reconstruction of ``DESIGN.md`` ("Jump trajectory"), numbered as there.
+
+    Attributes:
+        max_pitch_rad: Θ of (22), |θ(t)| ≤ Θ over the whole stride.
+        window_m: w0 of (34): fore-aft clearance window; h_obs rises at
+            d1 = d_near − w0/2 and falls at d2 = d_far + w0/2.
+        sigmoid_sharpness_per_m: σ of the logistic functions in h_obs (34).
+        safety_margin_m: Added to the sensed obstacle height (Sec. VI).
+        shoulder_height_bounds_m: (z_min, z_max) of (27) and (29): shoulder
+            height of the stance leg at lift-off.
+        hind_touchdown_shoulder_bounds_m: (z_min^h, z_max^h) of (28): hind
+            shoulder height at hind touchdown t2.
+        landing_pitch_bounds_rad: (θ_min, θ_max) of (30) at landing t4.
+        landing_foot_offset_m: z̃_f of (31): front foot height relative to the
+            front shoulder at landing (negative: below). None takes the front
+            swing curve's last point; a value replaces that point.
+        max_force_n: F_max of (32), the largest vertical force of one leg pair.
+            None takes ``RobotParams.max_leg_force_n`` so sim and NLP agree.
+        friction_coefficient: μ of (33), |α_x| ≤ μ α_z.
+        flight_time_bounds_s: Bounds on the jumping flight duration T_air2.
+        samples_per_phase: Constraint samples per gait phase (paper: 50-100).
+        swing_front: Front swing-foot curve of the jump (Fig. 6); None takes
+            the gait's. Its touchdown offset should equal the gait's.
+        swing_hind: Hind swing-foot curve of the jump; None takes the gait's.
+        solver: "sqpmethod" (CasADi SQP with qpOASES) or "ipopt".
+        hessian_approximation: "exact" (CasADi's second derivatives) or "limited-memory" (BFGS).
+        objective: "none" (the paper's feasibility problem), "min_peak_force"
+            (least largest vertical scaling) or "max_clearance" (largest extra
+            clearance over the obstacle).
+        tolerance: Solver tolerance on constraint violation and optimality.
+        max_iterations: Iteration limit of the solver.
+        max_solve_time_s: Wall-clock budget of one ``solve`` call, all starts.
+        max_clearance_bonus_m: Upper bound of the extra clearance that the
+            "max_clearance" objective maximises.
+    """
+
+    max_pitch_rad: float = math.radians(45.0)  # Sec. V-C: Θ = 45°
+    window_m: float = 0.15  # Sec. V-C: w0 = 15 cm
+    sigmoid_sharpness_per_m: float = 200.0  # Sec. V-C, eq. 34: σ = 200
+    safety_margin_m: float = 0.03  # Sec. VI: 3 cm added to the sensed height
+    body_safety_margin_m: float | None = None  # None: the feet's safety_margin_m
+    shoulder_height_bounds_m: tuple[float, float] = (0.25, 0.48)  # estimate: 0.5 m leg, (27), (29)
+    hind_touchdown_shoulder_bounds_m: tuple[float, float] = (0.30, 0.46)  # estimate, (28)
+    landing_pitch_bounds_rad: tuple[float, float] = (-0.35, 0.35)  # estimate, (30): ±20°
+    landing_foot_offset_m: float | None = None  # (31): the front swing curve's last z (-0.40)
+    max_force_n: float | None = None  # (32): RobotParams.max_leg_force_n (1000 N per pair)
+    friction_coefficient: float = 0.8  # estimate, (33): rubber foot on a floor
+    flight_time_bounds_s: tuple[float, float] = (0.05, 0.8)  # estimate
+    samples_per_phase: int = 50  # Sec. V-C: 50-100 per phase
+    swing_front: SwingCurve | None = JUMP_SWING_FRONT  # estimate, Fig. 6 with a deeper tuck
+    swing_hind: SwingCurve | None = JUMP_SWING_HIND  # estimate, "similar pattern"
+    solver: str = "sqpmethod"  # measured faster and as reliable, see bench/bench_jump.py
+    objective: str = "none"  # Sec. V-C: zero objective
+    hessian_approximation: str = "exact"  # "exact" or "limited-memory", see bench/bench_jump.py
+    tolerance: float = 1e-6  # estimate
+    max_iterations: int = 40  # estimate: SQP converges in < 20 when it converges
+    max_solve_time_s: float = 1.0  # estimate: well inside the 330 ms stride plus retries
+    max_clearance_bonus_m: float = 0.2  # estimate
+
+    def __post_init__(self) -> None:
+        check_range("max_pitch_rad", self.max_pitch_rad, 0.0, math.pi / 2, low_open=True)
+        check_range("window_m", self.window_m, 0.0, 2.0)
+        check_positive("sigmoid_sharpness_per_m", self.sigmoid_sharpness_per_m)
+        check_range("safety_margin_m", self.safety_margin_m, 0.0, 0.5)
+        if self.body_safety_margin_m is not None:
+            check_range("body_safety_margin_m", self.body_safety_margin_m, 0.0, 0.5)
+        for name, low, high in (
+            ("shoulder_height_bounds_m", 0.0, 2.0),
+            ("hind_touchdown_shoulder_bounds_m", 0.0, 2.0),
+            ("landing_pitch_bounds_rad", -math.pi / 2, math.pi / 2),
+            ("flight_time_bounds_s", 0.0, 5.0),
+        ):
+            lo, hi = check_vector(name, getattr(self, name), 2)
+            check_range(f"{name}[0]", lo, low, high)
+            check_range(f"{name}[1]", hi, low, high)
+            if lo > hi:
+                raise ValueError(f"{name} must have lower <= upper, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, (lo, hi))
+        if self.landing_foot_offset_m is not None:
+            check_range("landing_foot_offset_m", self.landing_foot_offset_m, -2.0, 0.0)
+        if self.max_force_n is not None:
+            check_positive("max_force_n", self.max_force_n)
+        check_range("friction_coefficient", self.friction_coefficient, 0.0, 5.0, low_open=True)
+        if not isinstance(self.samples_per_phase, int) or not 4 <= self.samples_per_phase <= 500:
+            raise ValueError(
+                f"samples_per_phase must be an integer in [4, 500], got {self.samples_per_phase!r}"
+            )
+        for name in ("swing_front", "swing_hind"):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, SwingCurve):
+                raise ValueError(f"{name} must be a SwingCurve or None, got {value!r}")
+        if self.solver not in JUMP_SOLVERS:
+            raise ValueError(f"solver must be one of {JUMP_SOLVERS}, got {self.solver!r}")
+        if self.objective not in JUMP_OBJECTIVES:
+            raise ValueError(f"objective must be one of {JUMP_OBJECTIVES}, got {self.objective!r}")
+        if self.hessian_approximation not in ("exact", "limited-memory"):
+            raise ValueError(
+                "hessian_approximation must be 'exact' or 'limited-memory', "
+                f"got {self.hessian_approximation!r}"
+            )
+        check_range("tolerance", self.tolerance, 0.0, 1e-2, low_open=True)
+        if not isinstance(self.max_iterations, int) or not 1 <= self.max_iterations <= 10000:
+            raise ValueError(
+                f"max_iterations must be an integer in [1, 10000], got {self.max_iterations!r}"
+            )
+        check_range("max_solve_time_s", self.max_solve_time_s, 0.0, 60.0, low_open=True)
+        check_range("max_clearance_bonus_m", self.max_clearance_bonus_m, 0.0, 1.0, low_open=True)
+
+    def jump_gait(self, gait: GaitParams) -> GaitParams:
+        """The gait with this jump's swing curves (and z̃_f of (31) as the front touchdown z)."""
+        front = self.swing_front or gait.swing_front
+        hind = self.swing_hind or gait.swing_hind
+        if self.landing_foot_offset_m is not None:
+            front = SwingCurve(front.x_m, (*front.z_m[:-1], self.landing_foot_offset_m))
+        return replace(gait, swing_front=front, swing_hind=hind)
+
+    def body_margin(self) -> float:
+        """Safety margin of the body-clearance constraint."""
+        if self.body_safety_margin_m is None:
+            return self.safety_margin_m
+        return float(self.body_safety_margin_m)
+
+    def force_limit_n(self, robot: RobotParams) -> float:
+        """F_max of (32): this value, or the robot's leg-pair force limit."""
+        return robot.max_leg_force_n if self.max_force_n is None else float(self.max_force_n)

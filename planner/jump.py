@@ -1,0 +1,844 @@
+"""Jump trajectory generation by constrained nonlinear programming (Sec. V-C, Table II).
+
+The decision variables are the four force scalings α_x^f, α_x^h, α_z^f, α_z^h
+of the Bézier stance forces and the jumping flight time T_air2. The stride
+from front touchdown to landing comes in closed form from
+:func:`planner.model.build_stride` evaluated on CasADi symbols, so every
+constraint is an explicit expression of the decision variables and of the
+NLP *parameters* (initial state, obstacle faces and height, the 32 force-shape
+coefficients): a new obstacle, a new start state or a shape edited in the
+studio needs no rebuild.
+
+The formulation follows TOWR's habit: each row of Table II (our
+reconstruction, see ``DESIGN.md``) is one function returning a
+:class:`ConstraintBlock`, and :func:`build_jump_nlp` composes them, in
+CasADi's section order (variables, dynamics, path constraints, boundary
+conditions, objective). :class:`JumpPlanner` builds the NLP once and solves
+it many times, warm-started from its last solution.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from planner.model import (
+    FRONT,
+    HIND,
+    BodyState,
+    ForceShapes,
+    Obstacle,
+    StanceScalings,
+    StrideTrajectory,
+    body_point,
+    build_stride,
+    nominal_touchdown_state,
+    shoulder_position,
+)
+from planner.params import (
+    GaitParams,
+    JumpParams,
+    RobotParams,
+    check_range,
+)
+
+# Pieces of the stride (see planner.model.PIECES) and the phase each belongs to.
+FRONT_STANCE, AERIAL_1, HIND_STANCE, AERIAL_2 = (0, 1), (2,), (3, 4), (5,)
+VARIABLE_NAMES = ("alpha_x_front", "alpha_x_hind", "alpha_z_front", "alpha_z_hind", "flight_time_s")
+STATE_SLICE = slice(0, 6)
+N_SHAPE = 32  # 4 channels × (rise, fall) × 4 cubic coefficients
+
+
+class PlannerError(RuntimeError):
+    """A broken call into the jump solver (not an infeasible obstacle, which is a status)."""
+
+
+# --------------------------------------------------------------------------- obstacle profile
+
+
+def logistic(u: Any) -> Any:
+    """Logistic function 1 / (1 + e^(−u)), written with tanh so it never overflows."""
+    tanh = ca.tanh if isinstance(u, ca.SX | ca.MX) else np.tanh
+    return 0.5 * (1.0 + tanh(0.5 * u))
+
+
+def clearance_profile(x: Any, height: Any, d1: Any, d2: Any, sharpness: float) -> Any:
+    """Desired clearance height h_obs(x) = h0 σ(x − d1) σ(d2 − x) (eq. 34).
+
+    Args:
+        x: Horizontal positions (numbers or CasADi expressions).
+        height: h0 with the safety margin already added.
+        d1: Rise position (near face minus w0/2).
+        d2: Fall position (far face plus w0/2).
+        sharpness: σ of the logistic functions, 1/m.
+
+    Returns:
+        h_obs at x.
+    """
+    return height * logistic(sharpness * (x - d1)) * logistic(sharpness * (d2 - x))
+
+
+# --------------------------------------------------------------------------- blocks
+
+
+@dataclass(frozen=True)
+class ConstraintBlock:
+    """One row of Table II: expressions g with lower ≤ g ≤ upper.
+
+    Attributes:
+        number: The constraint's number in Table II ("22" … "33"), or a name
+            for the ones we add ("body", "objective").
+        name: Short description.
+        expr: CasADi column of constraint expressions.
+        lower: Lower bounds, one per row.
+        upper: Upper bounds, one per row.
+    """
+
+    number: str
+    name: str
+    expr: ca.SX
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @property
+    def size(self) -> int:
+        """Number of rows."""
+        return int(self.expr.shape[0])
+
+
+def _block(number: str, name: str, rows: Sequence[Any], lower: Any, upper: Any) -> ConstraintBlock:
+    expr = ca.vertcat(*[ca.vec(r) for r in rows])
+    n = int(expr.shape[0])
+    return ConstraintBlock(
+        number, name, expr, np.broadcast_to(lower, n).astype(float), np.broadcast_to(upper, n)
+    )
+
+
+@dataclass(frozen=True)
+class SampleGrid:
+    """Normalised sample times s ∈ [0, 1] on each of the six stride pieces.
+
+    Stance phases are split at mid-stance into two pieces, so each half gets
+    half of the phase's samples.
+    """
+
+    per_piece: tuple[np.ndarray, ...]
+
+    @classmethod
+    def uniform(cls, samples_per_phase: int) -> SampleGrid:
+        """``samples_per_phase`` intervals per gait phase, both ends included."""
+        half = max(2, math.ceil(samples_per_phase / 2))
+        counts = (half, half, samples_per_phase, half, half, samples_per_phase)
+        return cls(tuple(np.linspace(0.0, 1.0, n + 1) for n in counts))
+
+
+@dataclass(frozen=True)
+class ObstacleSymbols:
+    """The obstacle as it enters the constraints: window edges and clearance height."""
+
+    near_m: Any  # near face x in the world
+    far_m: Any  # far face x in the world
+    height_m: Any  # sensed height + safety margin (+ the max-clearance bonus), for the feet
+    body_height_m: Any  # sensed height + the body's safety margin (+ the bonus)
+    d1_m: Any  # h_obs rise (eq. 34)
+    d2_m: Any  # h_obs fall (eq. 34)
+
+
+def constraint_22_pitch(
+    traj: StrideTrajectory, grid: SampleGrid, params: JumpParams
+) -> ConstraintBlock:
+    """(22) |θ(t)| ≤ Θ for 0 ≤ t ≤ t4: no excessive torso oscillation."""
+    rows = [traj.sample_state(k, s)[2] for k, s in enumerate(grid.per_piece)]
+    return _block("22", "pitch bound", rows, -params.max_pitch_rad, params.max_pitch_rad)
+
+
+def _foot_clearance(
+    traj: StrideTrajectory,
+    pieces: Sequence[int],
+    grid: SampleGrid,
+    leg: str,
+    obs: ObstacleSymbols,
+    params: JumpParams,
+    drop_last: bool,
+) -> list[Any]:
+    rows = []
+    for k in pieces:
+        s = grid.per_piece[k]
+        if drop_last and k == pieces[-1]:
+            s = s[:-1]  # the front foot meets the ground at t4 by (31)
+        x, z = traj.sample_foot(k, s, leg)
+        rows.append(
+            z
+            - clearance_profile(x, obs.height_m, obs.d1_m, obs.d2_m, params.sigmoid_sharpness_per_m)
+        )
+    return rows
+
+
+def constraint_23_front_foot_clearance(
+    traj: StrideTrajectory, grid: SampleGrid, obs: ObstacleSymbols, params: JumpParams
+) -> ConstraintBlock:
+    """(23) z_foot,f(t) ≥ h_obs(x_foot,f(t)) for t1 ≤ t < t4: the front foot does not trip.
+
+    The landing instant t4 itself is left out: there (31) puts the front foot
+    on the ground, where h_obs is positive (if tiny) past the obstacle.
+    """
+    rows = _foot_clearance(
+        traj, (*AERIAL_1, *HIND_STANCE, *AERIAL_2), grid, FRONT, obs, params, True
+    )
+    return _block("23", "front foot clearance", rows, 0.0, np.inf)
+
+
+def constraint_24_hind_foot_clearance(
+    traj: StrideTrajectory, grid: SampleGrid, obs: ObstacleSymbols, params: JumpParams
+) -> ConstraintBlock:
+    """(24) z_foot,h(t) ≥ h_obs(x_foot,h(t)) for t3 ≤ t ≤ t4: the hind foot does not trip."""
+    rows = _foot_clearance(traj, AERIAL_2, grid, HIND, obs, params, False)
+    return _block("24", "hind foot clearance", rows, 0.0, np.inf)
+
+
+def constraint_25_front_foot_past(
+    traj: StrideTrajectory, grid: SampleGrid, obs: ObstacleSymbols
+) -> ConstraintBlock:
+    """(25) x_foot,f(t4) ≥ d2: the front foot lands past the obstacle window."""
+    x, _ = traj.sample_foot(5, np.array([1.0]), FRONT)
+    return _block("25", "front foot lands past d2", [x - obs.d2_m], 0.0, np.inf)
+
+
+def constraint_26_hind_foot_past(
+    traj: StrideTrajectory, grid: SampleGrid, obs: ObstacleSymbols
+) -> ConstraintBlock:
+    """(26) x_foot,h(t4) ≥ d2: the hind foot is past the obstacle window at landing."""
+    x, _ = traj.sample_foot(5, np.array([1.0]), HIND)
+    return _block("26", "hind foot past d2", [x - obs.d2_m], 0.0, np.inf)
+
+
+def _shoulder_z(traj: StrideTrajectory, piece: int, leg: str) -> Any:
+    p = traj.pieces[piece]
+    return shoulder_position(p.x[-1], p.z[-1], p.pitch[-1], leg, traj.robot)[1]
+
+
+def constraint_27_front_liftoff_shoulder(
+    traj: StrideTrajectory, params: JumpParams
+) -> ConstraintBlock:
+    """(27) z_min ≤ z_shoulder,f(t1) ≤ z_max: front leg workspace at lift-off."""
+    lo, hi = params.shoulder_height_bounds_m
+    return _block("27", "front shoulder at t1", [_shoulder_z(traj, 1, FRONT)], lo, hi)
+
+
+def constraint_28_hind_touchdown_shoulder(
+    traj: StrideTrajectory, params: JumpParams
+) -> ConstraintBlock:
+    """(28) z_min^h ≤ z_shoulder,h(t2) ≤ z_max^h: the hind leg reaches the ground at t2."""
+    lo, hi = params.hind_touchdown_shoulder_bounds_m
+    return _block("28", "hind shoulder at t2", [_shoulder_z(traj, 2, HIND)], lo, hi)
+
+
+def constraint_29_hind_liftoff_shoulder(
+    traj: StrideTrajectory, params: JumpParams
+) -> ConstraintBlock:
+    """(29) z_min ≤ z_shoulder,h(t3) ≤ z_max: hind leg workspace at lift-off."""
+    lo, hi = params.shoulder_height_bounds_m
+    return _block("29", "hind shoulder at t3", [_shoulder_z(traj, 4, HIND)], lo, hi)
+
+
+def constraint_30_landing_pitch(traj: StrideTrajectory, params: JumpParams) -> ConstraintBlock:
+    """(30) θ_min ≤ θ(t4) ≤ θ_max: landing pitch."""
+    lo, hi = params.landing_pitch_bounds_rad
+    return _block("30", "landing pitch", [traj.final_state()[2]], lo, hi)
+
+
+def constraint_31_landing_foot(traj: StrideTrajectory) -> ConstraintBlock:
+    """(31) z_shoulder,f(t4) = −z̃_f: the front foot meets the ground at t4."""
+    z_tilde = traj.gait.swing_front.z_m[-1]
+    return _block(
+        "31", "front foot on the ground at t4", [_shoulder_z(traj, 5, FRONT)], -z_tilde, -z_tilde
+    )
+
+
+def _shape_peak(shape: tuple[Any, Any]) -> Any:
+    """Largest coefficient of a rise/fall shape: the force peak per unit α (convex hull)."""
+    return ca.mmax(ca.vertcat(shape[0], shape[1]))
+
+
+def constraint_32_vertical_force(
+    scalings: StanceScalings, shapes: ForceShapes, force_max_n: float
+) -> ConstraintBlock:
+    """(32) 0 ≤ α_z^j ≤ F_max, j ∈ {f, h}.
+
+    Written as 0 ≤ α_z^j · max_k β_k^j ≤ F_max: with the paper's shape
+    (peak coefficient 1) this is (32) itself; for an edited shape the convex
+    hull of its Bézier coefficients bounds the force peak.
+    """
+    rows = [
+        scalings.alpha_z_front * _shape_peak(shapes.front_z),
+        scalings.alpha_z_hind * _shape_peak(shapes.hind_z),
+    ]
+    return _block("32", "vertical force limit", rows, 0.0, force_max_n)
+
+
+def constraint_33_friction(scalings: StanceScalings, params: JumpParams) -> ConstraintBlock:
+    """(33) |α_x^j| ≤ μ α_z^j, j ∈ {f, h}: the friction cone (exact for a common shape)."""
+    mu = params.friction_coefficient
+    rows = []
+    for ax, az in (
+        (scalings.alpha_x_front, scalings.alpha_z_front),
+        (scalings.alpha_x_hind, scalings.alpha_z_hind),
+    ):
+        rows += [mu * az - ax, mu * az + ax]
+    return _block("33", "friction cone", rows, 0.0, np.inf)
+
+
+def constraint_body_clearance(
+    traj: StrideTrajectory, grid: SampleGrid, obs: ObstacleSymbols, params: JumpParams
+) -> ConstraintBlock:
+    """(body) The torso's lower edge stays above h_obs over the obstacle, 0 ≤ t ≤ t4.
+
+    The paper checks only the feet. The lower edge is a straight segment, so
+    over the box [x_near, x_far] its lowest point is at one of the two faces
+    or at a corner: at every sample we take the edge's points at
+    x = clamp(x_near) and x = clamp(x_far) (clamped to the edge's extent) and
+    require z ≥ h_obs(x) there — exact for the edge, up to the time sampling.
+    """
+    half_l, half_h = 0.5 * traj.robot.body_length_m, 0.5 * traj.robot.body_height_m
+    rows = []
+    for k, s in enumerate(grid.per_piece):
+        x, z, th = traj.sample_state(k, s)[:3]
+        bx, bz = body_point(x, z, th, (0.0, -half_h))
+        cos, sin = ca.cos(th), ca.sin(th)
+        for face in (obs.near_m, obs.far_m):
+            lam = ca.fmin(ca.fmax((face - bx) / cos, -half_l), half_l)
+            px, pz = bx + lam * cos, bz + lam * sin
+            rows.append(
+                pz
+                - clearance_profile(
+                    px, obs.body_height_m, obs.d1_m, obs.d2_m, params.sigmoid_sharpness_per_m
+                )
+            )
+    return _block("body", "body clearance", rows, 0.0, np.inf)
+
+
+# --------------------------------------------------------------------------- formulation
+
+
+@dataclass
+class JumpNLP:
+    """The jump NLP as built, ready for inspection or for ``ca.nlpsol``.
+
+    Attributes:
+        x: Decision variables (α's scaled by ``force_scale_n``, T_air2, and an
+            objective variable for the non-feasibility objectives).
+        p: Parameters: state (6), near face, far face, sensed height, 32 shape coefficients.
+        f: Objective.
+        blocks: The constraint blocks in order.
+        lbx: Lower variable bounds.
+        ubx: Upper variable bounds.
+        force_scale_n: α = force_scale_n · x[:4].
+        variable_names: Names of the entries of x.
+    """
+
+    x: ca.SX
+    p: ca.SX
+    f: ca.SX
+    blocks: list[ConstraintBlock]
+    lbx: np.ndarray
+    ubx: np.ndarray
+    force_scale_n: float
+    variable_names: tuple[str, ...]
+
+    @property
+    def g(self) -> ca.SX:
+        """All constraints stacked."""
+        return ca.vertcat(*[b.expr for b in self.blocks])
+
+    @property
+    def lbg(self) -> np.ndarray:
+        """Lower constraint bounds."""
+        return np.concatenate([b.lower for b in self.blocks])
+
+    @property
+    def ubg(self) -> np.ndarray:
+        """Upper constraint bounds."""
+        return np.concatenate([b.upper for b in self.blocks])
+
+    def problem(self) -> dict[str, ca.SX]:
+        """The dict ``ca.nlpsol`` takes."""
+        return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
+
+
+def pack_parameters(state: BodyState, obstacle: Obstacle, shapes: ForceShapes) -> np.ndarray:
+    """NLP parameter vector: state, world near/far faces, sensed height, shape coefficients."""
+    near = state.x_m + obstacle.distance_m
+    coeffs = [
+        np.asarray(half, dtype=float).reshape(4)
+        for pair in (shapes.front_x, shapes.front_z, shapes.hind_x, shapes.hind_z)
+        for half in pair
+    ]
+    return np.concatenate(
+        [state.as_array(), [near, near + obstacle.depth_m, obstacle.height_m], *coeffs]
+    )
+
+
+def build_jump_nlp(
+    robot: RobotParams = RobotParams(),
+    gait: GaitParams = GaitParams(),
+    params: JumpParams = JumpParams(),
+) -> JumpNLP:
+    """Formulate the jump NLP with symbolic state, obstacle and shapes.
+
+    Args:
+        robot: Robot parameters.
+        gait: Running gait (timings); the jump's swing curves come from ``params``.
+        params: Jump constraints and options.
+
+    Returns:
+        The formulated :class:`JumpNLP`.
+    """
+    jump_gait = params.jump_gait(gait)
+    force_max = params.force_limit_n(robot)
+
+    # Variables (α's scaled to order one).
+    w = ca.SX.sym("w", 5)
+    alphas = force_max * w[:4]
+    scalings = StanceScalings(alphas[0], alphas[2], alphas[1], alphas[3])
+    flight = w[4]
+    mu = params.friction_coefficient
+    lbx = [-mu, -mu, 0.0, 0.0, params.flight_time_bounds_s[0]]
+    ubx = [mu, mu, 1.0, 1.0, params.flight_time_bounds_s[1]]
+    names = list(VARIABLE_NAMES)
+    extra = None
+    if params.objective != "none":
+        extra = ca.SX.sym("objective_variable")
+        w = ca.vertcat(w, extra)
+        if params.objective == "min_peak_force":
+            names.append("peak_force_scaled")
+            lbx.append(0.0)
+            ubx.append(1.0)
+        else:
+            names.append("clearance_bonus_m")
+            lbx.append(0.0)
+            ubx.append(params.max_clearance_bonus_m)
+
+    # Parameters.
+    p = ca.SX.sym("p", 9 + N_SHAPE)
+    state = tuple(p[i] for i in range(6))
+    near, far, height = p[6], p[7], p[8]
+    sh = [p[9 + 4 * i : 13 + 4 * i] for i in range(8)]
+    shapes = ForceShapes((sh[0], sh[1]), (sh[2], sh[3]), (sh[4], sh[5]), (sh[6], sh[7]))
+    bonus = extra if params.objective == "max_clearance" else 0.0
+    obs = ObstacleSymbols(
+        near_m=near,
+        far_m=far,
+        height_m=height + params.safety_margin_m + bonus,
+        body_height_m=height + params.body_margin() + bonus,
+        d1_m=near - 0.5 * params.window_m,
+        d2_m=far + 0.5 * params.window_m,
+    )
+
+    # Dynamics: the closed-form stride.
+    traj = build_stride(state, scalings, flight, robot, jump_gait, shapes)
+    grid = SampleGrid.uniform(params.samples_per_phase)
+
+    # Path constraints, boundary conditions, input limits.
+    blocks = [
+        constraint_22_pitch(traj, grid, params),
+        constraint_23_front_foot_clearance(traj, grid, obs, params),
+        constraint_24_hind_foot_clearance(traj, grid, obs, params),
+        constraint_body_clearance(traj, grid, obs, params),
+        constraint_25_front_foot_past(traj, grid, obs),
+        constraint_26_hind_foot_past(traj, grid, obs),
+        constraint_27_front_liftoff_shoulder(traj, params),
+        constraint_28_hind_touchdown_shoulder(traj, params),
+        constraint_29_hind_liftoff_shoulder(traj, params),
+        constraint_30_landing_pitch(traj, params),
+        constraint_31_landing_foot(traj),
+        constraint_32_vertical_force(scalings, shapes, force_max),
+        constraint_33_friction(scalings, params),
+    ]
+
+    # Objective.
+    if params.objective == "none":
+        f = ca.SX(0.0)
+    elif params.objective == "min_peak_force":
+        peaks = constraint_32_vertical_force(scalings, shapes, force_max).expr / force_max
+        blocks.append(_block("objective", "peak force epigraph", [extra - peaks], 0.0, np.inf))
+        f = extra
+    else:
+        f = -extra / 0.01  # centimetres of extra clearance
+    return JumpNLP(w, p, f, blocks, np.array(lbx), np.array(ubx), force_max, tuple(names))
+
+
+# --------------------------------------------------------------------------- solution
+
+
+@dataclass(frozen=True)
+class JumpSolution:
+    """Result of one jump plan.
+
+    Attributes:
+        success: A trajectory satisfying every constraint was found.
+        status: The solver's return status (or our pre-check's).
+        reason: Human-readable explanation when ``success`` is False ("" otherwise).
+        alpha_x_front: Horizontal front scaling α_x^f (N).
+        alpha_x_hind: Horizontal hind scaling α_x^h (N).
+        alpha_z_front: Vertical front scaling α_z^f (N).
+        alpha_z_hind: Vertical hind scaling α_z^h (N).
+        flight_time_s: Jumping flight duration T_air2.
+        trajectory: The analytic stride (state, shoulders, feet, forces at any t),
+            built with the jump's swing curves (``trajectory.gait``); None when
+            the solver returned no finite point.
+        clearance_m: Smallest vertical gap between the feet or the torso and
+            the true (sharp-edged) box while over it; negative means contact.
+        clearance_by_part_m: The same per part: "front_foot", "hind_foot", "body".
+        solve_time_s: Wall-clock time of the solver calls.
+        iterations: Solver iterations, all starts together.
+        max_violation: Largest constraint violation of the returned point.
+        starts: Number of initial guesses tried.
+        state: The start state the plan was made from.
+        obstacle: The obstacle it was made for.
+        gait: The gait with the jump's swing curves, for the simulator.
+    """
+
+    success: bool
+    status: str
+    reason: str
+    alpha_x_front: float
+    alpha_x_hind: float
+    alpha_z_front: float
+    alpha_z_hind: float
+    flight_time_s: float
+    trajectory: StrideTrajectory | None
+    clearance_m: float
+    clearance_by_part_m: dict[str, float]
+    solve_time_s: float
+    iterations: int
+    max_violation: float
+    starts: int
+    state: BodyState
+    obstacle: Obstacle
+    gait: GaitParams
+
+    @property
+    def scalings(self) -> StanceScalings:
+        """The four scalings as :class:`~planner.model.StanceScalings`."""
+        return StanceScalings(
+            self.alpha_x_front, self.alpha_z_front, self.alpha_x_hind, self.alpha_z_hind
+        )
+
+    @property
+    def swing_front(self):
+        """The front swing curve the simulator must execute."""
+        return self.gait.swing_front
+
+    @property
+    def swing_hind(self):
+        """The hind swing curve the simulator must execute."""
+        return self.gait.swing_hind
+
+
+def box_clearance(
+    traj: StrideTrajectory, obstacle_near_m: float, obstacle: Obstacle, n: int = 4000
+):
+    """Vertical clearance of feet and torso above the true box, on a fine time grid.
+
+    For each foot: min over times with the foot over [near, far] of z − h0.
+    For the torso: its lower edge at the two faces (see
+    :func:`constraint_body_clearance`), min of z − h0 where the edge spans a face.
+
+    Args:
+        traj: Numeric stride.
+        obstacle_near_m: World x of the near face.
+        obstacle: The obstacle (height and depth).
+        n: Number of time samples over the stride.
+
+    Returns:
+        Dict with "front_foot", "hind_foot" and "body" clearances (inf when never over the box).
+    """
+    near, far, h = obstacle_near_m, obstacle_near_m + obstacle.depth_m, obstacle.height_m
+    t = np.linspace(0.0, float(traj.duration_s), n)
+    feet = traj.feet(t)
+    out = {}
+    for name, (ix, iz) in (("front_foot", (0, 1)), ("hind_foot", (2, 3))):
+        over = (feet[:, ix] >= near) & (feet[:, ix] <= far)
+        out[name] = float(np.min(feet[over, iz]) - h) if np.any(over) else math.inf
+    state = traj.state(t)
+    x, z, th = state[:, 0], state[:, 1], state[:, 2]
+    half_l, half_h = 0.5 * traj.robot.body_length_m, 0.5 * traj.robot.body_height_m
+    bx, bz = x + half_h * np.sin(th), z - half_h * np.cos(th)
+    gaps = []
+    for face in (near, far):
+        lam = (face - bx) / np.cos(th)
+        inside = np.abs(lam) <= half_l
+        gaps.append(bz[inside] + lam[inside] * np.sin(th[inside]) - h)
+    gaps = np.concatenate(gaps)
+    out["body"] = float(np.min(gaps)) if gaps.size else math.inf
+    return out
+
+
+# --------------------------------------------------------------------------- planner
+
+
+def _solver_options(params: JumpParams, solver: str | None = None) -> tuple[str, dict[str, Any]]:
+    """Plugin name and options of ``solver`` (default: the one ``params`` selects)."""
+    solver = solver or params.solver
+    if solver == "ipopt":
+        return "ipopt", {
+            "print_time": False,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.tol": params.tolerance,
+            "ipopt.constr_viol_tol": params.tolerance,
+            "ipopt.max_iter": params.max_iterations,
+            "ipopt.max_cpu_time": params.max_solve_time_s,
+            "ipopt.hessian_approximation": params.hessian_approximation,
+        }
+    return "sqpmethod", {
+        "print_time": False,
+        "print_header": False,
+        "print_iteration": False,
+        "print_status": False,
+        "qpsol": "qpoases",
+        "qpsol_options": {"printLevel": "none", "error_on_fail": False},
+        "hessian_approximation": params.hessian_approximation,
+        "convexify_strategy": "regularize",
+        "max_iter": params.max_iterations,
+        "tol_pr": params.tolerance,
+        "tol_du": 1e-6 if params.objective == "none" else 1e-4,
+        "error_on_fail": False,
+    }
+
+
+class JumpPlanner:
+    """Builds the jump NLP once and solves it for each new start state and obstacle.
+
+    Example:
+        >>> planner = JumpPlanner()
+        >>> sol = planner.solve(nominal_touchdown_state(2.4), Obstacle(1.0, 0.33))
+        >>> sol.success, round(sol.flight_time_s, 2)  # doctest: +SKIP
+    """
+
+    # Cold-start guesses (scaled α's, T_air2). The first is nearly feasible for most obstacles
+    # (a symmetric strong push, no horizontal force); the others cover near obstacles (brake the
+    # hind leg, push forward with the front) and far ones, and the paper's Fig. 7 profile.
+    COLD_GUESSES: tuple[tuple[float, ...], ...] = (
+        (0.0, 0.0, 0.95, 0.95, 0.30),
+        (0.2, -0.5, 0.95, 0.8, 0.20),
+        (0.25, -0.25, 0.9, 0.9, 0.27),
+        (-0.1, 0.1, 0.95, 0.95, 0.31),
+        (-0.18, -0.178, 0.756, 1.0, 0.30),
+    )
+
+    def __init__(
+        self,
+        robot: RobotParams = RobotParams(),
+        gait: GaitParams = GaitParams(),
+        params: JumpParams = JumpParams(),
+    ):
+        for name, value, kind in (
+            ("robot", robot, RobotParams),
+            ("gait", gait, GaitParams),
+            ("params", params, JumpParams),
+        ):
+            if not isinstance(value, kind):
+                raise ValueError(f"{name} must be a {kind.__name__}, got {value!r}")
+        self.robot, self.gait, self.params = robot, gait, params
+        self.jump_gait = params.jump_gait(gait)
+        self.nlp = build_jump_nlp(robot, gait, params)
+        plugin, options = _solver_options(params)
+        self._solver = ca.nlpsol("jump", plugin, self.nlp.problem(), options)
+        # SQP is fast but stalls when a linearisation is infeasible far from the solution;
+        # IPOPT (limited-memory, time-limited) is its last resort. (SQP's elastic mode adds a
+        # slack per constraint to the dense QP and took tens of seconds on a failure.)
+        self._robust = None
+        if plugin == "sqpmethod":
+            plugin, options = _solver_options(params, "ipopt")
+            options["ipopt.hessian_approximation"] = "limited-memory"
+            self._robust = ca.nlpsol("jump_fallback", plugin, self.nlp.problem(), options)
+        self._g = ca.Function("g", [self.nlp.x, self.nlp.p], [self.nlp.g])
+        self._lbg, self._ubg = self.nlp.lbg, self.nlp.ubg
+        self._last: dict[str, np.ndarray] | None = None
+
+    def reset(self) -> None:
+        """Forget the last solution (the next solve starts cold)."""
+        self._last = None
+
+    # ------------------------------------------------------------------ helpers
+    def _violation(self, w: np.ndarray, p: np.ndarray) -> float:
+        g = np.asarray(self._g(w, p)).ravel()
+        viol = np.maximum(self._lbg - g, 0.0) + np.maximum(g - self._ubg, 0.0)
+        viol = np.concatenate(
+            [viol, np.maximum(self.nlp.lbx - w, 0.0), np.maximum(w - self.nlp.ubx, 0.0)]
+        )
+        return float(np.max(viol)) if np.all(np.isfinite(g)) else math.inf
+
+    def _starts(self, warm: bool) -> list[tuple[Any, dict[str, np.ndarray]]]:
+        """(solver, initial guess) pairs in the order they are tried."""
+        n_extra = len(self.nlp.variable_names) - 5
+        extra = [1.0] if self.params.objective == "min_peak_force" else [0.0]
+        cold = [{"x0": np.array([*g, *extra[:n_extra]])} for g in self.COLD_GUESSES]
+        starts = [(self._solver, self._last)] if warm and self._last is not None else []
+        starts += [(self._solver, g) for g in cold]
+        if self._robust is not None:
+            starts += [(self._robust, g) for g in cold[:1]]
+        return starts
+
+    def _precheck(self, state: BodyState, near: float) -> str:
+        """Reasons that make the NLP hopeless before solving (fast failure)."""
+        foot_x = state.x_m + self.robot.front_shoulder_in_body_m * math.cos(state.pitch_rad)
+        foot_x += self.gait.swing_front.x_m[-1]
+        window_start = near - 0.5 * self.params.window_m
+        if foot_x >= window_start - 1.0 / self.params.sigmoid_sharpness_per_m:
+            return (
+                f"the front foot stands at x = {foot_x:.3f} m, inside the clearance window that "
+                f"starts at {window_start:.3f} m: the obstacle is too close to jump"
+            )
+        return ""
+
+    # ------------------------------------------------------------------ solve
+    def solve(
+        self,
+        state: BodyState,
+        obstacle: Obstacle,
+        shapes: ForceShapes | None = None,
+        warm_start: bool = True,
+    ) -> JumpSolution:
+        """Plan the jump stride from front touchdown over an obstacle.
+
+        Args:
+            state: State at front touchdown (the start of the jump stride).
+            obstacle: Obstacle with ``distance_m`` measured from the CoM in
+                ``state`` to the near face, and its sensed height.
+            shapes: Stance force shapes; the gait's common shape when None.
+            warm_start: Start from the last successful solution first.
+
+        Returns:
+            The :class:`JumpSolution`; ``success`` False with a reason when no
+            feasible jump was found within the time budget.
+
+        Raises:
+            ValueError: If the inputs are of the wrong type or out of range.
+        """
+        if not isinstance(state, BodyState):
+            raise ValueError(f"state must be a BodyState, got {state!r}")
+        if not isinstance(obstacle, Obstacle):
+            raise ValueError(f"obstacle must be an Obstacle, got {obstacle!r}")
+        check_range("state.z_m", state.z_m, 0.05, 2.0)
+        check_range("state.vx_mps", state.vx_mps, 0.0, 10.0)
+        check_range("state.pitch_rad", state.pitch_rad, -math.pi / 2, math.pi / 2)
+        check_range("obstacle.distance_m", obstacle.distance_m, 0.0, 20.0)
+        shapes = shapes or ForceShapes.from_gait(self.gait)
+        p = pack_parameters(state, obstacle, shapes)
+        if not np.all(np.isfinite(p)):
+            raise ValueError(f"shapes must contain only finite numbers, got {shapes!r}")
+        near = float(p[6])
+
+        t0 = time.perf_counter()
+        reason = self._precheck(state, near)
+        iterations, starts = 0, 0
+        best: tuple[float, np.ndarray, str] | None = None
+        status = "precheck_failed" if reason else "not_solved"
+        if not reason:
+            for solver, guess in self._starts(warm_start):
+                if starts and time.perf_counter() - t0 > self.params.max_solve_time_s:
+                    break
+                starts += 1
+                try:
+                    res = solver(
+                        p=p,
+                        lbx=self.nlp.lbx,
+                        ubx=self.nlp.ubx,
+                        lbg=self._lbg,
+                        ubg=self._ubg,
+                        **guess,
+                    )
+                except RuntimeError as err:  # a backend failure on one start is not fatal
+                    status = f"solver_error: {err}"
+                    continue
+                stats = solver.stats()
+                iterations += int(stats.get("iter_count", 0))
+                status = str(stats.get("return_status", "unknown"))
+                w = np.asarray(res["x"]).ravel()
+                viol = self._violation(w, p) if np.all(np.isfinite(w)) else math.inf
+                if best is None or viol < best[0]:
+                    best = (viol, w, status)
+                if viol <= 10.0 * self.params.tolerance:
+                    self._last = {
+                        "x0": w,
+                        "lam_x0": np.asarray(res["lam_x"]).ravel(),
+                        "lam_g0": np.asarray(res["lam_g"]).ravel(),
+                    }
+                    break
+        solve_time = time.perf_counter() - t0
+        return self._finish(
+            state, obstacle, near, shapes, best, status, reason, solve_time, iterations, starts
+        )
+
+    def _finish(
+        self, state, obstacle, near, shapes, best, status, reason, solve_time, iterations, starts
+    ) -> JumpSolution:
+        nan = math.nan
+        if best is None:
+            return JumpSolution(
+                False,
+                status,
+                reason or "the solver returned no point",
+                nan,
+                nan,
+                nan,
+                nan,
+                nan,
+                None,
+                nan,
+                {},
+                solve_time,
+                iterations,
+                math.inf,
+                starts,
+                state,
+                obstacle,
+                self.jump_gait,
+            )
+        viol, w, status = best
+        w = np.clip(w, self.nlp.lbx, self.nlp.ubx)  # SQP iterates may leave the bounds
+        a = self.nlp.force_scale_n * w[:4]
+        flight = float(w[4])
+        traj = build_stride(
+            state,
+            StanceScalings(a[0], a[2], a[1], a[3]),
+            flight,
+            self.robot,
+            self.jump_gait,
+            shapes,
+        )
+        parts = box_clearance(traj, near, obstacle)
+        success = viol <= 10.0 * self.params.tolerance
+        if not success:
+            reason = (
+                f"no feasible jump found (solver status {status}, largest constraint violation "
+                f"{viol:.3g} after {starts} start(s)): the obstacle is out of reach"
+            )
+        return JumpSolution(
+            success,
+            status,
+            "" if success else reason,
+            float(a[0]),
+            float(a[1]),
+            float(a[2]),
+            float(a[3]),
+            flight,
+            traj,
+            float(min(parts.values())),
+            parts,
+            solve_time,
+            iterations,
+            viol,
+            starts,
+            state,
+            obstacle,
+            self.jump_gait,
+        )
