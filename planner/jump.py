@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import casadi as ca
@@ -46,6 +47,7 @@ from planner.params import (
     JumpParams,
     RobotParams,
     check_range,
+    check_vector,
 )
 
 # Pieces of the stride (see planner.model.PIECES) and the phase each belongs to.
@@ -676,11 +678,14 @@ class JumpPlanner:
         )
         return float(np.max(viol)) if np.all(np.isfinite(g)) else math.inf
 
-    def _starts(self, warm: bool) -> list[tuple[Any, dict[str, np.ndarray]]]:
+    def _starts(
+        self, warm: bool, first: np.ndarray | None
+    ) -> list[tuple[Any, dict[str, np.ndarray]]]:
         """(solver, initial guess) pairs in the order they are tried."""
         n_extra = len(self.nlp.variable_names) - 5
         extra = [1.0] if self.params.objective == "min_peak_force" else [0.0]
-        cold = [{"x0": np.array([*g, *extra[:n_extra]])} for g in self.COLD_GUESSES]
+        guesses = ([tuple(first)] if first is not None else []) + list(self.COLD_GUESSES)
+        cold = [{"x0": np.array([*g, *extra[:n_extra]])} for g in guesses]
         starts = [(self._solver, self._last)] if warm and self._last is not None else []
         starts += [(self._solver, g) for g in cold]
         if self._robust is not None:
@@ -706,6 +711,7 @@ class JumpPlanner:
         obstacle: Obstacle,
         shapes: ForceShapes | None = None,
         warm_start: bool = True,
+        initial_guess: Sequence[float] | None = None,
     ) -> JumpSolution:
         """Plan the jump stride from front touchdown over an obstacle.
 
@@ -715,6 +721,8 @@ class JumpPlanner:
                 ``state`` to the near face, and its sensed height.
             shapes: Stance force shapes; the gait's common shape when None.
             warm_start: Start from the last successful solution first.
+            initial_guess: (α_x^f, α_x^h, α_z^f, α_z^h in N, T_air2 in s) to try
+                before the built-in cold guesses (after the warm start).
 
         Returns:
             The :class:`JumpSolution`; ``success`` False with a reason when no
@@ -736,6 +744,10 @@ class JumpPlanner:
         if not np.all(np.isfinite(p)):
             raise ValueError(f"shapes must contain only finite numbers, got {shapes!r}")
         near = float(p[6])
+        first = None
+        if initial_guess is not None:
+            first = np.array(check_vector("initial_guess", initial_guess, 5))
+            first[:4] /= self.nlp.force_scale_n
 
         t0 = time.perf_counter()
         reason = self._precheck(state, near)
@@ -743,7 +755,7 @@ class JumpPlanner:
         best: tuple[float, np.ndarray, str] | None = None
         status = "precheck_failed" if reason else "not_solved"
         if not reason:
-            for solver, guess in self._starts(warm_start):
+            for solver, guess in self._starts(warm_start, first):
                 if starts and time.perf_counter() - t0 > self.params.max_solve_time_s:
                     break
                 starts += 1
@@ -842,3 +854,59 @@ class JumpPlanner:
             obstacle,
             self.jump_gait,
         )
+
+
+# --------------------------------------------------------------------------- prediction
+
+
+@lru_cache(maxsize=64)
+def _cached_touchdown(speed_mps: float, robot: RobotParams, gait: GaitParams) -> BodyState:
+    return nominal_touchdown_state(speed_mps, robot, gait)
+
+
+@dataclass(frozen=True)
+class TouchdownPrediction:
+    """Predicted start of the next stride.
+
+    Attributes:
+        state: Predicted state at the next front touchdown (x_m = 0 there).
+        distance_m: Predicted distance from that CoM to the obstacle's near face.
+    """
+
+    state: BodyState
+    distance_m: float
+
+
+def predict_touchdown_state(
+    distance_m: float,
+    speed_mps: float,
+    speed_change_mps: float = 0.0,
+    robot: RobotParams = RobotParams(),
+    gait: GaitParams = GaitParams(),
+) -> TouchdownPrediction:
+    """Predict the state and obstacle distance at the next stride start from the approach plan.
+
+    The approach model (eq. 2) moves the robot by v0 T* + ½ Δv0 T* in one
+    stride and changes its speed to v0 + Δv0 (the paper passes
+    d0 − v0 T* − ½ Δv0 T* to the jump optimisation, Sec. V-C); the state at
+    that touchdown is the periodic bound's at the new speed.
+
+    Args:
+        distance_m: Current distance from the CoM at this stride's touchdown to the near face.
+        speed_mps: Current stride speed v0.
+        speed_change_mps: Planned speed change Δv0* of this stride (ApproachPlan's first).
+        robot: Robot parameters.
+        gait: Gait parameters (T*).
+
+    Returns:
+        The :class:`TouchdownPrediction`.
+
+    Raises:
+        ValueError: If inputs are not finite or out of range.
+    """
+    d0 = check_range("distance_m", distance_m, 0.0, 100.0)
+    v0 = check_range("speed_mps", speed_mps, 0.5, 6.0)
+    dv = check_range("speed_change_mps", speed_change_mps, -v0 + 0.5, 6.0 - v0)
+    period = gait.stride_period_s
+    state = _cached_touchdown(round(v0 + dv, 9), robot, gait)
+    return TouchdownPrediction(state, d0 - v0 * period - 0.5 * dv * period)

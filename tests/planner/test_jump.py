@@ -1,0 +1,324 @@
+"""Jump NLP: grid of obstacles re-simulated independently, Fig. 7, failures, bad input.
+
+The independent check integrates the model ODE (eqs. 11-13) with
+scipy.integrate.solve_ivp from the same start, with forces and swing-foot
+curves evaluated here from their definitions (not with planner.bezier), and
+checks every Table II constraint on a grid 10× finer than the NLP's, with the
+feet and the torso above the true, sharp-edged box.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from planner.jump import (
+    JumpPlanner,
+    SampleGrid,
+    build_jump_nlp,
+    predict_touchdown_state,
+)
+from planner.model import BodyState, ForceShapes, Obstacle, nominal_touchdown_state
+from planner.params import GaitParams, JumpParams, RobotParams
+
+ROBOT, GAIT, PARAMS = RobotParams(), GaitParams(), JumpParams()
+F_MAX = ROBOT.max_leg_force_n
+SPEED = 2.4
+# Grid of the issue. At 40 cm the torso's nose (35 cm ahead of the CoM) cannot rise above
+# 43 cm before it reaches a face 0.6 m away, so that row starts at 0.7 m (see the report).
+GRID = [(h, d) for h in (0.275, 0.30, 0.34) for d in (0.6, 0.7, 0.8, 0.9, 1.0, 1.1)] + [
+    (0.40, d) for d in (0.7, 0.8, 0.9, 1.0, 1.1)
+]
+
+
+def bernstein(points, s):
+    n = len(points) - 1
+    s = np.asarray(s, dtype=float)
+    return sum(math.comb(n, i) * s**i * (1 - s) ** (n - i) * points[i] for i in range(n + 1))
+
+
+def stance_force(alpha, t, t0, duration):
+    """Paper's force: α [0 .8 1 1] then α [1 1 .8 0] over the two halves of a stance."""
+    s = (t - t0) / duration
+    if s < 0.5:
+        return alpha * bernstein(GAIT.shape_rise, 2 * s)
+    return alpha * bernstein(GAIT.shape_fall, 2 * s - 1)
+
+
+def shoulder(q, sign):
+    return q[0] + sign * 0.3 * np.cos(q[2]), q[1] + sign * 0.3 * np.sin(q[2])
+
+
+def resimulate(state: BodyState, sol, per_phase: int):
+    """Integrate the ODE phase by phase; return times, states and the phase boundaries."""
+    ts, ta = GAIT.stance_duration_s, GAIT.aerial_duration_s
+    bounds = [0.0, ts, ts + ta, 2 * ts + ta, 2 * ts + ta + sol.flight_time_s]
+    m, g, alpha = ROBOT.mass_kg, ROBOT.gravity_mps2, ROBOT.inertia_ratio
+    legs = [
+        (sol.alpha_x_front, sol.alpha_z_front, +1),
+        None,
+        (sol.alpha_x_hind, sol.alpha_z_hind, -1),
+    ]
+    q = state.as_array()
+    times, states = [], []
+    for k in range(4):
+        t0, t1 = bounds[k], bounds[k + 1]
+        leg = legs[k] if k < 3 else None
+        if leg is not None:
+            ax, az, sign = leg
+            foot_x = shoulder(q, sign)[0] + 0.12
+
+            def rhs(t, y, ax=ax, az=az, foot_x=foot_x, t0=t0):
+                ux = stance_force(ax, t, t0, ts) / m
+                uz = stance_force(az, t, t0, ts) / m
+                return [y[3], y[4], y[5], ux, uz - g, alpha * (-(y[0] - foot_x) * uz + y[1] * ux)]
+
+            t_eval = np.linspace(t0, t1, per_phase + 1)
+            # Two halves so the integrator never steps across the kink at mid-stance.
+            mid = t0 + 0.5 * ts
+            parts = []
+            y0 = q
+            for a, b in ((t0, mid), (mid, t1)):
+                te = t_eval[(t_eval >= a) & (t_eval <= b)]
+                r = solve_ivp(
+                    rhs,
+                    (a, b),
+                    y0,
+                    t_eval=np.unique(np.r_[a, te, b]),
+                    rtol=1e-11,
+                    atol=1e-12,
+                    method="DOP853",
+                )
+                parts.append((r.t, r.y.T))
+                y0 = r.y[:, -1]
+            tt = np.concatenate([parts[0][0], parts[1][0]])
+            yy = np.concatenate([parts[0][1], parts[1][1]])
+        else:
+            tt = np.linspace(t0, t1, per_phase + 1)
+            dt = tt - t0
+            yy = np.column_stack(
+                [
+                    q[0] + q[3] * dt,
+                    q[1] + q[4] * dt - 0.5 * g * dt**2,
+                    q[2] + q[5] * dt,
+                    q[3] + 0 * dt,
+                    q[4] - g * dt,
+                    q[5] + 0 * dt,
+                ]
+            )
+        times.append(tt)
+        states.append(yy)
+        q = yy[-1]
+    return np.concatenate(times), np.concatenate(states), bounds
+
+
+def feet_positions(t, y, bounds, sol):
+    """Feet from the swing curves' definition (foot relative to shoulder, Fig. 6)."""
+    front_curve, hind_curve = sol.gait.swing_front, sol.gait.swing_hind
+    t1, t2, t3, t4 = bounds[1:]
+    q_t1 = y[np.argmin(np.abs(t - t1))]
+    q_t3 = y[np.argmin(np.abs(t - t3))]
+    q0 = sol.state.as_array()
+    front_foot_ground = shoulder(q0, +1)[0] + 0.12
+    xs1, zs1 = shoulder(q_t1, +1)
+    f_dx0, f_dz0 = front_foot_ground - xs1, -zs1
+    # Hind stance foot: placed at t2 from the hind shoulder.
+    q_t2 = y[np.argmin(np.abs(t - t2))]
+    hind_foot_ground = shoulder(q_t2, -1)[0] + 0.12
+    xs3, zs3 = shoulder(q_t3, -1)
+    h_dx0, h_dz0 = hind_foot_ground - xs3, -zs3
+    out = {}
+    xs_f, zs_f = shoulder(y.T, +1)
+    tau = np.clip((t - t1) / (0.9 * (t4 - t1)), 0, 1)
+    out["front"] = (
+        xs_f + bernstein((f_dx0, *front_curve.x_m), tau),
+        zs_f + bernstein((f_dz0, *front_curve.z_m), tau),
+    )
+    xs_h, zs_h = shoulder(y.T, -1)
+    t_land_h = t4 + GAIT.stance_duration_s + GAIT.aerial_duration_s
+    tau_h = np.clip((t - t3) / (0.9 * (t_land_h - t3)), 0, 1)
+    out["hind"] = (
+        xs_h + bernstein((h_dx0, *hind_curve.x_m), tau_h),
+        zs_h + bernstein((h_dz0, *hind_curve.z_m), tau_h),
+    )
+    out["front_ground"] = front_foot_ground
+    return out
+
+
+def h_obs(x, obstacle, near):
+    h = obstacle.height_m + PARAMS.safety_margin_m
+    d1 = near - PARAMS.window_m / 2
+    d2 = near + obstacle.depth_m + PARAMS.window_m / 2
+    sig = PARAMS.sigmoid_sharpness_per_m
+    return h / (1 + np.exp(-sig * (x - d1))) / (1 + np.exp(sig * (x - d2)))
+
+
+def check_independently(state: BodyState, obstacle: Obstacle, sol) -> None:
+    """Every Table II constraint (and the body) on a 10× finer grid, from solve_ivp."""
+    per_phase = 10 * PARAMS.samples_per_phase
+    t, y, bounds = resimulate(state, sol, per_phase)
+    t1, t2, t3, t4 = bounds[1:]
+    # The analytic trajectory agrees with the integration.
+    np.testing.assert_allclose(sol.trajectory.state(t), y, atol=1e-8)
+
+    near = state.x_m + obstacle.distance_m
+    far = near + obstacle.depth_m
+    d2 = far + PARAMS.window_m / 2
+    feet = feet_positions(t, y, bounds, sol)
+    sampled_tol = 5e-3  # between the NLP's samples the smooth constraints may dip a little
+
+    # (22) pitch.
+    assert np.max(np.abs(y[:, 2])) <= PARAMS.max_pitch_rad + 1e-3
+    # (23) front foot in the air (t1 ≤ t < t4), (24) hind foot (t3 ≤ t ≤ t4).
+    fx, fz = feet["front"]
+    air = (t >= t1) & (t < t4 - 1e-9)
+    assert np.all(fz[air] - h_obs(fx[air], obstacle, near) >= -sampled_tol)
+    hx, hz = feet["hind"]
+    air_h = t >= t3
+    assert np.all(hz[air_h] - h_obs(hx[air_h], obstacle, near) >= -sampled_tol)
+    # The true, sharp-edged box: feet over [near, far] are above h0 (front foot: also in stance).
+    for x, z, mask in ((fx, fz, t >= 0), (hx, hz, air_h)):
+        over = mask & (x >= near) & (x <= far)
+        assert np.all(z[over] >= obstacle.height_m), "a foot hits the box"
+    assert not (near <= feet["front_ground"] <= far)
+    # Torso: its lower edge, sampled every 5 mm, above the box while over it.
+    half_l, half_h = ROBOT.body_length_m / 2, ROBOT.body_height_m / 2
+    lam = np.linspace(-half_l, half_l, int(ROBOT.body_length_m / 0.005) + 1)
+    th = y[:, 2:3]
+    ex = y[:, 0:1] + half_h * np.sin(th) + lam * np.cos(th)
+    ez = y[:, 1:2] - half_h * np.cos(th) + lam * np.sin(th)
+    over = (ex >= near) & (ex <= far)
+    assert np.all(ez[over] >= obstacle.height_m), "the torso hits the box"
+    # (25), (26): both feet past d2 at t4.
+    assert fx[-1] >= d2 - 1e-6
+    assert hx[-1] >= d2 - 1e-6
+    # (27)-(29): shoulder heights at t1, t2, t3.
+    lo, hi = PARAMS.shoulder_height_bounds_m
+    for tk, sign, (a, b) in (
+        (t1, +1, (lo, hi)),
+        (t2, -1, PARAMS.hind_touchdown_shoulder_bounds_m),
+        (t3, -1, (lo, hi)),
+    ):
+        z_sh = shoulder(y[np.argmin(np.abs(t - tk))], sign)[1]
+        assert a - 1e-6 <= z_sh <= b + 1e-6
+    # (30) landing pitch, (31) front foot on the ground at t4.
+    lo, hi = PARAMS.landing_pitch_bounds_rad
+    assert lo - 1e-6 <= y[-1, 2] <= hi + 1e-6
+    assert abs(shoulder(y[-1], +1)[1] + sol.gait.swing_front.z_m[-1]) <= 1e-6
+    assert abs(fz[-1]) <= 1e-6
+    # (32), (33): forces on the fine grid within F_max and the friction cone.
+    forces = sol.trajectory.forces(t)
+    assert np.all(forces[:, [1, 3]] >= -1e-9) and np.all(forces[:, [1, 3]] <= F_MAX + 1e-6)
+    mu = PARAMS.friction_coefficient
+    assert np.all(np.abs(forces[:, 0]) <= mu * forces[:, 1] + 1e-6)
+    assert np.all(np.abs(forces[:, 2]) <= mu * forces[:, 3] + 1e-6)
+    # The reported clearance is the true one (positive).
+    assert sol.clearance_m > 0.0
+
+
+@pytest.fixture(scope="module")
+def planner() -> JumpPlanner:
+    return JumpPlanner(ROBOT, GAIT, PARAMS)
+
+
+@pytest.fixture(scope="module")
+def start() -> BodyState:
+    return nominal_touchdown_state(SPEED)
+
+
+@pytest.mark.parametrize(("height", "distance"), GRID)
+def test_grid_succeeds_and_resimulates(planner, start, height, distance):
+    obstacle = Obstacle(distance, height)
+    sol = planner.solve(start, obstacle)
+    assert sol.success, sol.reason
+    assert sol.status and sol.iterations >= 0 and sol.solve_time_s > 0
+    check_independently(start, obstacle, sol)
+
+
+def test_fig7_character(start):
+    """33 cm at 1 m from the paper's Fig. 7 profile: hind pushes harder and brakes."""
+    planner = JumpPlanner(ROBOT, GAIT, PARAMS)
+    obstacle = Obstacle(1.0, 0.33)
+    sol = planner.solve(
+        start, obstacle, warm_start=False, initial_guess=(-180, -178, 756, 1000, 0.3)
+    )
+    assert sol.success, sol.reason
+    assert sol.alpha_z_hind > sol.alpha_z_front
+    assert sol.alpha_x_hind < 0.0
+    # Our model pitches the nose up with a forward front push (θ̈ = α z u_x): the front
+    # horizontal scaling comes out positive, unlike Fig. 7 (see the report).
+    forces = sol.trajectory.forces(np.linspace(0, sol.trajectory.duration_s, 2000))
+    assert np.max(forces[:, [1, 3]]) <= F_MAX + 1e-6
+    check_independently(start, obstacle, sol)
+
+
+@pytest.mark.parametrize(("height", "distance"), [(1.0, 1.0), (0.3, 0.1)])
+def test_impossible_obstacle_is_a_status(start, height, distance):
+    planner = JumpPlanner(ROBOT, GAIT, PARAMS)
+    t0 = time.perf_counter()
+    sol = planner.solve(start, Obstacle(distance, height))
+    assert time.perf_counter() - t0 < 3 * PARAMS.max_solve_time_s + 2.0
+    assert not sol.success
+    assert sol.reason
+
+
+def test_bad_input_raises(planner, start):
+    with pytest.raises(ValueError, match="z_m"):
+        BodyState(0.0, math.nan, 0.0, 2.4, 0.0, 0.0)
+    with pytest.raises(ValueError, match="height_m"):
+        Obstacle(1.0, math.nan)
+    with pytest.raises(ValueError, match="distance_m"):
+        Obstacle(math.nan, 0.3)
+    with pytest.raises(ValueError, match="max_pitch_rad"):
+        JumpParams(max_pitch_rad=math.nan)
+    with pytest.raises(ValueError, match="solver"):
+        JumpParams(solver="snopt")
+    with pytest.raises(ValueError, match="shapes"):
+        bad = np.array([0.0, math.nan, 1.0, 1.0])
+        planner.solve(
+            start,
+            Obstacle(1.0, 0.3),
+            shapes=ForceShapes((bad, bad), (bad, bad), (bad, bad), (bad, bad)),
+        )
+    with pytest.raises(ValueError, match="initial_guess"):
+        planner.solve(start, Obstacle(1.0, 0.3), initial_guess=(0, 0, math.nan, 0, 0.3))
+    with pytest.raises(ValueError, match="state"):
+        planner.solve("not a state", Obstacle(1.0, 0.3))
+
+
+def test_every_table_ii_constraint_is_a_block():
+    nlp = build_jump_nlp(ROBOT, GAIT, PARAMS)
+    numbers = [b.number for b in nlp.blocks]
+    assert numbers[: len(numbers)] and {str(n) for n in range(22, 34)} <= set(numbers)
+    assert "body" in numbers
+    grid = SampleGrid.uniform(PARAMS.samples_per_phase)
+    assert sum(len(s) for s in grid.per_piece) >= 4 * PARAMS.samples_per_phase
+
+
+def test_shape_change_needs_no_rebuild(planner, start):
+    """A softer rise shape (a studio edit) is an NLP parameter: same planner, still checked."""
+    rise = np.array([0.0, 0.6, 1.0, 1.0])
+    fall = np.array(GAIT.shape_fall)
+    shapes = ForceShapes((rise, fall), (rise, fall), (rise, fall), (rise, fall))
+    sol = planner.solve(start, Obstacle(0.9, 0.30), shapes=shapes)
+    assert sol.success, sol.reason
+    # The returned trajectory uses the edited shape: its force at 1/6 of the stance differs.
+    default = planner.solve(start, Obstacle(0.9, 0.30))
+    t = np.array([0.1 / 6])
+    f_edit = sol.trajectory.forces(t)[0, 1] / sol.alpha_z_front
+    f_def = default.trajectory.forces(t)[0, 1] / default.alpha_z_front
+    assert f_edit < f_def
+
+
+def test_predict_touchdown_state():
+    pred = predict_touchdown_state(2.0, 2.4, -0.2)
+    period = GAIT.stride_period_s
+    assert pred.distance_m == pytest.approx(2.0 - 2.4 * period - 0.5 * -0.2 * period, abs=1e-12)
+    assert pred.state.vx_mps == pytest.approx(2.2)
+    assert pred.state == nominal_touchdown_state(2.2)
+    with pytest.raises(ValueError, match="speed_mps"):
+        predict_touchdown_state(2.0, math.nan)
