@@ -5,6 +5,15 @@ the closed-form bounding model, approach MPC, jump NLP, landing control and
 lidar obstacle detection.
 """
 
+from planner.jump import (
+    JumpPlanner,
+    JumpSolution,
+    PlannerError,
+    TouchdownPrediction,
+    build_jump_nlp,
+    predict_touchdown_state,
+)
+from planner.landing import LandingProfile, impact_angular_momentum, plan_landing
 from planner.model import (
     BodyState,
     ForceShapes,
@@ -15,19 +24,29 @@ from planner.model import (
     nominal_touchdown_state,
     periodic_bound,
 )
-from planner.params import ApproachParams, GaitParams, RobotParams, SwingCurve
+from planner.params import ApproachParams, GaitParams, JumpParams, RobotParams, SwingCurve
 
 __all__ = [
     "ApproachParams",
     "BodyState",
     "ForceShapes",
     "GaitParams",
+    "JumpParams",
+    "JumpPlanner",
+    "JumpSolution",
+    "LandingProfile",
     "Obstacle",
+    "PlannerError",
     "RobotParams",
     "StanceScalings",
     "StrideTrajectory",
     "SwingCurve",
+    "TouchdownPrediction",
+    "build_jump_nlp",
     "build_stride",
+    "impact_angular_momentum",
     "nominal_touchdown_state",
     "periodic_bound",
+    "plan_landing",
+    "predict_touchdown_state",
 ]
