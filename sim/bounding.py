@@ -369,16 +369,18 @@ def _bezier3(c: tuple[float, float, float, float], s: float) -> float:
     return u * u * u * c[0] + 3.0 * u * u * s * c[1] + 3.0 * u * s * s * c[2] + s * s * s * c[3]
 
 
-def _bezier_and_rate(pts: tuple[float, ...], s: float) -> tuple[float, float]:
-    """Bézier curve of any degree and its derivative w.r.t. s (de Casteljau)."""
-    n = len(pts) - 1
-    if n == 0:
-        return pts[0], 0.0
-    work = list(pts)
-    for r in range(n, 1, -1):
-        work = [(1.0 - s) * work[i] + s * work[i + 1] for i in range(r)]
-    # work has two points now: value is their blend, derivative n·(b1 − b0).
-    return (1.0 - s) * work[0] + s * work[1], n * (work[1] - work[0])
+def _bezier_to_cubic(pts: tuple[float, ...]) -> tuple[float, float, float, float]:
+    """Power-basis coefficients (c0..c3) of a Bézier curve of degree ≤ 3 (elevated to 3)."""
+    pts = [float(v) for v in pts]
+    while len(pts) < 4:  # degree elevation keeps the curve
+        n = len(pts) - 1
+        pts = [pts[0]] + [
+            (i / (n + 1)) * pts[i - 1] + (1 - i / (n + 1)) * pts[i] for i in range(1, n + 1)
+        ] + [pts[-1]]
+    if len(pts) != 4:
+        raise ValueError(f"swing curves must have at most 4 points with the lift-off, got {len(pts)}")
+    p0, p1, p2, p3 = pts
+    return (p0, 3.0 * (p1 - p0), 3.0 * (p0 - 2.0 * p1 + p2), p3 - p0 + 3.0 * (p1 - p2))
 
 
 def _shape_value(shape_pair, s: float) -> float:
@@ -420,6 +422,9 @@ class _Leg:
     imp_x: float = 0.0  # measured ground impulse of the last tick
     imp_z: float = 0.0
     servo_active: bool = False
+    swing_rate: float = 1.0  # 1 / (swing_fraction · expected flight)
+    swing_poly_x: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)  # power basis in u
+    swing_poly_z: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
     # Stance.
     foot_x_m: float = 0.0
     alpha_x: float = 0.0
@@ -461,10 +466,8 @@ class BoundingController:
         self.mass = robot.mass_kg
         self.g = robot.gravity_mps2
         self.foot_r = model_params.foot_radius_m
-        self.tau_limit = {
-            "hip": model_params.hip_torque_limit_nm,
-            "knee": model_params.knee_torque_limit_nm,
-        }
+        self._tau_hip = model_params.hip_torque_limit_nm
+        self._tau_knee = model_params.knee_torque_limit_nm
         self._jac = np.zeros((3, model.nv))
         self._f6 = np.zeros(6)
         self._last_com_v: tuple[float, float] | None = None
@@ -514,6 +517,7 @@ class BoundingController:
             leg.curve_x, leg.curve_z = curve.x_m, curve.z_m
             # Start as if the swing had finished: hold the touchdown offset.
             leg.lift_dx, leg.lift_dz = curve.x_m[-1], curve.z_m[-1]
+            self._prepare_swing(leg)
         # Before the first front touchdown the hind pair is treated as landing on schedule.
 
     def start_on_orbit(self, t_s: float, traj) -> None:
@@ -529,6 +533,8 @@ class BoundingController:
         hind.phase_start_s = t_s - ta
         hind.expected_flight_s = 2 * ta + ts
         hind.lift_dx, hind.lift_dz = -self.gait.swing_hind.x_m[-1], self.gait.swing_hind.z_m[-1]
+        for leg in (front, hind):
+            self._prepare_swing(leg)
 
     def set_speed(self, speed_mps: float) -> None:
         """Desired forward speed, taken up at the next front touchdown (one per stride)."""
@@ -679,6 +685,12 @@ class BoundingController:
             if not front and self.current.hind_touchdown_s is None:
                 self.current.hind_touchdown_s = t
 
+    def _prepare_swing(self, leg: _Leg) -> None:
+        """Swing curve → power-basis cubic of u ∈ [0, 1] (fast per-tick evaluation)."""
+        leg.swing_rate = 1.0 / (self.gait.swing_fraction * leg.expected_flight_s)
+        leg.swing_poly_x = _bezier_to_cubic((leg.lift_dx, *leg.curve_x))
+        leg.swing_poly_z = _bezier_to_cubic((leg.lift_dz, *leg.curve_z))
+
     def _begin_swing(self, leg: _Leg, t: float, state, torso, foot) -> None:
         xs, zs, _, _ = self._shoulder(leg, *torso)
         leg.phase, leg.phase_start_s = SWING, t
@@ -693,6 +705,7 @@ class BoundingController:
             leg.expected_flight_s = t2 + ts + ta
             curve = ov.swing_hind if ov is not None and ov.swing_hind else gait.swing_hind
         leg.curve_x, leg.curve_z = curve.x_m, curve.z_m
+        self._prepare_swing(leg)
         rec = self.current
         if rec is not None:
             if leg.name == FRONT and rec.front_liftoff_s is None:
@@ -702,69 +715,76 @@ class BoundingController:
                 rec.hind_liftoff_state = BodyState(*state)
 
     # ------------------------------------------------------------------ control law
-    def compute(self, data: mujoco.MjData) -> None:
-        """Run one control tick: update the gait, write ``data.ctrl``."""
-        m, p = self.model, self.params
-        t = data.time
-        q, qd = data.qpos, data.qvel
-        state = (
-            float(q[0]),
-            float(q[1]),
-            float(q[2]),
-            float(qd[0]),
-            float(qd[1]),
-            float(qd[2]),
-        )
-        x, z, th, vx, vz, w = state
-        ts = self.gait.stance_duration_s
-        front, hind = self.legs[FRONT], self.legs[HIND]
-        com_state = None  # whole-robot CoM state, computed only when an event needs it
-        feet = {}
-        for leg in (front, hind):
-            fp = data.site_xpos[leg.site_id]
-            feet[leg.name] = (float(fp[0]), float(fp[2]))
-            leg.grf_x = leg.grf_z = 0.0
-        # Measured ground reaction on each foot (world frame), for the impulse servo.
+    def _measure_impulses(self, data: mujoco.MjData) -> None:
+        """Ground impulse of the last control tick per foot (for the impulse servo).
+
+        The total is exact, from the robot's momentum change (so it includes the
+        touchdown impact between control ticks); it is split between the feet on
+        the ground by their sampled contact forces.
+        """
+        m, front, hind = self.model, self.legs[FRONT], self.legs[HIND]
+        front.grf_z = hind.grf_z = 0.0
         ncon = data.ncon
         if ncon:
-            geoms = data.contact.geom
+            geoms = data.contact.geom.tolist()
             for k in range(ncon):
-                g1, g2 = int(geoms[k, 0]), int(geoms[k, 1])
+                g1, g2 = geoms[k]
                 leg = self._foot_geom_leg.get(g2) or self._foot_geom_leg.get(g1)
-                if leg is None:
-                    continue
-                mujoco.mj_contactForce(m, data, k, self._f6)
-                frame = data.contact.frame[k].reshape(3, 3)
-                sign = 1.0 if g2 in self._foot_geom_leg else -1.0  # force on geom2
-                f = frame.T @ self._f6[:3]
-                leg.grf_x += sign * float(f[0])
-                leg.grf_z += sign * float(f[2])
-        # Exact ground impulse of the last tick from the robot's momentum change
-        # (catches the touchdown impact between control ticks), split between the
-        # feet on the ground by their sampled forces.
+                if leg is not None:
+                    mujoco.mj_contactForce(m, data, k, self._f6)
+                    leg.grf_z += float(self._f6[0])  # normal force: a share, sign-free
         mujoco.mj_subtreeVel(m, data)
         cv = data.subtree_linvel[1]
         cvx, cvz = float(cv[0]), float(cv[2])
-        last = self._last_com_v or (cvx, cvz - self.g * p.control_period_s)
+        dt = self.params.control_period_s
+        last = self._last_com_v or (cvx, cvz - self.g * dt)
         jx = self.mass * (cvx - last[0])
-        jz = self.mass * (cvz - last[1] + self.g * p.control_period_s)
+        jz = self.mass * (cvz - last[1] + self.g * dt)
         self._last_com_v = (cvx, cvz)
-        loaded = [leg for leg in (front, hind) if leg.grf_z > 0.0]
-        total = sum(leg.grf_z for leg in loaded)
+        total = front.grf_z + hind.grf_z
         for leg in (front, hind):
-            share = leg.grf_z / total if loaded and total > 0.0 else 0.0
+            share = leg.grf_z / total if total > 0.0 else 0.0
             leg.imp_x, leg.imp_z = share * jx, share * jz
+
+    def compute(self, data: mujoco.MjData) -> None:
+        """Run one control tick: update the gait, write ``data.ctrl``.
+
+        Written for speed (it runs 1000 times per simulated second): small
+        arrays are read once as Python lists and the swing curves are
+        pre-converted to polynomials at lift-off.
+        """
+        m, p = self.model, self.params
+        t = data.time
+        q = data.qpos.tolist()
+        qd_arr = data.qvel
+        qd = qd_arr.tolist()
+        state = (q[0], q[1], q[2], qd[0], qd[1], qd[2])
+        x, z, th, vx, vz, w = state
+        ts = self.gait.stance_duration_s
+        front, hind = self.legs[FRONT], self.legs[HIND]
+        sensors = data.sensordata.tolist()
+        sites = data.site_xpos
+        feet = {leg.name: sites[leg.site_id].tolist() for leg in (front, hind)}
+        com_state = None  # whole-robot CoM state, computed only when an event needs it
+        servo = p.impulse_servo_time_s > 0.0 and (
+            self.override is not None or self._pending_override is not None
+        )
+        if servo:
+            self._measure_impulses(data)
+        else:
+            self._last_com_v = None
 
         # ---- gait events
         for leg in (front, hind):
-            in_contact = data.sensordata[leg.touch_adr] > 1.0
             if leg.phase == STANCE:
                 if t - leg.force_start_s >= ts - 1e-9:
                     com_state = com_state or robot_state(m, data)
-                    self._begin_swing(leg, t, com_state, state, feet[leg.name])
+                    f = feet[leg.name]
+                    self._begin_swing(leg, t, com_state, state, (f[0], f[2]))
                 continue
-            flown = t - leg.phase_start_s
-            if not in_contact or flown < p.min_swing_fraction * leg.expected_flight_s:
+            if sensors[leg.touch_adr] <= 1.0:
+                continue
+            if t - leg.phase_start_s < p.min_swing_fraction * leg.expected_flight_s:
                 continue
             # A touchdown starts the stance whenever it comes (early or late): a swing
             # foot held against the moving ground would only brake the robot.
@@ -774,101 +794,105 @@ class BoundingController:
             self._begin_stance(leg, t, com_state, feet[leg.name][0])
 
         # ---- forces and torques
-        tau = [0.0, 0.0, 0.0, 0.0]
-        bias = data.qfrc_bias  # gravity + Coriolis (from the last physics step)
-        nom = self.nominal
-        for i, leg in enumerate((front, hind)):
-            mujoco.mj_jacSite(m, data, self._jac, None, leg.site_id)
-            jx_h, jx_k = self._jac[0, leg.hip_dof], self._jac[0, leg.knee_dof]
-            jz_h, jz_k = self._jac[2, leg.hip_dof], self._jac[2, leg.knee_dof]
+        bias = data.qfrc_bias.tolist()  # gravity + Coriolis (from the last physics step)
+        rec = self.current
+        dt = p.control_period_s
+        ctrl = data.ctrl
+        jac = self._jac
+        sat = False
+        for leg in (front, hind):
+            mujoco.mj_jacSite(m, data, jac, None, leg.site_id)
+            hd, kd = leg.hip_dof, leg.knee_dof
+            jrow_x, jrow_z = jac[0].tolist(), jac[2].tolist()
+            jx_h, jx_k, jz_h, jz_k = jrow_x[hd], jrow_x[kd], jrow_z[hd], jrow_z[kd]
             if leg.phase == STANCE:
-                s = max((t - leg.force_start_s) / ts, 0.0)
-                (shx, shz) = leg.shapes
                 waiting = t < leg.force_start_s
-                fz = 0.0 if waiting else leg.alpha_z * _shape_value(shz, s)
+                s = 0.0 if waiting else (t - leg.force_start_s) / ts
+                shx, shz = leg.shapes
+                envelope = _shape_value(shz, s)
+                fz = 0.0 if waiting else leg.alpha_z * envelope
                 fx = 0.0 if waiting else leg.alpha_x * _shape_value(shx, s)
                 if leg.feedback:
-                    k = min(int(round(s * (leg.pitch_ref.size - 1))), leg.pitch_ref.size - 1)
-                    th_ref, w_ref = leg.pitch_ref[k], leg.pitch_rate_ref[k]
-                    acc = p.pitch_kp_per_s2 * (th_ref - th) + p.pitch_kd_per_s * (w_ref - w)
+                    n_ref = len(leg.pitch_ref)
+                    k = min(int(s * (n_ref - 1) + 0.5), n_ref - 1)
+                    acc = p.pitch_kp_per_s2 * (leg.pitch_ref[k] - th) + p.pitch_kd_per_s * (
+                        leg.pitch_rate_ref[k] - w
+                    )
                     # θ̈ = (z F_x − (x − p) F_z)/I: the horizontal force moves the pitch.
-                    envelope = _shape_value(shz, s)
                     fx += envelope * self.robot.pitch_inertia_kgm2 * acc / max(z, 0.2)
                 fz = min(max(fz, 0.0), self.robot.max_leg_force_n)
                 lim = p.friction_coefficient * fz
                 fx = min(max(fx, -lim), lim)
-                # Impulse servo: the legs' inertia and the impact make the ground force
-                # differ from the command; feed back the impulse error so that each
-                # stance delivers the impulse of its Bézier profile (what the model uses).
-                dt = p.control_period_s
-                if leg.servo_active:
-                    leg.imp_err_x += leg.des_x * dt - leg.imp_x
-                    leg.imp_err_z += leg.des_z * dt - leg.imp_z
-                leg.servo_active = True
-                leg.des_x, leg.des_z = fx, fz
-                if p.impulse_servo_time_s > 0.0 and not waiting and not leg.feedback:
-                    fz = fz + leg.imp_err_z / p.impulse_servo_time_s
-                    fx = fx + leg.imp_err_x / p.impulse_servo_time_s
-                    fz = min(max(fz, 0.0), 1.2 * self.robot.max_leg_force_n)
-                    lim = p.friction_coefficient * fz
-                    fx = min(max(fx, -lim), lim)
-                # The leg pushes the ground with −F: τ = −Jᵀ F.
-                th_h = -(jx_h * fx + jz_h * fz)
-                th_k = -(jx_k * fx + jz_k * fz)
-                th_h -= p.stance_damping_nms * qd[leg.hip_dof]
-                th_k -= p.stance_damping_nms * qd[leg.knee_dof]
-                # Cancel the legs' own gravity and velocity terms: the ground then sees
-                # the commanded force, as if the legs were massless (the model's assumption).
-                th_h += bias[leg.hip_dof]
-                th_k += bias[leg.knee_dof]
-                if self.current is not None:
-                    dt = p.control_period_s
+                if servo and not leg.feedback:
+                    # Impulse servo: legs' inertia and the touchdown impact make the ground
+                    # force differ from the profile; feed back the impulse error so each
+                    # stance delivers its Bézier profile's impulse (what the model uses).
+                    if leg.servo_active:
+                        leg.imp_err_x += leg.des_x * dt - leg.imp_x
+                        leg.imp_err_z += leg.des_z * dt - leg.imp_z
+                    leg.servo_active = True
+                    leg.des_x, leg.des_z = fx, fz
+                    if not waiting:
+                        fz = fz + leg.imp_err_z / p.impulse_servo_time_s
+                        fx = fx + leg.imp_err_x / p.impulse_servo_time_s
+                        fz = min(max(fz, 0.0), 1.2 * self.robot.max_leg_force_n)
+                        lim = p.friction_coefficient * fz
+                        fx = min(max(fx, -lim), lim)
+                # The leg pushes the ground with −F: τ = −Jᵀ F; the bias terms cancel the
+                # legs' own gravity and velocity forces, as if they were massless (the model).
+                th_h = -(jx_h * fx + jz_h * fz) - p.stance_damping_nms * qd[hd] + bias[hd]
+                th_k = -(jx_k * fx + jz_k * fz) - p.stance_damping_nms * qd[kd] + bias[kd]
+                if rec is not None:
                     if leg.name == FRONT:
-                        ix, iz = self.current.impulse_front_ns
-                        self.current.impulse_front_ns = (ix + fx * dt, iz + fz * dt)
+                        ix, iz = rec.impulse_front_ns
+                        rec.impulse_front_ns = (ix + fx * dt, iz + fz * dt)
                     else:
-                        ix, iz = self.current.impulse_hind_ns
-                        self.current.impulse_hind_ns = (ix + fx * dt, iz + fz * dt)
-                    self.current.peak_force_n = max(self.current.peak_force_n, fz)
+                        ix, iz = rec.impulse_hind_ns
+                        rec.impulse_hind_ns = (ix + fx * dt, iz + fz * dt)
+                    if fz > rec.peak_force_n:
+                        rec.peak_force_n = fz
             else:
-                xs, zs, vxs, vzs = self._shoulder(leg, *state)
-                frac_t = p.control_period_s  # noqa: F841 (kept for clarity of units)
-                t_swing = self.gait.swing_fraction * leg.expected_flight_s
+                xs, zs, vxs, vzs = self._shoulder(leg, x, z, th, vx, vz, w)
                 flown = t - leg.phase_start_s
-                tau_s = min(max(flown / t_swing, 0.0), 1.0)
-                dx, ddx = _bezier_and_rate((leg.lift_dx, *leg.curve_x), tau_s)
-                dz, ddz = _bezier_and_rate((leg.lift_dz, *leg.curve_z), tau_s)
-                rate = 1.0 / t_swing if tau_s < 1.0 else 0.0
-                vdx, vdz = ddx * rate, ddz * rate
+                u = flown * leg.swing_rate
+                if u < 1.0:
+                    u = max(u, 0.0)
+                    cx, cz = leg.swing_poly_x, leg.swing_poly_z
+                    dx = ((cx[3] * u + cx[2]) * u + cx[1]) * u + cx[0]
+                    dz = ((cz[3] * u + cz[2]) * u + cz[1]) * u + cz[0]
+                    vdx = ((3.0 * cx[3] * u + 2.0 * cx[2]) * u + cx[1]) * leg.swing_rate
+                    vdz = ((3.0 * cz[3] * u + 2.0 * cz[2]) * u + cz[1]) * leg.swing_rate
+                else:
+                    dx, dz = leg.curve_x[-1], leg.curve_z[-1]
+                    vdx = vdz = 0.0
                 late = flown - leg.expected_flight_s
                 if late > 0.0:  # no touchdown yet: keep reaching for the ground
                     dz -= p.search_speed_mps * late
                     vdz -= p.search_speed_mps
-                reach = self.robot.leg_length_m - 0.02
-                dz = max(dz, -reach)
+                dz = max(dz, 0.02 - self.robot.leg_length_m)
+                # Foot velocity from the Jacobian: v = J q̇ (rows x and z).
+                fvx = sum(a * b for a, b in zip(jrow_x, qd))
+                fvz = sum(a * b for a, b in zip(jrow_z, qd))
+                leg.foot_vx = fvx
+                foot = feet[leg.name]
                 # Targets for the foot site (sphere centre = contact point + r).
-                px_d, pz_d = xs + dx, zs + dz + self.foot_r
-                vx_d, vz_d = vxs + vdx, vzs + vdz
-                fx_pos, fz_pos = feet[leg.name]
-                jv = self._jac @ qd
-                leg.foot_vx = float(jv[0])
-                fx = p.swing_kp_npm[0] * (px_d - fx_pos) + p.swing_kd_nspm[0] * (vx_d - jv[0])
-                fz = p.swing_kp_npm[1] * (pz_d - fz_pos) + p.swing_kd_nspm[1] * (vz_d - jv[2])
-                th_h = jx_h * fx + jz_h * fz + bias[leg.hip_dof]
-                th_k = jx_k * fx + jz_k * fz + bias[leg.knee_dof]
-            tau[2 * i], tau[2 * i + 1] = th_h, th_k
-
-        sat = False
-        for i, leg in enumerate((front, hind)):
-            lh, lk = self.tau_limit["hip"], self.tau_limit["knee"]
-            h, k = tau[2 * i], tau[2 * i + 1]
-            if abs(h) > lh or abs(k) > lk:
+                fx = p.swing_kp_npm[0] * (xs + dx - foot[0]) + p.swing_kd_nspm[0] * (
+                    vxs + vdx - fvx
+                )
+                fz = p.swing_kp_npm[1] * (zs + dz + self.foot_r - foot[2]) + p.swing_kd_nspm[
+                    1
+                ] * (vzs + vdz - fvz)
+                th_h = jx_h * fx + jz_h * fz + bias[hd]
+                th_k = jx_k * fx + jz_k * fz + bias[kd]
+            lh, lk = self._tau_hip, self._tau_knee
+            if th_h > lh or th_h < -lh or th_k > lk or th_k < -lk:
                 sat = True
-            data.ctrl[leg.hip_act] = min(max(h, -lh), lh)
-            data.ctrl[leg.knee_act] = min(max(k, -lk), lk)
-        if sat and self.current is not None:
-            self.current.torque_saturated = True
-        rec = self.current
-        if rec is not None and rec.hind_liftoff_s is not None and front.phase == SWING:
-            zc = float(data.subtree_com[1, 2])  # whole-robot CoM height, aerial II
-            rec.apex_height_m = zc if rec.apex_height_m is None else max(rec.apex_height_m, zc)
+            ctrl[leg.hip_act] = min(max(th_h, -lh), lh)
+            ctrl[leg.knee_act] = min(max(th_k, -lk), lk)
+        if rec is not None:
+            if sat:
+                rec.torque_saturated = True
+            if rec.hind_liftoff_s is not None and front.phase == SWING:
+                zc = float(data.subtree_com[1, 2])  # whole-robot CoM height, aerial II
+                if rec.apex_height_m is None or zc > rec.apex_height_m:
+                    rec.apex_height_m = zc
