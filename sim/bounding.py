@@ -406,6 +406,8 @@ class _Leg:
     knee_dof: int
     hip_act: int
     knee_act: int
+    hip_qpos: int
+    knee_qpos: int
     shoulder_x_body: float
     phase: str = SWING
     foot_vx: float = 0.0  # world foot velocity at the last swing tick
@@ -483,6 +485,8 @@ class BoundingController:
                 int(model.jnt_dofadr[model.joint(C.knee_joint(leg)).id]),
                 model.actuator(C.hip_motor(leg)).id,
                 model.actuator(C.knee_motor(leg)).id,
+                int(model.jnt_qposadr[model.joint(C.hip_joint(leg)).id]),
+                int(model.jnt_qposadr[model.joint(C.knee_joint(leg)).id]),
                 robot.front_shoulder_in_body_m if leg == FRONT else robot.hind_shoulder_in_body_m,
             )
         for leg in C.LEGS:
@@ -547,6 +551,31 @@ class BoundingController:
         self._pending_override = override
 
     # ------------------------------------------------------------------ helpers
+    def foot_kinematics(self, leg: _Leg, q: list[float], qd: list[float]):
+        """Foot site position, velocity and hip/knee Jacobian in the world (x, z).
+
+        Closed-form planar kinematics of the MJCF chain (equal to ``mj_jacSite`` on
+        the foot site, which the tests check), in pure Python because it runs at
+        1 kHz: returns (px, pz, vx, vz, jx_hip, jz_hip, jx_knee, jz_knee).
+        """
+        l1, l2 = self.robot.thigh_length_m, self.robot.shank_length_m
+        th = q[2]
+        c, s = math.cos(th), math.sin(th)
+        q1, q12 = q[leg.hip_qpos], q[leg.hip_qpos] + q[leg.knee_qpos]
+        s1, c1, s12, c12 = math.sin(q1), math.cos(q1), math.sin(q12), math.cos(q12)
+        bx = l1 * s1 + l2 * s12 + leg.shoulder_x_body  # foot in the torso frame
+        bz = -l1 * c1 - l2 * c12
+        # ∂(foot in torso frame)/∂q: hip column (a1, b1), knee column (a2, b2).
+        a2, b2 = l2 * c12, l2 * s12
+        a1, b1 = l1 * c1 + a2, l1 * s1 + b2
+        jx1, jz1 = c * a1 - s * b1, s * a1 + c * b1
+        jx2, jz2 = c * a2 - s * b2, s * a2 + c * b2
+        rx, rz = c * bx - s * bz, s * bx + c * bz
+        w, d1, d2 = qd[2], qd[leg.hip_dof], qd[leg.knee_dof]
+        vx = qd[0] - w * rz + jx1 * d1 + jx2 * d2
+        vz = qd[1] + w * rx + jz1 * d1 + jz2 * d2
+        return q[0] + rx, q[1] + rz, vx, vz, jx1, jz1, jx2, jz2
+
     def _shoulder(self, leg: _Leg, x, z, th, vx, vz, w):
         c, s = math.cos(th), math.sin(th)
         d = leg.shoulder_x_body
@@ -756,15 +785,14 @@ class BoundingController:
         m, p = self.model, self.params
         t = data.time
         q = data.qpos.tolist()
-        qd_arr = data.qvel
-        qd = qd_arr.tolist()
+        qd = data.qvel.tolist()
         state = (q[0], q[1], q[2], qd[0], qd[1], qd[2])
         x, z, th, vx, vz, w = state
         ts = self.gait.stance_duration_s
         front, hind = self.legs[FRONT], self.legs[HIND]
         sensors = data.sensordata.tolist()
-        sites = data.site_xpos
-        feet = {leg.name: sites[leg.site_id].tolist() for leg in (front, hind)}
+        kin = {leg.name: self.foot_kinematics(leg, q, qd) for leg in (front, hind)}
+        feet = {name: (k[0], 0.0, k[1]) for name, k in kin.items()}
         com_state = None  # whole-robot CoM state, computed only when an event needs it
         servo = p.impulse_servo_time_s > 0.0 and (
             self.override is not None or self._pending_override is not None
@@ -798,13 +826,10 @@ class BoundingController:
         rec = self.current
         dt = p.control_period_s
         ctrl = data.ctrl
-        jac = self._jac
         sat = False
         for leg in (front, hind):
-            mujoco.mj_jacSite(m, data, jac, None, leg.site_id)
             hd, kd = leg.hip_dof, leg.knee_dof
-            jrow_x, jrow_z = jac[0].tolist(), jac[2].tolist()
-            jx_h, jx_k, jz_h, jz_k = jrow_x[hd], jrow_x[kd], jrow_z[hd], jrow_z[kd]
+            _, _, fvx, fvz, jx_h, jz_h, jx_k, jz_k = kin[leg.name]
             if leg.phase == STANCE:
                 waiting = t < leg.force_start_s
                 s = 0.0 if waiting else (t - leg.force_start_s) / ts
@@ -870,9 +895,6 @@ class BoundingController:
                     dz -= p.search_speed_mps * late
                     vdz -= p.search_speed_mps
                 dz = max(dz, 0.02 - self.robot.leg_length_m)
-                # Foot velocity from the Jacobian: v = J q̇ (rows x and z).
-                fvx = sum(a * b for a, b in zip(jrow_x, qd))
-                fvz = sum(a * b for a, b in zip(jrow_z, qd))
                 leg.foot_vx = fvx
                 foot = feet[leg.name]
                 # Targets for the foot site (sphere centre = contact point + r).

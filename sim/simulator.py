@@ -115,6 +115,9 @@ class Simulator:
         self._robot_geom = np.array([m.geom_bodyid[g] in robot_body_ids for g in range(m.ngeom)])
         self._foot_geoms = {m.geom(C.foot_geom(leg)).id for leg in C.LEGS}
         self._names = [m.geom(g).name for g in range(m.ngeom)]
+        self._touch_adr = [
+            int(m.sensor_adr[m.sensor(C.foot_touch_sensor(leg)).id]) for leg in C.LEGS
+        ]
         self.obstacles: list[Obstacle] = []
         self.reset(seed=seed)
 
@@ -192,6 +195,9 @@ class Simulator:
             self.obstacle_x0 = 0.0
         m, d = self.model, self.data
         self.obstacles = list(obstacles)
+        self._obstacle_spans = [
+            (self.obstacle_x0 + ob.distance_m, self.obstacle_x0 + ob.far_face_m) for ob in obstacles
+        ]
         for i, (g, mocap) in enumerate(zip(self._obstacle_geoms, self._obstacle_mocap, strict=True)):
             if i < len(obstacles):
                 ob = obstacles[i]
@@ -224,7 +230,12 @@ class Simulator:
         """One control period: controller tick, then the physics sub-steps."""
         self.controller.compute(self.data)
         mujoco.mj_step(self.model, self.data, nstep=self._substeps)
-        self._scan_contacts()
+        # Scan contacts only when something besides the feet on the floor may touch:
+        # more contacts than touching feet, or an obstacle within reach.
+        d = self.data
+        feet_down = sum(1 for a in self._touch_adr if d.sensordata[a] > 0.0)
+        if d.ncon > feet_down or self._active_contacts or self._near_obstacle():
+            self._scan_contacts()
 
     def run(self, duration_s: float, stop_on_fall: bool = True) -> None:
         """Step for a duration (stops early when the robot falls, if asked)."""
@@ -234,6 +245,12 @@ class Simulator:
             self.step()
             if stop_on_fall and self.fell:
                 break
+
+    def _near_obstacle(self) -> bool:
+        if not self.obstacles:
+            return False
+        x = float(self.data.qpos[0])
+        return any(lo - 1.0 <= x <= hi + 1.0 for lo, hi in self._obstacle_spans)
 
     def _scan_contacts(self) -> None:
         d = self.data
