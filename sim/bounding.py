@@ -45,7 +45,6 @@ from planner.model import (
     ForceShapes,
     StanceScalings,
     build_stride,
-    integrate_piece,
     periodic_bound,
 )
 from planner.params import (
@@ -394,6 +393,57 @@ def _shape_mean(shape_pair) -> float:
     return 0.5 * (float(np.mean(shape_pair[0])) + float(np.mean(shape_pair[1])))
 
 
+def _shape_key(pair) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    return tuple(float(v) for v in pair[0]), tuple(float(v) for v in pair[1])
+
+
+@dataclass(frozen=True)
+class StanceBasis:
+    """Integrals of a stance's force shapes that give the model's pitch in closed form.
+
+    With u_x = (α_x/m) φ_x(t), u_z = (α_z/m) φ_z(t), x(t) = x0 + ẋ0 t + (α_x/m) Φ_x(t),
+    z(t) = z0 + ż0 t − g t²/2 + (α_z/m) Φ_z(t) (Φ: double integrals), the model's
+    θ̈ = (m/I)(z u_x − (x − p) u_z) is a sum of seven known functions of t
+    (φ_x, t φ_x, t² φ_x, Φ_z φ_x, φ_z, t φ_z, Φ_x φ_z) times products of the
+    state and the α's. ``rate[i]`` is the running integral of function i and
+    ``angle[i]`` its second integral, sampled at the control ticks.
+    """
+
+    t: np.ndarray
+    rate: np.ndarray  # (7, n)
+    angle: np.ndarray  # (7, n)
+
+
+@lru_cache(maxsize=64)
+def stance_basis(shape_x, shape_z, stance_s: float, tick_s: float) -> StanceBasis:
+    """Precompute :class:`StanceBasis` for one pair of shapes (cached; exact to ~1e-8)."""
+    n_fine = 8000  # Simpson-like accuracy via cumulative trapezoid on a fine grid
+    t = np.linspace(0.0, stance_s, n_fine + 1)
+    s = t / stance_s
+
+    def shape(pair):
+        rise, fall = np.asarray(pair[0]), np.asarray(pair[1])
+        lo = s < 0.5
+        out = np.empty_like(s)
+        out[lo] = bezier.evaluate(rise, 2.0 * s[lo])
+        out[~lo] = bezier.evaluate(fall, np.minimum(2.0 * s[~lo] - 1.0, 1.0))
+        return out
+
+    def cum(f):
+        out = np.zeros_like(f)
+        out[1:] = np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(t))
+        return out
+
+    fx, fz = shape(shape_x), shape(shape_z)
+    big_x, big_z = cum(cum(fx)), cum(cum(fz))
+    funcs = [fx, t * fx, t * t * fx, big_z * fx, fz, t * fz, big_x * fz]
+    rate = np.array([cum(f) for f in funcs])
+    angle = np.array([cum(r) for r in rate])
+    n_ticks = int(round(stance_s / tick_s))
+    idx = np.round(np.linspace(0, n_fine, n_ticks + 1)).astype(int)
+    return StanceBasis(t[idx], rate[:, idx], angle[:, idx])
+
+
 # --------------------------------------------------------------------------- controller
 
 
@@ -616,17 +666,38 @@ class BoundingController:
             self.override is not None,
         )
 
-    def _stance_pieces(self, state, ax: float, az: float, foot_x: float, shp_x, shp_z):
-        """The model's two half-stance pieces from ``state`` (closed form, planner.model)."""
-        m, half = self.mass, 0.5 * self.gait.stance_duration_s
-        out, st = [], tuple(state)
-        for k in (0, 1):
-            ux = (ax / m) * np.asarray(shp_x[k], dtype=float)
-            uz = (az / m) * np.asarray(shp_z[k], dtype=float)
-            c = integrate_piece(st, ux, uz, half, foot_x, self.robot.inertia_ratio, self.g)
-            out.append(c)
-            st = tuple(float(v[-1]) for v in c)
-        return out, st
+    def stance_pitch(self, state, ax: float, az: float, foot_x: float, shp_x, shp_z):
+        """Model pitch and pitch rate over one stance at the control ticks.
+
+        The planner model's θ̈ = (m/I)(z u_x − (x − p) u_z) integrated through
+        precomputed integrals of the force shapes (see :func:`stance_basis`).
+
+        Returns:
+            (θ samples, θ̇ samples), arrays of ``T_stance / control_period + 1`` values.
+        """
+        basis = stance_basis(
+            _shape_key(shp_x), _shape_key(shp_z), self.gait.stance_duration_s,
+            self.params.control_period_s,
+        )
+        coef = self._pitch_coefficients(state, ax, az, foot_x)
+        rate = state[5] + coef @ basis.rate
+        pitch = state[2] + state[5] * basis.t + coef @ basis.angle
+        return pitch, rate
+
+    def _pitch_coefficients(self, state, ax: float, az: float, foot_x: float) -> np.ndarray:
+        x, z, _, vx, vz, _ = state
+        m, k = self.mass, self.robot.inertia_ratio / self.mass
+        return k * np.array(
+            [
+                ax * z,
+                ax * vz,
+                -0.5 * ax * self.g,
+                ax * az / m,
+                -az * (x - foot_x),
+                -az * vx,
+                -az * ax / m,
+            ]
+        )
 
     def _plan_stance(self, leg: _Leg, state, foot_x: float, shp_x, shp_z) -> tuple[float, float]:
         """Stance scalings (α_x, α_z) that steer the model to the nominal lift-off.
@@ -650,15 +721,15 @@ class BoundingController:
         kx = _shape_mean(shp_x) * ts / m
         kz = _shape_mean(shp_z) * ts / m
         az0 = nom.alpha_z
-        w00 = self._stance_pieces(state, 0.0, az0, foot_x, shp_x, shp_z)[1][5]
-        w10 = self._stance_pieces(state, 100.0, az0, foot_x, shp_x, shp_z)[1][5]
-        w01 = self._stance_pieces(state, 0.0, az0 + 100.0, foot_x, shp_x, shp_z)[1][5]
-        w11 = self._stance_pieces(state, 100.0, az0 + 100.0, foot_x, shp_x, shp_z)[1][5]
-        # θ̇_end = a0 + a1 α_x + a2 (α_z − az0) + a3 α_x (α_z − az0)
-        a1 = (w10 - w00) / 100.0
-        a2 = (w01 - w00) / 100.0
-        a3 = (w11 - w10 - w01 + w00) / 1e4
-        a0 = w00
+        basis = stance_basis(_shape_key(shp_x), _shape_key(shp_z), ts, p.control_period_s)
+        e = basis.rate[:, -1]  # the seven shape integrals over the whole stance
+        k = self.robot.inertia_ratio / m
+        # θ̇_end = a0 + a1 α_x + a2 α_z + a3 α_x α_z (exact for the model), here around az0.
+        a1 = k * (z * e[0] + vz * e[1] - 0.5 * self.g * e[2])
+        a2 = -k * ((x - foot_x) * e[4] + vx * e[5])
+        a3 = k * (e[3] - e[6]) / m
+        a0 = w + a2 * az0
+        a1 += a3 * az0
         wz, ww, wx = p.weight_vertical, p.weight_pitch_rate, p.weight_speed
         ax, daz = 0.0, 0.0
         az_max = self.robot.max_leg_force_n / max(max(shp_z[0]), max(shp_z[1]), 1e-6)
@@ -689,12 +760,8 @@ class BoundingController:
             ax, az, leg_fb = ax_given, az_given, ov.feedback
 
         # Reference for the in-stance pitch PD: the model's own prediction of this stance.
-        pieces, _ = self._stance_pieces(state, ax, az, foot_x, shp_x, shp_z)
-        n_half = max(int(round(0.5 * self.gait.stance_duration_s / self.params.control_period_s)), 1)
-        s = np.linspace(0.0, 1.0, n_half + 1)[:-1]
-        leg.pitch_ref = np.concatenate([bezier.evaluate(pc[2], s) for pc in pieces] + [[pieces[1][2][-1]]])
-        leg.pitch_rate_ref = np.concatenate(
-            [bezier.evaluate(pc[5], s) for pc in pieces] + [[pieces[1][5][-1]]]
+        leg.pitch_ref, leg.pitch_rate_ref = (
+            v.tolist() for v in self.stance_pitch(state, ax, az, foot_x, shp_x, shp_z)
         )
         leg.phase, leg.phase_start_s = STANCE, t
         leg.force_start_s = t
