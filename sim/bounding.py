@@ -109,7 +109,7 @@ class BoundingParams:
     weight_speed: float = 10.0  # (m/s)⁻²: lift-off ẋ error in the stance plan, tuned
     speed_integral_gain: float = 0.15  # per stride, tuned
     speed_bias_limit_mps: float = 1.0  # anti-windup
-    impulse_servo_time_s: float = 0.01  # estimate: fast against a 0.1 s stance
+    impulse_servo_time_s: float = 0.003  # tuned: apex within 2 cm of the model
 
     def __post_init__(self) -> None:
         check_range("control_period_s", self.control_period_s, 1e-4, 1e-3)
@@ -224,6 +224,9 @@ class StrideRecord:
         mean_speed_mps: Mean forward speed over the stride (Δx / Δt).
         impulse_front_ns: Commanded ground impulse (x, z) of the front stance.
         impulse_hind_ns: Commanded ground impulse (x, z) of the hind stance.
+        measured_impulse_front_ns: Ground impulse (x, z) measured on the front feet in
+            this stride (from the robot's momentum; only when the impulse servo runs).
+        measured_impulse_hind_ns: The same for the hind feet.
         peak_force_n: Largest commanded vertical force of the stride.
         torque_saturated: Whether any motor command hit its limit.
         hind_liftoff_state: Torso state at hind lift-off (start of aerial II).
@@ -244,6 +247,8 @@ class StrideRecord:
     mean_speed_mps: float | None = None
     impulse_front_ns: tuple[float, float] = (0.0, 0.0)
     impulse_hind_ns: tuple[float, float] = (0.0, 0.0)
+    measured_impulse_front_ns: tuple[float, float] = (0.0, 0.0)
+    measured_impulse_hind_ns: tuple[float, float] = (0.0, 0.0)
     peak_force_n: float = 0.0
     torque_saturated: bool = False
     hind_liftoff_state: BodyState | None = None
@@ -838,9 +843,17 @@ class BoundingController:
         jz = self.mass * (cvz - last[1] + self.g * dt)
         self._last_com_v = (cvx, cvz)
         total = front.grf_z + hind.grf_z
+        rec = self.current
         for leg in (front, hind):
             share = leg.grf_z / total if total > 0.0 else 0.0
             leg.imp_x, leg.imp_z = share * jx, share * jz
+            if rec is not None and share > 0.0:
+                if leg.name == FRONT:
+                    ix, iz = rec.measured_impulse_front_ns
+                    rec.measured_impulse_front_ns = (ix + leg.imp_x, iz + leg.imp_z)
+                else:
+                    ix, iz = rec.measured_impulse_hind_ns
+                    rec.measured_impulse_hind_ns = (ix + leg.imp_x, iz + leg.imp_z)
 
     def compute(self, data: mujoco.MjData) -> None:
         """Run one control tick: update the gait, write ``data.ctrl``.
