@@ -86,6 +86,9 @@ class BoundingParams:
         speed_integral_gain: Share of each stride's mean-speed error added to the speed bias
             (integral action against unmodelled losses: leg swing, impacts).
         speed_bias_limit_mps: Bound of that bias.
+        startup_speed_mps: Speed of the first strides after the start from standing.
+        startup_ramp_mps: Largest speed-command change per stride during the start-up ramp.
+        startup_hop_mps: Vertical take-off speed of the hop that starts the gait.
         impulse_servo_time_s: Time constant of the impulse servo of open-loop (overridden)
             stances, which makes the ground impulse equal the profile's despite the legs'
             mass and the touchdown impact (0 turns it off).
@@ -109,6 +112,9 @@ class BoundingParams:
     weight_speed: float = 10.0  # (m/s)⁻²: lift-off ẋ error in the stance plan, tuned
     speed_integral_gain: float = 0.15  # per stride, tuned
     speed_bias_limit_mps: float = 1.0  # anti-windup
+    startup_speed_mps: float = 0.3  # estimate: first speed command after the hop
+    startup_ramp_mps: float = 0.3  # estimate: per stride, ~β·v of Table I at 1 m/s
+    startup_hop_mps: float = 0.5  # estimate: take-off vertical speed of the first hop
     impulse_servo_time_s: float = 0.003  # tuned: apex within 2 cm of the model
 
     def __post_init__(self) -> None:
@@ -132,6 +138,9 @@ class BoundingParams:
         check_range("impact_compensation", self.impact_compensation, 0.0, 2.0)
         check_range("speed_integral_gain", self.speed_integral_gain, 0.0, 1.0)
         check_range("impulse_servo_time_s", self.impulse_servo_time_s, 0.0, 1.0)
+        check_range("startup_speed_mps", self.startup_speed_mps, 0.1, 2.0)
+        check_range("startup_ramp_mps", self.startup_ramp_mps, 0.01, 2.0)
+        check_range("startup_hop_mps", self.startup_hop_mps, 0.0, 3.0)
         check_range("speed_bias_limit_mps", self.speed_bias_limit_mps, 0.0, 3.0)
         for name in ("weight_vertical", "weight_pitch_rate", "weight_speed"):
             check_range(name, getattr(self, name), 0.0, 1e3, low_open=True)
@@ -554,6 +563,7 @@ class BoundingController:
         """Forget the gait state; the next front touchdown starts stride 0."""
         self.speed_command = check_range("speed_mps", speed_mps, 0.0, 6.0)
         self._pending_speed: float | None = None
+        self._speed_ramp: float | None = None
         self._pending_override: StrideOverride | None = None
         self.override: StrideOverride | None = None
         self.nominal = nominal_stride(
@@ -595,9 +605,47 @@ class BoundingController:
         for leg in (front, hind):
             self._prepare_swing(leg)
 
-    def set_speed(self, speed_mps: float) -> None:
-        """Desired forward speed, taken up at the next front touchdown (one per stride)."""
+    def set_speed(self, speed_mps: float, max_change_per_stride_mps: float | None = None) -> None:
+        """Desired forward speed, taken up at the next front touchdown (one per stride).
+
+        Args:
+            speed_mps: Desired speed in [0, 6] m/s.
+            max_change_per_stride_mps: If given, approach the speed by at most this much
+                per stride (a ramp, e.g. for the start from standing); None jumps at once
+                (the approach planner sends one command per stride itself).
+        """
         self._pending_speed = check_range("speed_mps", speed_mps, 0.0, 6.0)
+        self._speed_ramp = (
+            None
+            if max_change_per_stride_mps is None
+            else check_range("max_change_per_stride_mps", max_change_per_stride_mps, 0.0, 6.0, low_open=True)
+        )
+
+    def launch_from_standing(self, t_s: float, speed_mps: float = 2.4) -> None:
+        """Start bounding from standing still on all four feet (both pairs in stance).
+
+        Both pairs push once together (a small forward hop, the hind pair a little
+        harder so the robot lands front first), then the normal gait takes over at the
+        first front touchdown while the speed command ramps up to ``speed_mps`` by
+        ``BoundingParams.startup_ramp_mps`` per stride.
+        """
+        speed = check_range("speed_mps", speed_mps, 0.0, 6.0)
+        self.reset(self.params.startup_speed_mps, t_s)
+        self.set_speed(speed, self.params.startup_ramp_mps)
+        m, g, ts = self.mass, self.g, self.gait.stance_duration_s
+        mean = self._default_shapes.front_z
+        mean = 0.5 * (float(np.mean(mean[0])) + float(np.mean(mean[1])))
+        # Vertical: weight over the stance plus a take-off velocity; horizontal: a nudge.
+        az = m * (g * ts + self.params.startup_hop_mps) / (2.0 * mean * ts)
+        ax = m * self.params.startup_speed_mps / (2.0 * mean * ts)
+        shapes = self._default_shapes
+        for leg, share in ((self.legs[FRONT], 0.9), (self.legs[HIND], 1.1)):
+            leg.phase, leg.phase_start_s, leg.force_start_s = STANCE, t_s, t_s
+            leg.alpha_x, leg.alpha_z = ax, share * az
+            shp_x, shp_z = (shapes.front_x, shapes.front_z)
+            leg.shapes = _shape_key(shp_x), _shape_key(shp_z)
+            leg.feedback = False
+            leg.expected_flight_s = self.gait.stance_duration_s
 
     def override_next_stride(self, override: StrideOverride | None) -> None:
         """Drive the next stride (from the next front touchdown) with these force profiles."""
@@ -654,8 +702,15 @@ class BoundingController:
                 lim = self.params.speed_bias_limit_mps
                 self.speed_bias = min(max(self.speed_bias + self.params.speed_integral_gain * err, -lim), lim)
         if self._pending_speed is not None:
-            self.speed_command = self._pending_speed
-            self._pending_speed = None
+            if self._speed_ramp is None:
+                self.speed_command = self._pending_speed
+                self._pending_speed = None
+            else:
+                step = self._pending_speed - self.speed_command
+                if abs(step) <= self._speed_ramp:
+                    self.speed_command, self._pending_speed = self._pending_speed, None
+                else:
+                    self.speed_command += math.copysign(self._speed_ramp, step)
         self.override, self._pending_override = self._pending_override, None
         self.nominal = nominal_stride(
             max(self.speed_command, 0.1), self.robot, self.gait, self.params.speed_grid_mps

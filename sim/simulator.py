@@ -135,8 +135,8 @@ class Simulator:
             speed_mps: Initial speed command. Unless ``standing``, the robot starts on the
                 periodic bound at this speed, just before a front touchdown.
             seed: New seed (keeps the previous one when None).
-            standing: Start standing still on all four feet instead (the speed command
-                is then ramped up by the caller, see :meth:`run_bound`).
+            standing: Start standing still on all four feet instead: the controller hops
+                into the bound and ramps the speed command up to ``speed_mps``.
             x_m: Initial torso x.
         """
         if seed is not None:
@@ -145,7 +145,7 @@ class Simulator:
         m, d = self.model, self.data
         mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
         d.qpos[0] = x_m
-        self.controller.reset(speed_mps if not standing else 0.0)
+        self.controller.reset(max(speed_mps, 0.1))
         if not standing:
             s = nominal_touchdown_state(
                 max(speed_mps, 0.1), self.robot, gait_for_speed(self.gait, speed_mps)
@@ -166,6 +166,8 @@ class Simulator:
                 d.qpos[m.jnt_qposadr[m.joint(C.hip_joint(leg)).id]] = hip
                 d.qpos[m.jnt_qposadr[m.joint(C.knee_joint(leg)).id]] = knee
             self.controller.start_on_orbit(0.0, traj)
+        if standing:
+            self.controller.launch_from_standing(float(d.time), speed_mps)
         mujoco.mj_forward(m, d)
         self.contact_events: list[ContactEvent] = []
         self._active_contacts: set[tuple[int, int]] = set()
