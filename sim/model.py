@@ -304,15 +304,18 @@ def scene_xml(mp: ModelParams = ModelParams()) -> str:
     Obstacles are a pool of ``mp.n_obstacles`` mocap bodies, each holding one
     box geom. :class:`sim.simulator.Simulator` places, resizes, adds and
     removes them at run time by writing ``data.mocap_pos`` and the geom's
-    size/bounding data; unused slots are parked far away, transparent and
-    non-colliding. No recompilation is needed, so the simulation state survives.
+    size/bounding data; unused slots are parked far behind and under the floor,
+    transparent (the collision masks are compiled in: MuJoCo also keeps them per
+    body, so they are not toggled at run time). No recompilation is needed, so the
+    simulation state survives.
     """
     obstacles = []
     for i in range(mp.n_obstacles):
         obstacles.append(
             f"""    <body name="{C.obstacle_body(i)}" mocap="true" pos="{_vec(*PARKED_OBSTACLE_POS)}">
       <geom name="{C.obstacle_geom(i)}" type="box" size="0.025 0.5 0.15" rgba="0.2 0.5 0.9 0"
-            mass="0" group="{C.WORLD_GROUP}" contype="0" conaffinity="0"/>
+            mass="0" group="{C.WORLD_GROUP}" contype="{C.OBSTACLE_CONTYPE}"
+            conaffinity="{C.OBSTACLE_CONAFFINITY}"/>
     </body>"""
         )
     obstacle_xml = "\n".join(obstacles)

@@ -206,12 +206,10 @@ class Simulator:
                 half = np.array([ob.depth_m / 2, OBSTACLE_WIDTH_M / 2, ob.height_m / 2])
                 d.mocap_pos[mocap] = (self.obstacle_x0 + ob.distance_m + half[0], 0.0, half[2])
                 m.geom_rgba[g, 3] = 1.0
-                m.geom_contype[g], m.geom_conaffinity[g] = C.OBSTACLE_CONTYPE, C.OBSTACLE_CONAFFINITY
             else:
                 half = np.array([0.025, 0.5, 0.15])
                 d.mocap_pos[mocap] = PARKED_OBSTACLE_POS
                 m.geom_rgba[g, 3] = 0.0
-                m.geom_contype[g], m.geom_conaffinity[g] = 0, 0
             m.geom_size[g] = half
             # Broad- and mid-phase bounds must follow the new size.
             m.geom_rbound[g] = float(np.linalg.norm(half))

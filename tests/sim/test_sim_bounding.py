@@ -1,0 +1,195 @@
+"""The bounding controller in MuJoCo: steady 2.4 m/s, speed steps, determinism, model fidelity."""
+
+import math
+
+import numpy as np
+import pytest
+
+from planner.model import (
+    ForceShapes,
+    Obstacle,
+    StanceScalings,
+    build_stride,
+    shoulder_position,
+)
+from planner.params import RobotParams
+from planner.params import GaitParams, SwingCurve
+from sim.bounding import BoundingParams, StrideOverride, gait_for_speed, nominal_stride
+from sim.simulator import Simulator
+
+
+@pytest.fixture(scope="module")
+def twenty_seconds():
+    """20 s from a standing start at a 2.4 m/s command, sampled every 5 ms."""
+    sim = Simulator(seed=0)
+    sim.reset(2.4, standing=True)
+    log = []
+    for k in range(20000):
+        sim.step()
+        if k % 5 == 4:
+            q = sim.data.qpos
+            log.append((sim.time_s, q[0], q[2]))
+        if sim.fell:
+            break
+    return sim, np.array(log)
+
+
+def test_steady_bound_at_2_4_mps_for_20_s_from_standing(twenty_seconds):
+    sim, log = twenty_seconds
+    assert not sim.fell
+    assert log[-1, 0] == pytest.approx(20.0, abs=1e-6)
+    assert [e for e in sim.contact_events if e.kind == "body_ground"] == []
+    last = log[log[:, 0] >= 10.0]
+    mean_speed = (last[-1, 1] - last[0, 1]) / (last[-1, 0] - last[0, 0])
+    assert mean_speed == pytest.approx(2.4, abs=0.1)
+    assert np.max(np.abs(np.degrees(log[:, 2]))) < 20.0
+    # A bound, stride after stride: close to the gait's T* and with both pairs landing.
+    late = [r for r in sim.strides if r.t_start_s > 10.0]
+    assert len(late) > 25
+    periods = np.array([r.duration_s for r in late])
+    assert np.all(np.abs(periods - GaitParams().stride_period_s) < 0.03)
+    assert all(r.hind_touchdown_s is not None for r in late)
+    assert sim.warnings() == {}
+
+
+def test_speed_steps_are_reached_within_five_strides():
+    sim = Simulator()
+    sim.reset(2.4)
+    sim.run(3.0)
+    for target in (1.8, 3.0):
+        sim.set_speed(target)
+        n0 = len(sim.strides)
+        sim.run(2.5)
+        speeds = [r.mean_speed_mps for r in sim.strides[n0:]]
+        reached = [i for i, v in enumerate(speeds) if abs(v - target) < 0.1]
+        assert reached and reached[0] < 5, (target, speeds)
+        # and it stays there
+        assert np.all(np.abs(np.array(speeds[5:]) - target) < 0.15), (target, speeds)
+    assert not sim.fell
+
+
+def _run_until_override_done(sim: Simulator, n0: int):
+    while not [r for r in sim.strides[n0:] if r.overridden]:
+        sim.step()
+        assert not sim.fell
+    return [r for r in sim.strides[n0:] if r.overridden][0]
+
+
+@pytest.mark.parametrize(
+    ("scalings", "flight_time_s"),
+    [
+        ((0.0, 763.0, 0.0, 763.0), 0.065),  # the nominal profiles, open loop
+        ((40.0, 900.0, 120.0, 1000.0), 0.16),  # a jump-like stride
+    ],
+)
+def test_overridden_stride_matches_the_planner_model(scalings, flight_time_s):
+    """Apex of aerial II within 3 cm and take-off speed within 10 % of planner.model.
+
+    The hind stance starts on the model's clock (t2) when the hind foot can reach the
+    ground then: the model's hind shoulder must be at most the swing's 0.40 m touchdown
+    height at t2 (the jump NLP's constraint 28). From the sim's touchdown states it is up
+    to ~1.5 cm higher, so the hind foot lands up to ~10 ms late.
+    """
+    sim = Simulator()
+    sim.reset(2.4)
+    sim.run(2.0)
+    sc = StanceScalings(*scalings)
+    sim.override_next_stride(StrideOverride.from_scalings(sc, flight_time_s))
+    rec = _run_until_override_done(sim, len(sim.strides))
+    traj = build_stride(rec.state, sc, flight_time_s)
+    t1, t2, t3, _ = traj.phase_times
+    s2 = traj.state(t2)[0]
+    assert shoulder_position(s2[0], s2[1], s2[2], "hind", RobotParams())[1] < 0.42
+    x, z, th, vx, vz, w = traj.state(t3)[0]
+    apex = z + max(vz, 0.0) ** 2 / (2.0 * 9.81)
+    lo = rec.hind_liftoff_state
+    assert rec.apex_height_m == pytest.approx(apex, abs=0.03)
+    assert math.hypot(lo.vx_mps, lo.vz_mps) == pytest.approx(math.hypot(vx, vz), rel=0.10)
+    assert lo.vx_mps == pytest.approx(vx, rel=0.10)
+    # The stances ran on the model's clock.
+    assert rec.front_liftoff_s - rec.t_start_s == pytest.approx(t1, abs=1.5e-3)
+    assert rec.hind_liftoff_s - rec.t_start_s == pytest.approx(t3, abs=0.015)
+    # The robot recovers and keeps running.
+    sim.run(2.0)
+    assert not sim.fell
+
+
+def test_same_seed_gives_bit_identical_trajectories():
+    def run(seed):
+        sim = Simulator(seed=seed)
+        sim.reset(2.4)
+        sim.place_obstacles([Obstacle(6.0, 0.2)])
+        qs, scans = [], []
+        for k in range(600):
+            sim.step()
+            qs.append(sim.data.qpos.copy())
+            if k % 100 == 0:
+                scans.append(sim.scan().ranges_m)
+        return np.array(qs), np.array(scans)
+
+    q1, s1 = run(7)
+    q2, s2 = run(7)
+    q3, s3 = run(8)
+    assert np.array_equal(q1, q2)
+    assert np.array_equal(np.isnan(s1), np.isnan(s2))
+    assert np.array_equal(np.nan_to_num(s1), np.nan_to_num(s2))
+    assert np.array_equal(q1, q3)  # the physics has no randomness ...
+    assert not np.array_equal(np.nan_to_num(s1), np.nan_to_num(s3))  # ... the lidar noise does
+
+
+def test_robot_obstacle_contact_is_reported():
+    sim = Simulator()
+    sim.reset(2.4)
+    sim.place_obstacles([Obstacle(1.5, 0.35, 0.3)])
+    sim.run(1.5, stop_on_fall=False)
+    hits = sim.obstacle_contacts()
+    assert hits and hits[0].kind == "obstacle"
+    assert hits[0].other_geom == "obstacle_0_box"
+    assert 1.5 - 0.1 <= hits[0].position_m[0] <= 1.5 + 0.35
+
+
+def test_nominal_orbit_tables_follow_the_model():
+    robot_gait = GaitParams()
+    n = nominal_stride(2.4, RobotParams(), robot_gait)
+    assert n.alpha_z == pytest.approx(robot_gait.nominal_vertical_scaling_n(RobotParams()))
+    assert abs(n.alpha_x_front) < 1e-6 and abs(n.alpha_x_hind) < 1e-6
+    # Neutral-point placement off 2.4 m/s; exactly the planner's curves at 2.4 m/s.
+    assert gait_for_speed(robot_gait, 2.4) is robot_gait
+    assert gait_for_speed(robot_gait, 1.8).swing_front.x_m[-1] == pytest.approx(0.09)
+
+
+def test_partial_override_keeps_the_nominal_controller_for_other_channels():
+    # A landing-style override: only the front stance is prescribed.
+    sim = Simulator()
+    sim.reset(2.4)
+    sim.run(1.0)
+    sim.override_next_stride(StrideOverride(alpha_x_front=-60.0, alpha_z_front=850.0))
+    rec = _run_until_override_done(sim, len(sim.strides))
+    assert rec.scalings["alpha_x_front"] == -60.0
+    assert rec.scalings["alpha_z_front"] == 850.0
+    assert rec.scalings["alpha_z_hind"] != 850.0  # planned by the controller
+    sim.run(2.0)
+    assert not sim.fell
+    assert sim.strides[-1].mean_speed_mps == pytest.approx(2.4, abs=0.15)
+
+
+def test_input_validation():
+    with pytest.raises(ValueError, match="control_period_s"):
+        BoundingParams(control_period_s=0.01)
+    with pytest.raises(ValueError, match="alpha_z_front"):
+        StrideOverride(alpha_z_front=-5.0)
+    with pytest.raises(ValueError, match="flight_time_s"):
+        StrideOverride(flight_time_s=float("nan"))
+    with pytest.raises(ValueError, match="swing_front"):
+        StrideOverride(swing_front=(0.1, 0.2))
+    with pytest.raises(ValueError, match="shapes"):
+        StrideOverride(shapes="flat")
+    sim = Simulator()
+    with pytest.raises(ValueError, match="speed_mps"):
+        sim.set_speed(9.0)
+    with pytest.raises(ValueError, match="override"):
+        sim.override_next_stride("jump")
+    with pytest.raises(ValueError, match="obstacles"):
+        sim.place_obstacles([Obstacle(1.0, 0.1)] * 20)
+    # Accepts shape and swing overrides.
+    StrideOverride(shapes=ForceShapes.from_gait(GaitParams()), swing_front=SwingCurve())
