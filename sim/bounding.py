@@ -387,11 +387,15 @@ def _bezier_to_cubic(pts: tuple[float, ...]) -> tuple[float, float, float, float
     pts = [float(v) for v in pts]
     while len(pts) < 4:  # degree elevation keeps the curve
         n = len(pts) - 1
-        pts = [pts[0]] + [
-            (i / (n + 1)) * pts[i - 1] + (1 - i / (n + 1)) * pts[i] for i in range(1, n + 1)
-        ] + [pts[-1]]
+        pts = (
+            [pts[0]]
+            + [(i / (n + 1)) * pts[i - 1] + (1 - i / (n + 1)) * pts[i] for i in range(1, n + 1)]
+            + [pts[-1]]
+        )
     if len(pts) != 4:
-        raise ValueError(f"swing curves must have at most 4 points with the lift-off, got {len(pts)}")
+        raise ValueError(
+            f"swing curves must have at most 4 points with the lift-off, got {len(pts)}"
+        )
     p0, p1, p2, p3 = pts
     return (p0, 3.0 * (p1 - p0), 3.0 * (p0 - 2.0 * p1 + p2), p3 - p0 + 3.0 * (p1 - p2))
 
@@ -453,7 +457,7 @@ def stance_basis(shape_x, shape_z, stance_s: float, tick_s: float) -> StanceBasi
     funcs = [fx, t * fx, t * t * fx, big_z * fx, fz, t * fz, big_x * fz]
     rate = np.array([cum(f) for f in funcs])
     angle = np.array([cum(r) for r in rate])
-    n_ticks = int(round(stance_s / tick_s))
+    n_ticks = round(stance_s / tick_s)
     idx = np.round(np.linspace(0, n_fine, n_ticks + 1)).astype(int)
     return StanceBasis(t[idx], rate[:, idx], angle[:, idx])
 
@@ -618,7 +622,9 @@ class BoundingController:
         self._speed_ramp = (
             None
             if max_change_per_stride_mps is None
-            else check_range("max_change_per_stride_mps", max_change_per_stride_mps, 0.0, 6.0, low_open=True)
+            else check_range(
+                "max_change_per_stride_mps", max_change_per_stride_mps, 0.0, 6.0, low_open=True
+            )
         )
 
     def launch_from_standing(self, t_s: float, speed_mps: float = 2.4) -> None:
@@ -700,7 +706,9 @@ class BoundingController:
             if not rec.overridden:
                 err = rec.speed_command_mps - rec.mean_speed_mps
                 lim = self.params.speed_bias_limit_mps
-                self.speed_bias = min(max(self.speed_bias + self.params.speed_integral_gain * err, -lim), lim)
+                self.speed_bias = min(
+                    max(self.speed_bias + self.params.speed_integral_gain * err, -lim), lim
+                )
         if self._pending_speed is not None:
             if self._speed_ramp is None:
                 self.speed_command = self._pending_speed
@@ -736,7 +744,9 @@ class BoundingController:
             (θ samples, θ̇ samples), arrays of ``T_stance / control_period + 1`` values.
         """
         basis = stance_basis(
-            _shape_key(shp_x), _shape_key(shp_z), self.gait.stance_duration_s,
+            _shape_key(shp_x),
+            _shape_key(shp_z),
+            self.gait.stance_duration_s,
             self.params.control_period_s,
         )
         coef = self._pitch_coefficients(state, ax, az, foot_x)
@@ -771,7 +781,7 @@ class BoundingController:
         """
         p, nom, m, ts = self.params, self.nominal, self.mass, self.gait.stance_duration_s
         front = leg.name == FRONT
-        x, z, th, vx, vz, w = state
+        x, z, _, vx, vz, w = state
         vz_t, w_t = nom.liftoff_front if front else nom.liftoff_hind
         # Half the speed error per stance, plus the integral of past strides' errors.
         vx_t = vx + 0.5 * p.speed_gain * (self.speed_command - vx) + 0.5 * self.speed_bias
@@ -866,7 +876,9 @@ class BoundingController:
         if rec is not None:
             if leg.name == FRONT and rec.front_liftoff_s is None:
                 rec.front_liftoff_s = t
-            elif leg.name == HIND and rec.hind_touchdown_s is not None and rec.hind_liftoff_s is None:
+            elif (
+                leg.name == HIND and rec.hind_touchdown_s is not None and rec.hind_liftoff_s is None
+            ):
                 rec.hind_liftoff_s = t
                 rec.hind_liftoff_state = BodyState(*state)
 
@@ -1036,9 +1048,9 @@ class BoundingController:
                 fx = p.swing_kp_npm[0] * (xs + dx - foot[0]) + p.swing_kd_nspm[0] * (
                     vxs + vdx - fvx
                 )
-                fz = p.swing_kp_npm[1] * (zs + dz + self.foot_r - foot[2]) + p.swing_kd_nspm[
-                    1
-                ] * (vzs + vdz - fvz)
+                fz = p.swing_kp_npm[1] * (zs + dz + self.foot_r - foot[2]) + p.swing_kd_nspm[1] * (
+                    vzs + vdz - fvz
+                )
                 th_h = jx_h * fx + jz_h * fz + bias[hd]
                 th_k = jx_k * fx + jz_k * fz + bias[kd]
             lh, lk = self._tau_hip, self._tau_knee

@@ -108,9 +108,7 @@ class Lidar:
         self.angles = params.angles_rad
         n = self.angles.size
         # Sensor-frame directions in the x-z plane (site frame = body frame).
-        self._dirs_sensor = np.column_stack(
-            (np.cos(self.angles), np.zeros(n), np.sin(self.angles))
-        )
+        self._dirs_sensor = np.column_stack((np.cos(self.angles), np.zeros(n), np.sin(self.angles)))
         self._groups = np.zeros(6, dtype=np.uint8)
         self._groups[C.WORLD_GROUP] = 1
         self._geomid = np.zeros(n, dtype=np.int32)
@@ -141,9 +139,7 @@ class Lidar:
             n,
             p.max_range_m,
         )
-        true = np.where(
-            (self._dist >= 0.0) & (self._dist <= p.max_range_m), self._dist, np.nan
-        )
+        true = np.where((self._dist >= 0.0) & (self._dist <= p.max_range_m), self._dist, np.nan)
         ranges = true.copy()
         # Always draw both so the random stream does not depend on the settings.
         noise = self._rng.standard_normal(n)

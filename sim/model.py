@@ -199,7 +199,8 @@ def _robot_body_xml(
              limited="false"/>
       <joint name="{C.ROOT_PITCH_JOINT}" type="hinge" axis="0 -1 0" damping="0" armature="0"
              limited="false"/>
-      <inertial pos="{_vec(0, 0, torso_com_z)}" mass="{_f(m_torso)}" diaginertia="{_vec(ixx, torso_iyy, izz)}"/>
+      <inertial pos="{_vec(0, 0, torso_com_z)}" mass="{_f(m_torso)}"
+                diaginertia="{_vec(ixx, torso_iyy, izz)}"/>
       <geom name="{C.TORSO_GEOM}" type="box" size="{_vec(hl, hw, hh)}" material="body"
             group="{C.ROBOT_VISUAL_GROUP}" {coll} mass="0"/>
       <site name="{C.LIDAR_SITE}" pos="{_vec(hl, 0, 0)}" size="0.02" rgba="1 0.3 0.1 1"/>{legs}
@@ -312,7 +313,8 @@ def scene_xml(mp: ModelParams = ModelParams()) -> str:
     obstacles = []
     for i in range(mp.n_obstacles):
         obstacles.append(
-            f"""    <body name="{C.obstacle_body(i)}" mocap="true" pos="{_vec(*PARKED_OBSTACLE_POS)}">
+            f"""    <body name="{C.obstacle_body(i)}" mocap="true"
+          pos="{_vec(*PARKED_OBSTACLE_POS)}">
       <geom name="{C.obstacle_geom(i)}" type="box" size="0.025 0.5 0.15" rgba="0.2 0.5 0.9 0"
             mass="0" group="{C.WORLD_GROUP}" contype="{C.OBSTACLE_CONTYPE}"
             conaffinity="{C.OBSTACLE_CONAFFINITY}"/>

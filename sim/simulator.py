@@ -99,9 +99,12 @@ class Simulator:
                 f"time step {self.model.opt.timestep:g}"
             )
         m = self.model
-        self._obstacle_geoms = [m.geom(C.obstacle_geom(i)).id for i in range(model_params.n_obstacles)]
+        self._obstacle_geoms = [
+            m.geom(C.obstacle_geom(i)).id for i in range(model_params.n_obstacles)
+        ]
         self._obstacle_mocap = [
-            int(m.body_mocapid[m.body(C.obstacle_body(i)).id]) for i in range(model_params.n_obstacles)
+            int(m.body_mocapid[m.body(C.obstacle_body(i)).id])
+            for i in range(model_params.n_obstacles)
         ]
         self._floor = m.geom(C.FLOOR_GEOM).id
         robot_body_ids = set()
@@ -200,7 +203,9 @@ class Simulator:
         self._obstacle_spans = [
             (self.obstacle_x0 + ob.distance_m, self.obstacle_x0 + ob.far_face_m) for ob in obstacles
         ]
-        for i, (g, mocap) in enumerate(zip(self._obstacle_geoms, self._obstacle_mocap, strict=True)):
+        for i, (g, mocap) in enumerate(
+            zip(self._obstacle_geoms, self._obstacle_mocap, strict=True)
+        ):
             if i < len(obstacles):
                 ob = obstacles[i]
                 half = np.array([ob.depth_m / 2, OBSTACLE_WIDTH_M / 2, ob.height_m / 2])
@@ -240,7 +245,7 @@ class Simulator:
     def run(self, duration_s: float, stop_on_fall: bool = True) -> None:
         """Step for a duration (stops early when the robot falls, if asked)."""
         check_range("duration_s", duration_s, 0.0, 1e5)
-        n = int(round(duration_s / self.control_period_s))
+        n = round(duration_s / self.control_period_s)
         for _ in range(n):
             self.step()
             if stop_on_fall and self.fell:

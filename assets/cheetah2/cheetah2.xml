@@ -19,7 +19,8 @@
              limited="false"/>
       <joint name="root_pitch" type="hinge" axis="0 -1 0" damping="0" armature="0"
              limited="false"/>
-      <inertial pos="0 0 0.0168889" mass="29.7" diaginertia="0.19206 2.4543 2.26224"/>
+      <inertial pos="0 0 0.0168889" mass="29.7"
+                diaginertia="0.19206 2.4543 2.26224"/>
       <geom name="torso_box" type="box" size="0.35 0.13 0.05" material="body"
             group="1" contype="2" conaffinity="5" mass="0"/>
       <site name="lidar" pos="0.35 0 0" size="0.02" rgba="1 0.3 0.1 1"/>

@@ -19,42 +19,50 @@
     <geom name="floor" type="plane" size="0 0 0.05" material="groundplane"
           group="0" contype="1" conaffinity="1"
           friction="1 0.005 0.0001"/>
-    <body name="obstacle_0" mocap="true" pos="-1000 0 -10">
+    <body name="obstacle_0" mocap="true"
+          pos="-1000 0 -10">
       <geom name="obstacle_0_box" type="box" size="0.025 0.5 0.15" rgba="0.2 0.5 0.9 0"
             mass="0" group="0" contype="4"
             conaffinity="0"/>
     </body>
-    <body name="obstacle_1" mocap="true" pos="-1000 0 -10">
+    <body name="obstacle_1" mocap="true"
+          pos="-1000 0 -10">
       <geom name="obstacle_1_box" type="box" size="0.025 0.5 0.15" rgba="0.2 0.5 0.9 0"
             mass="0" group="0" contype="4"
             conaffinity="0"/>
     </body>
-    <body name="obstacle_2" mocap="true" pos="-1000 0 -10">
+    <body name="obstacle_2" mocap="true"
+          pos="-1000 0 -10">
       <geom name="obstacle_2_box" type="box" size="0.025 0.5 0.15" rgba="0.2 0.5 0.9 0"
             mass="0" group="0" contype="4"
             conaffinity="0"/>
     </body>
-    <body name="obstacle_3" mocap="true" pos="-1000 0 -10">
+    <body name="obstacle_3" mocap="true"
+          pos="-1000 0 -10">
       <geom name="obstacle_3_box" type="box" size="0.025 0.5 0.15" rgba="0.2 0.5 0.9 0"
             mass="0" group="0" contype="4"
             conaffinity="0"/>
     </body>
-    <body name="obstacle_4" mocap="true" pos="-1000 0 -10">
+    <body name="obstacle_4" mocap="true"
+          pos="-1000 0 -10">
       <geom name="obstacle_4_box" type="box" size="0.025 0.5 0.15" rgba="0.2 0.5 0.9 0"
             mass="0" group="0" contype="4"
             conaffinity="0"/>
     </body>
-    <body name="obstacle_5" mocap="true" pos="-1000 0 -10">
+    <body name="obstacle_5" mocap="true"
+          pos="-1000 0 -10">
       <geom name="obstacle_5_box" type="box" size="0.025 0.5 0.15" rgba="0.2 0.5 0.9 0"
             mass="0" group="0" contype="4"
             conaffinity="0"/>
     </body>
-    <body name="obstacle_6" mocap="true" pos="-1000 0 -10">
+    <body name="obstacle_6" mocap="true"
+          pos="-1000 0 -10">
       <geom name="obstacle_6_box" type="box" size="0.025 0.5 0.15" rgba="0.2 0.5 0.9 0"
             mass="0" group="0" contype="4"
             conaffinity="0"/>
     </body>
-    <body name="obstacle_7" mocap="true" pos="-1000 0 -10">
+    <body name="obstacle_7" mocap="true"
+          pos="-1000 0 -10">
       <geom name="obstacle_7_box" type="box" size="0.025 0.5 0.15" rgba="0.2 0.5 0.9 0"
             mass="0" group="0" contype="4"
             conaffinity="0"/>

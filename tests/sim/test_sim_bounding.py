@@ -12,8 +12,7 @@ from planner.model import (
     build_stride,
     shoulder_position,
 )
-from planner.params import RobotParams
-from planner.params import GaitParams, SwingCurve
+from planner.params import GaitParams, RobotParams, SwingCurve
 from sim.bounding import BoundingParams, StrideOverride, gait_for_speed, nominal_stride
 from sim.simulator import Simulator
 
@@ -72,7 +71,7 @@ def _run_until_override_done(sim: Simulator, n0: int):
     while not [r for r in sim.strides[n0:] if r.overridden]:
         sim.step()
         assert not sim.fell
-    return [r for r in sim.strides[n0:] if r.overridden][0]
+    return next(r for r in sim.strides[n0:] if r.overridden)
 
 
 @pytest.mark.parametrize(
@@ -100,7 +99,7 @@ def test_overridden_stride_matches_the_planner_model(scalings, flight_time_s):
     t1, t2, t3, _ = traj.phase_times
     s2 = traj.state(t2)[0]
     assert shoulder_position(s2[0], s2[1], s2[2], "hind", RobotParams())[1] < 0.42
-    x, z, th, vx, vz, w = traj.state(t3)[0]
+    _, z, _, vx, vz, _ = traj.state(t3)[0]
     apex = z + max(vz, 0.0) ** 2 / (2.0 * 9.81)
     lo = rec.hind_liftoff_state
     assert rec.apex_height_m == pytest.approx(apex, abs=0.03)

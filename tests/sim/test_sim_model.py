@@ -75,7 +75,10 @@ def test_mass_inertia_and_geometry_match_robot_params():
     dof = model.jnt_dofadr[model.joint(C.ROOT_PITCH_JOINT).id]
     assert full[dof, dof] == pytest.approx(robot.pitch_inertia_kgm2, rel=1e-4)
     # Shoulders at ±spacing/2 on the body axis, links of the planner's lengths.
-    for leg, dx in ((C.FRONT, robot.front_shoulder_in_body_m), (C.HIND, robot.hind_shoulder_in_body_m)):
+    for leg, dx in (
+        (C.FRONT, robot.front_shoulder_in_body_m),
+        (C.HIND, robot.hind_shoulder_in_body_m),
+    ):
         sh = data.site_xpos[model.site(C.shoulder_site(leg)).id] - data.xpos[torso]
         assert sh == pytest.approx([dx, 0.0, 0.0], abs=1e-12)
         foot = data.site_xpos[model.site(C.foot_site(leg)).id]
@@ -181,7 +184,12 @@ def test_controller_kinematics_equal_mj_jac_site():
             np.testing.assert_allclose([vx, vz], v[[0, 2]], atol=1e-12)
             np.testing.assert_allclose(
                 [jxh, jzh, jxk, jzk],
-                [jac[0, leg.hip_dof], jac[2, leg.hip_dof], jac[0, leg.knee_dof], jac[2, leg.knee_dof]],
+                [
+                    jac[0, leg.hip_dof],
+                    jac[2, leg.hip_dof],
+                    jac[0, leg.knee_dof],
+                    jac[2, leg.knee_dof],
+                ],
                 atol=1e-12,
             )
 
