@@ -45,7 +45,6 @@ from planner.model import (
     ForceShapes,
     StanceScalings,
     build_stride,
-    integrate_piece,
     periodic_bound,
 )
 from planner.params import (
@@ -87,6 +86,9 @@ class BoundingParams:
         speed_integral_gain: Share of each stride's mean-speed error added to the speed bias
             (integral action against unmodelled losses: leg swing, impacts).
         speed_bias_limit_mps: Bound of that bias.
+        startup_speed_mps: Speed of the first strides after the start from standing.
+        startup_ramp_mps: Largest speed-command change per stride during the start-up ramp.
+        startup_hop_mps: Vertical take-off speed of the hop that starts the gait.
         impulse_servo_time_s: Time constant of the impulse servo of open-loop (overridden)
             stances, which makes the ground impulse equal the profile's despite the legs'
             mass and the touchdown impact (0 turns it off).
@@ -110,7 +112,10 @@ class BoundingParams:
     weight_speed: float = 10.0  # (m/s)⁻²: lift-off ẋ error in the stance plan, tuned
     speed_integral_gain: float = 0.15  # per stride, tuned
     speed_bias_limit_mps: float = 1.0  # anti-windup
-    impulse_servo_time_s: float = 0.01  # estimate: fast against a 0.1 s stance
+    startup_speed_mps: float = 0.3  # estimate: first speed command after the hop
+    startup_ramp_mps: float = 0.3  # estimate: per stride, ~β·v of Table I at 1 m/s
+    startup_hop_mps: float = 0.5  # estimate: take-off vertical speed of the first hop
+    impulse_servo_time_s: float = 0.003  # tuned: apex within 2 cm of the model
 
     def __post_init__(self) -> None:
         check_range("control_period_s", self.control_period_s, 1e-4, 1e-3)
@@ -133,6 +138,9 @@ class BoundingParams:
         check_range("impact_compensation", self.impact_compensation, 0.0, 2.0)
         check_range("speed_integral_gain", self.speed_integral_gain, 0.0, 1.0)
         check_range("impulse_servo_time_s", self.impulse_servo_time_s, 0.0, 1.0)
+        check_range("startup_speed_mps", self.startup_speed_mps, 0.1, 2.0)
+        check_range("startup_ramp_mps", self.startup_ramp_mps, 0.01, 2.0)
+        check_range("startup_hop_mps", self.startup_hop_mps, 0.0, 3.0)
         check_range("speed_bias_limit_mps", self.speed_bias_limit_mps, 0.0, 3.0)
         for name in ("weight_vertical", "weight_pitch_rate", "weight_speed"):
             check_range(name, getattr(self, name), 0.0, 1e3, low_open=True)
@@ -225,6 +233,9 @@ class StrideRecord:
         mean_speed_mps: Mean forward speed over the stride (Δx / Δt).
         impulse_front_ns: Commanded ground impulse (x, z) of the front stance.
         impulse_hind_ns: Commanded ground impulse (x, z) of the hind stance.
+        measured_impulse_front_ns: Ground impulse (x, z) measured on the front feet in
+            this stride (from the robot's momentum; only when the impulse servo runs).
+        measured_impulse_hind_ns: The same for the hind feet.
         peak_force_n: Largest commanded vertical force of the stride.
         torque_saturated: Whether any motor command hit its limit.
         hind_liftoff_state: Torso state at hind lift-off (start of aerial II).
@@ -245,6 +256,8 @@ class StrideRecord:
     mean_speed_mps: float | None = None
     impulse_front_ns: tuple[float, float] = (0.0, 0.0)
     impulse_hind_ns: tuple[float, float] = (0.0, 0.0)
+    measured_impulse_front_ns: tuple[float, float] = (0.0, 0.0)
+    measured_impulse_hind_ns: tuple[float, float] = (0.0, 0.0)
     peak_force_n: float = 0.0
     torque_saturated: bool = False
     hind_liftoff_state: BodyState | None = None
@@ -368,16 +381,22 @@ def _bezier3(c: tuple[float, float, float, float], s: float) -> float:
     return u * u * u * c[0] + 3.0 * u * u * s * c[1] + 3.0 * u * s * s * c[2] + s * s * s * c[3]
 
 
-def _bezier_and_rate(pts: tuple[float, ...], s: float) -> tuple[float, float]:
-    """Bézier curve of any degree and its derivative w.r.t. s (de Casteljau)."""
-    n = len(pts) - 1
-    if n == 0:
-        return pts[0], 0.0
-    work = list(pts)
-    for r in range(n, 1, -1):
-        work = [(1.0 - s) * work[i] + s * work[i + 1] for i in range(r)]
-    # work has two points now: value is their blend, derivative n·(b1 − b0).
-    return (1.0 - s) * work[0] + s * work[1], n * (work[1] - work[0])
+def _bezier_to_cubic(pts: tuple[float, ...]) -> tuple[float, float, float, float]:
+    """Power-basis coefficients (c0..c3) of a Bézier curve of degree ≤ 3 (elevated to 3)."""
+    pts = [float(v) for v in pts]
+    while len(pts) < 4:  # degree elevation keeps the curve
+        n = len(pts) - 1
+        pts = (
+            [pts[0]]
+            + [(i / (n + 1)) * pts[i - 1] + (1 - i / (n + 1)) * pts[i] for i in range(1, n + 1)]
+            + [pts[-1]]
+        )
+    if len(pts) != 4:
+        raise ValueError(
+            f"swing curves must have at most 4 points with the lift-off, got {len(pts)}"
+        )
+    p0, p1, p2, p3 = pts
+    return (p0, 3.0 * (p1 - p0), 3.0 * (p0 - 2.0 * p1 + p2), p3 - p0 + 3.0 * (p1 - p2))
 
 
 def _shape_value(shape_pair, s: float) -> float:
@@ -389,6 +408,57 @@ def _shape_value(shape_pair, s: float) -> float:
 
 def _shape_mean(shape_pair) -> float:
     return 0.5 * (float(np.mean(shape_pair[0])) + float(np.mean(shape_pair[1])))
+
+
+def _shape_key(pair) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    return tuple(float(v) for v in pair[0]), tuple(float(v) for v in pair[1])
+
+
+@dataclass(frozen=True)
+class StanceBasis:
+    """Integrals of a stance's force shapes that give the model's pitch in closed form.
+
+    With u_x = (α_x/m) φ_x(t), u_z = (α_z/m) φ_z(t), x(t) = x0 + ẋ0 t + (α_x/m) Φ_x(t),
+    z(t) = z0 + ż0 t − g t²/2 + (α_z/m) Φ_z(t) (Φ: double integrals), the model's
+    θ̈ = (m/I)(z u_x − (x − p) u_z) is a sum of seven known functions of t
+    (φ_x, t φ_x, t² φ_x, Φ_z φ_x, φ_z, t φ_z, Φ_x φ_z) times products of the
+    state and the α's. ``rate[i]`` is the running integral of function i and
+    ``angle[i]`` its second integral, sampled at the control ticks.
+    """
+
+    t: np.ndarray
+    rate: np.ndarray  # (7, n)
+    angle: np.ndarray  # (7, n)
+
+
+@lru_cache(maxsize=64)
+def stance_basis(shape_x, shape_z, stance_s: float, tick_s: float) -> StanceBasis:
+    """Precompute :class:`StanceBasis` for one pair of shapes (cached; exact to ~1e-8)."""
+    n_fine = 8000  # Simpson-like accuracy via cumulative trapezoid on a fine grid
+    t = np.linspace(0.0, stance_s, n_fine + 1)
+    s = t / stance_s
+
+    def shape(pair):
+        rise, fall = np.asarray(pair[0]), np.asarray(pair[1])
+        lo = s < 0.5
+        out = np.empty_like(s)
+        out[lo] = bezier.evaluate(rise, 2.0 * s[lo])
+        out[~lo] = bezier.evaluate(fall, np.minimum(2.0 * s[~lo] - 1.0, 1.0))
+        return out
+
+    def cum(f):
+        out = np.zeros_like(f)
+        out[1:] = np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(t))
+        return out
+
+    fx, fz = shape(shape_x), shape(shape_z)
+    big_x, big_z = cum(cum(fx)), cum(cum(fz))
+    funcs = [fx, t * fx, t * t * fx, big_z * fx, fz, t * fz, big_x * fz]
+    rate = np.array([cum(f) for f in funcs])
+    angle = np.array([cum(r) for r in rate])
+    n_ticks = round(stance_s / tick_s)
+    idx = np.round(np.linspace(0, n_fine, n_ticks + 1)).astype(int)
+    return StanceBasis(t[idx], rate[:, idx], angle[:, idx])
 
 
 # --------------------------------------------------------------------------- controller
@@ -403,6 +473,8 @@ class _Leg:
     knee_dof: int
     hip_act: int
     knee_act: int
+    hip_qpos: int
+    knee_qpos: int
     shoulder_x_body: float
     phase: str = SWING
     foot_vx: float = 0.0  # world foot velocity at the last swing tick
@@ -419,6 +491,9 @@ class _Leg:
     imp_x: float = 0.0  # measured ground impulse of the last tick
     imp_z: float = 0.0
     servo_active: bool = False
+    swing_rate: float = 1.0  # 1 / (swing_fraction · expected flight)
+    swing_poly_x: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)  # power basis in u
+    swing_poly_z: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
     # Stance.
     foot_x_m: float = 0.0
     alpha_x: float = 0.0
@@ -460,10 +535,8 @@ class BoundingController:
         self.mass = robot.mass_kg
         self.g = robot.gravity_mps2
         self.foot_r = model_params.foot_radius_m
-        self.tau_limit = {
-            "hip": model_params.hip_torque_limit_nm,
-            "knee": model_params.knee_torque_limit_nm,
-        }
+        self._tau_hip = model_params.hip_torque_limit_nm
+        self._tau_knee = model_params.knee_torque_limit_nm
         self._jac = np.zeros((3, model.nv))
         self._f6 = np.zeros(6)
         self._last_com_v: tuple[float, float] | None = None
@@ -479,6 +552,8 @@ class BoundingController:
                 int(model.jnt_dofadr[model.joint(C.knee_joint(leg)).id]),
                 model.actuator(C.hip_motor(leg)).id,
                 model.actuator(C.knee_motor(leg)).id,
+                int(model.jnt_qposadr[model.joint(C.hip_joint(leg)).id]),
+                int(model.jnt_qposadr[model.joint(C.knee_joint(leg)).id]),
                 robot.front_shoulder_in_body_m if leg == FRONT else robot.hind_shoulder_in_body_m,
             )
         for leg in C.LEGS:
@@ -491,6 +566,7 @@ class BoundingController:
         """Forget the gait state; the next front touchdown starts stride 0."""
         self.speed_command = check_range("speed_mps", speed_mps, 0.0, 6.0)
         self._pending_speed: float | None = None
+        self._speed_ramp: float | None = None
         self._pending_override: StrideOverride | None = None
         self.override: StrideOverride | None = None
         self.nominal = nominal_stride(
@@ -513,6 +589,7 @@ class BoundingController:
             leg.curve_x, leg.curve_z = curve.x_m, curve.z_m
             # Start as if the swing had finished: hold the touchdown offset.
             leg.lift_dx, leg.lift_dz = curve.x_m[-1], curve.z_m[-1]
+            self._prepare_swing(leg)
         # Before the first front touchdown the hind pair is treated as landing on schedule.
 
     def start_on_orbit(self, t_s: float, traj) -> None:
@@ -528,10 +605,52 @@ class BoundingController:
         hind.phase_start_s = t_s - ta
         hind.expected_flight_s = 2 * ta + ts
         hind.lift_dx, hind.lift_dz = -self.gait.swing_hind.x_m[-1], self.gait.swing_hind.z_m[-1]
+        for leg in (front, hind):
+            self._prepare_swing(leg)
 
-    def set_speed(self, speed_mps: float) -> None:
-        """Desired forward speed, taken up at the next front touchdown (one per stride)."""
+    def set_speed(self, speed_mps: float, max_change_per_stride_mps: float | None = None) -> None:
+        """Desired forward speed, taken up at the next front touchdown (one per stride).
+
+        Args:
+            speed_mps: Desired speed in [0, 6] m/s.
+            max_change_per_stride_mps: If given, approach the speed by at most this much
+                per stride (a ramp, e.g. for the start from standing); None jumps at once
+                (the approach planner sends one command per stride itself).
+        """
         self._pending_speed = check_range("speed_mps", speed_mps, 0.0, 6.0)
+        self._speed_ramp = (
+            None
+            if max_change_per_stride_mps is None
+            else check_range(
+                "max_change_per_stride_mps", max_change_per_stride_mps, 0.0, 6.0, low_open=True
+            )
+        )
+
+    def launch_from_standing(self, t_s: float, speed_mps: float = 2.4) -> None:
+        """Start bounding from standing still on all four feet (both pairs in stance).
+
+        Both pairs push once together (a small forward hop, the hind pair a little
+        harder so the robot lands front first), then the normal gait takes over at the
+        first front touchdown while the speed command ramps up to ``speed_mps`` by
+        ``BoundingParams.startup_ramp_mps`` per stride.
+        """
+        speed = check_range("speed_mps", speed_mps, 0.0, 6.0)
+        self.reset(self.params.startup_speed_mps, t_s)
+        self.set_speed(speed, self.params.startup_ramp_mps)
+        m, g, ts = self.mass, self.g, self.gait.stance_duration_s
+        mean = self._default_shapes.front_z
+        mean = 0.5 * (float(np.mean(mean[0])) + float(np.mean(mean[1])))
+        # Vertical: weight over the stance plus a take-off velocity; horizontal: a nudge.
+        az = m * (g * ts + self.params.startup_hop_mps) / (2.0 * mean * ts)
+        ax = m * self.params.startup_speed_mps / (2.0 * mean * ts)
+        shapes = self._default_shapes
+        for leg, share in ((self.legs[FRONT], 0.9), (self.legs[HIND], 1.1)):
+            leg.phase, leg.phase_start_s, leg.force_start_s = STANCE, t_s, t_s
+            leg.alpha_x, leg.alpha_z = ax, share * az
+            shp_x, shp_z = (shapes.front_x, shapes.front_z)
+            leg.shapes = _shape_key(shp_x), _shape_key(shp_z)
+            leg.feedback = False
+            leg.expected_flight_s = self.gait.stance_duration_s
 
     def override_next_stride(self, override: StrideOverride | None) -> None:
         """Drive the next stride (from the next front touchdown) with these force profiles."""
@@ -540,6 +659,31 @@ class BoundingController:
         self._pending_override = override
 
     # ------------------------------------------------------------------ helpers
+    def foot_kinematics(self, leg: _Leg, q: list[float], qd: list[float]):
+        """Foot site position, velocity and hip/knee Jacobian in the world (x, z).
+
+        Closed-form planar kinematics of the MJCF chain (equal to ``mj_jacSite`` on
+        the foot site, which the tests check), in pure Python because it runs at
+        1 kHz: returns (px, pz, vx, vz, jx_hip, jz_hip, jx_knee, jz_knee).
+        """
+        l1, l2 = self.robot.thigh_length_m, self.robot.shank_length_m
+        th = q[2]
+        c, s = math.cos(th), math.sin(th)
+        q1, q12 = q[leg.hip_qpos], q[leg.hip_qpos] + q[leg.knee_qpos]
+        s1, c1, s12, c12 = math.sin(q1), math.cos(q1), math.sin(q12), math.cos(q12)
+        bx = l1 * s1 + l2 * s12 + leg.shoulder_x_body  # foot in the torso frame
+        bz = -l1 * c1 - l2 * c12
+        # ∂(foot in torso frame)/∂q: hip column (a1, b1), knee column (a2, b2).
+        a2, b2 = l2 * c12, l2 * s12
+        a1, b1 = l1 * c1 + a2, l1 * s1 + b2
+        jx1, jz1 = c * a1 - s * b1, s * a1 + c * b1
+        jx2, jz2 = c * a2 - s * b2, s * a2 + c * b2
+        rx, rz = c * bx - s * bz, s * bx + c * bz
+        w, d1, d2 = qd[2], qd[leg.hip_dof], qd[leg.knee_dof]
+        vx = qd[0] - w * rz + jx1 * d1 + jx2 * d2
+        vz = qd[1] + w * rx + jz1 * d1 + jz2 * d2
+        return q[0] + rx, q[1] + rz, vx, vz, jx1, jz1, jx2, jz2
+
     def _shoulder(self, leg: _Leg, x, z, th, vx, vz, w):
         c, s = math.cos(th), math.sin(th)
         d = leg.shoulder_x_body
@@ -561,10 +705,19 @@ class BoundingController:
             if not rec.overridden:
                 err = rec.speed_command_mps - rec.mean_speed_mps
                 lim = self.params.speed_bias_limit_mps
-                self.speed_bias = min(max(self.speed_bias + self.params.speed_integral_gain * err, -lim), lim)
+                self.speed_bias = min(
+                    max(self.speed_bias + self.params.speed_integral_gain * err, -lim), lim
+                )
         if self._pending_speed is not None:
-            self.speed_command = self._pending_speed
-            self._pending_speed = None
+            if self._speed_ramp is None:
+                self.speed_command = self._pending_speed
+                self._pending_speed = None
+            else:
+                step = self._pending_speed - self.speed_command
+                if abs(step) <= self._speed_ramp:
+                    self.speed_command, self._pending_speed = self._pending_speed, None
+                else:
+                    self.speed_command += math.copysign(self._speed_ramp, step)
         self.override, self._pending_override = self._pending_override, None
         self.nominal = nominal_stride(
             max(self.speed_command, 0.1), self.robot, self.gait, self.params.speed_grid_mps
@@ -580,17 +733,40 @@ class BoundingController:
             self.override is not None,
         )
 
-    def _stance_pieces(self, state, ax: float, az: float, foot_x: float, shp_x, shp_z):
-        """The model's two half-stance pieces from ``state`` (closed form, planner.model)."""
-        m, half = self.mass, 0.5 * self.gait.stance_duration_s
-        out, st = [], tuple(state)
-        for k in (0, 1):
-            ux = (ax / m) * np.asarray(shp_x[k], dtype=float)
-            uz = (az / m) * np.asarray(shp_z[k], dtype=float)
-            c = integrate_piece(st, ux, uz, half, foot_x, self.robot.inertia_ratio, self.g)
-            out.append(c)
-            st = tuple(float(v[-1]) for v in c)
-        return out, st
+    def stance_pitch(self, state, ax: float, az: float, foot_x: float, shp_x, shp_z):
+        """Model pitch and pitch rate over one stance at the control ticks.
+
+        The planner model's θ̈ = (m/I)(z u_x − (x − p) u_z) integrated through
+        precomputed integrals of the force shapes (see :func:`stance_basis`).
+
+        Returns:
+            (θ samples, θ̇ samples), arrays of ``T_stance / control_period + 1`` values.
+        """
+        basis = stance_basis(
+            _shape_key(shp_x),
+            _shape_key(shp_z),
+            self.gait.stance_duration_s,
+            self.params.control_period_s,
+        )
+        coef = self._pitch_coefficients(state, ax, az, foot_x)
+        rate = state[5] + coef @ basis.rate
+        pitch = state[2] + state[5] * basis.t + coef @ basis.angle
+        return pitch, rate
+
+    def _pitch_coefficients(self, state, ax: float, az: float, foot_x: float) -> np.ndarray:
+        x, z, _, vx, vz, _ = state
+        m, k = self.mass, self.robot.inertia_ratio / self.mass
+        return k * np.array(
+            [
+                ax * z,
+                ax * vz,
+                -0.5 * ax * self.g,
+                ax * az / m,
+                -az * (x - foot_x),
+                -az * vx,
+                -az * ax / m,
+            ]
+        )
 
     def _plan_stance(self, leg: _Leg, state, foot_x: float, shp_x, shp_z) -> tuple[float, float]:
         """Stance scalings (α_x, α_z) that steer the model to the nominal lift-off.
@@ -604,7 +780,7 @@ class BoundingController:
         """
         p, nom, m, ts = self.params, self.nominal, self.mass, self.gait.stance_duration_s
         front = leg.name == FRONT
-        x, z, th, vx, vz, w = state
+        x, z, _, vx, vz, w = state
         vz_t, w_t = nom.liftoff_front if front else nom.liftoff_hind
         # Half the speed error per stance, plus the integral of past strides' errors.
         vx_t = vx + 0.5 * p.speed_gain * (self.speed_command - vx) + 0.5 * self.speed_bias
@@ -614,15 +790,15 @@ class BoundingController:
         kx = _shape_mean(shp_x) * ts / m
         kz = _shape_mean(shp_z) * ts / m
         az0 = nom.alpha_z
-        w00 = self._stance_pieces(state, 0.0, az0, foot_x, shp_x, shp_z)[1][5]
-        w10 = self._stance_pieces(state, 100.0, az0, foot_x, shp_x, shp_z)[1][5]
-        w01 = self._stance_pieces(state, 0.0, az0 + 100.0, foot_x, shp_x, shp_z)[1][5]
-        w11 = self._stance_pieces(state, 100.0, az0 + 100.0, foot_x, shp_x, shp_z)[1][5]
-        # θ̇_end = a0 + a1 α_x + a2 (α_z − az0) + a3 α_x (α_z − az0)
-        a1 = (w10 - w00) / 100.0
-        a2 = (w01 - w00) / 100.0
-        a3 = (w11 - w10 - w01 + w00) / 1e4
-        a0 = w00
+        basis = stance_basis(_shape_key(shp_x), _shape_key(shp_z), ts, p.control_period_s)
+        e = basis.rate[:, -1]  # the seven shape integrals over the whole stance
+        k = self.robot.inertia_ratio / m
+        # θ̇_end = a0 + a1 α_x + a2 α_z + a3 α_x α_z (exact for the model), here around az0.
+        a1 = k * (z * e[0] + vz * e[1] - 0.5 * self.g * e[2])
+        a2 = -k * ((x - foot_x) * e[4] + vx * e[5])
+        a3 = k * (e[3] - e[6]) / m
+        a0 = w + a2 * az0
+        a1 += a3 * az0
         wz, ww, wx = p.weight_vertical, p.weight_pitch_rate, p.weight_speed
         ax, daz = 0.0, 0.0
         az_max = self.robot.max_leg_force_n / max(max(shp_z[0]), max(shp_z[1]), 1e-6)
@@ -653,12 +829,8 @@ class BoundingController:
             ax, az, leg_fb = ax_given, az_given, ov.feedback
 
         # Reference for the in-stance pitch PD: the model's own prediction of this stance.
-        pieces, _ = self._stance_pieces(state, ax, az, foot_x, shp_x, shp_z)
-        n_half = max(int(round(0.5 * self.gait.stance_duration_s / self.params.control_period_s)), 1)
-        s = np.linspace(0.0, 1.0, n_half + 1)[:-1]
-        leg.pitch_ref = np.concatenate([bezier.evaluate(pc[2], s) for pc in pieces] + [[pieces[1][2][-1]]])
-        leg.pitch_rate_ref = np.concatenate(
-            [bezier.evaluate(pc[5], s) for pc in pieces] + [[pieces[1][5][-1]]]
+        leg.pitch_ref, leg.pitch_rate_ref = (
+            v.tolist() for v in self.stance_pitch(state, ax, az, foot_x, shp_x, shp_z)
         )
         leg.phase, leg.phase_start_s = STANCE, t
         leg.force_start_s = t
@@ -678,6 +850,12 @@ class BoundingController:
             if not front and self.current.hind_touchdown_s is None:
                 self.current.hind_touchdown_s = t
 
+    def _prepare_swing(self, leg: _Leg) -> None:
+        """Swing curve → power-basis cubic of u ∈ [0, 1] (fast per-tick evaluation)."""
+        leg.swing_rate = 1.0 / (self.gait.swing_fraction * leg.expected_flight_s)
+        leg.swing_poly_x = _bezier_to_cubic((leg.lift_dx, *leg.curve_x))
+        leg.swing_poly_z = _bezier_to_cubic((leg.lift_dz, *leg.curve_z))
+
     def _begin_swing(self, leg: _Leg, t: float, state, torso, foot) -> None:
         xs, zs, _, _ = self._shoulder(leg, *torso)
         leg.phase, leg.phase_start_s = SWING, t
@@ -692,78 +870,95 @@ class BoundingController:
             leg.expected_flight_s = t2 + ts + ta
             curve = ov.swing_hind if ov is not None and ov.swing_hind else gait.swing_hind
         leg.curve_x, leg.curve_z = curve.x_m, curve.z_m
+        self._prepare_swing(leg)
         rec = self.current
         if rec is not None:
             if leg.name == FRONT and rec.front_liftoff_s is None:
                 rec.front_liftoff_s = t
-            elif leg.name == HIND and rec.hind_touchdown_s is not None and rec.hind_liftoff_s is None:
+            elif (
+                leg.name == HIND and rec.hind_touchdown_s is not None and rec.hind_liftoff_s is None
+            ):
                 rec.hind_liftoff_s = t
                 rec.hind_liftoff_state = BodyState(*state)
 
     # ------------------------------------------------------------------ control law
-    def compute(self, data: mujoco.MjData) -> None:
-        """Run one control tick: update the gait, write ``data.ctrl``."""
-        m, p = self.model, self.params
-        t = data.time
-        q, qd = data.qpos, data.qvel
-        state = (
-            float(q[0]),
-            float(q[1]),
-            float(q[2]),
-            float(qd[0]),
-            float(qd[1]),
-            float(qd[2]),
-        )
-        x, z, th, vx, vz, w = state
-        ts = self.gait.stance_duration_s
-        front, hind = self.legs[FRONT], self.legs[HIND]
-        com_state = None  # whole-robot CoM state, computed only when an event needs it
-        feet = {}
-        for leg in (front, hind):
-            fp = data.site_xpos[leg.site_id]
-            feet[leg.name] = (float(fp[0]), float(fp[2]))
-            leg.grf_x = leg.grf_z = 0.0
-        # Measured ground reaction on each foot (world frame), for the impulse servo.
+    def _measure_impulses(self, data: mujoco.MjData) -> None:
+        """Ground impulse of the last control tick per foot (for the impulse servo).
+
+        The total is exact, from the robot's momentum change (so it includes the
+        touchdown impact between control ticks); it is split between the feet on
+        the ground by their sampled contact forces.
+        """
+        m, front, hind = self.model, self.legs[FRONT], self.legs[HIND]
+        front.grf_z = hind.grf_z = 0.0
         ncon = data.ncon
         if ncon:
-            geoms = data.contact.geom
+            geoms = data.contact.geom.tolist()
             for k in range(ncon):
-                g1, g2 = int(geoms[k, 0]), int(geoms[k, 1])
+                g1, g2 = geoms[k]
                 leg = self._foot_geom_leg.get(g2) or self._foot_geom_leg.get(g1)
-                if leg is None:
-                    continue
-                mujoco.mj_contactForce(m, data, k, self._f6)
-                frame = data.contact.frame[k].reshape(3, 3)
-                sign = 1.0 if g2 in self._foot_geom_leg else -1.0  # force on geom2
-                f = frame.T @ self._f6[:3]
-                leg.grf_x += sign * float(f[0])
-                leg.grf_z += sign * float(f[2])
-        # Exact ground impulse of the last tick from the robot's momentum change
-        # (catches the touchdown impact between control ticks), split between the
-        # feet on the ground by their sampled forces.
+                if leg is not None:
+                    mujoco.mj_contactForce(m, data, k, self._f6)
+                    leg.grf_z += float(self._f6[0])  # normal force: a share, sign-free
         mujoco.mj_subtreeVel(m, data)
         cv = data.subtree_linvel[1]
         cvx, cvz = float(cv[0]), float(cv[2])
-        last = self._last_com_v or (cvx, cvz - self.g * p.control_period_s)
+        dt = self.params.control_period_s
+        last = self._last_com_v or (cvx, cvz - self.g * dt)
         jx = self.mass * (cvx - last[0])
-        jz = self.mass * (cvz - last[1] + self.g * p.control_period_s)
+        jz = self.mass * (cvz - last[1] + self.g * dt)
         self._last_com_v = (cvx, cvz)
-        loaded = [leg for leg in (front, hind) if leg.grf_z > 0.0]
-        total = sum(leg.grf_z for leg in loaded)
+        total = front.grf_z + hind.grf_z
+        rec = self.current
         for leg in (front, hind):
-            share = leg.grf_z / total if loaded and total > 0.0 else 0.0
+            share = leg.grf_z / total if total > 0.0 else 0.0
             leg.imp_x, leg.imp_z = share * jx, share * jz
+            if rec is not None and share > 0.0:
+                if leg.name == FRONT:
+                    ix, iz = rec.measured_impulse_front_ns
+                    rec.measured_impulse_front_ns = (ix + leg.imp_x, iz + leg.imp_z)
+                else:
+                    ix, iz = rec.measured_impulse_hind_ns
+                    rec.measured_impulse_hind_ns = (ix + leg.imp_x, iz + leg.imp_z)
+
+    def compute(self, data: mujoco.MjData) -> None:
+        """Run one control tick: update the gait, write ``data.ctrl``.
+
+        Written for speed (it runs 1000 times per simulated second): small
+        arrays are read once as Python lists and the swing curves are
+        pre-converted to polynomials at lift-off.
+        """
+        m, p = self.model, self.params
+        t = data.time
+        q = data.qpos.tolist()
+        qd = data.qvel.tolist()
+        state = (q[0], q[1], q[2], qd[0], qd[1], qd[2])
+        x, z, th, vx, vz, w = state
+        ts = self.gait.stance_duration_s
+        front, hind = self.legs[FRONT], self.legs[HIND]
+        sensors = data.sensordata.tolist()
+        kin = {leg.name: self.foot_kinematics(leg, q, qd) for leg in (front, hind)}
+        feet = {name: (k[0], 0.0, k[1]) for name, k in kin.items()}
+        com_state = None  # whole-robot CoM state, computed only when an event needs it
+        servo = p.impulse_servo_time_s > 0.0 and (
+            self.override is not None or self._pending_override is not None
+        )
+        if servo:
+            self._measure_impulses(data)
+        else:
+            self._last_com_v = None
 
         # ---- gait events
         for leg in (front, hind):
-            in_contact = data.sensordata[leg.touch_adr] > 1.0
             if leg.phase == STANCE:
                 if t - leg.force_start_s >= ts - 1e-9:
                     com_state = com_state or robot_state(m, data)
-                    self._begin_swing(leg, t, com_state, state, feet[leg.name])
+                    f = feet[leg.name]
+                    self._begin_swing(leg, t, com_state, state, (f[0], f[2]))
                 continue
-            flown = t - leg.phase_start_s
-            if not in_contact or flown < p.min_swing_fraction * leg.expected_flight_s:
+            if sensors[leg.touch_adr] <= 1.0:
+                continue
+            if t - leg.phase_start_s < p.min_swing_fraction * leg.expected_flight_s:
                 continue
             # A touchdown starts the stance whenever it comes (early or late): a swing
             # foot held against the moving ground would only brake the robot.
@@ -773,101 +968,99 @@ class BoundingController:
             self._begin_stance(leg, t, com_state, feet[leg.name][0])
 
         # ---- forces and torques
-        tau = [0.0, 0.0, 0.0, 0.0]
-        bias = data.qfrc_bias  # gravity + Coriolis (from the last physics step)
-        nom = self.nominal
-        for i, leg in enumerate((front, hind)):
-            mujoco.mj_jacSite(m, data, self._jac, None, leg.site_id)
-            jx_h, jx_k = self._jac[0, leg.hip_dof], self._jac[0, leg.knee_dof]
-            jz_h, jz_k = self._jac[2, leg.hip_dof], self._jac[2, leg.knee_dof]
+        bias = data.qfrc_bias.tolist()  # gravity + Coriolis (from the last physics step)
+        rec = self.current
+        dt = p.control_period_s
+        ctrl = data.ctrl
+        sat = False
+        for leg in (front, hind):
+            hd, kd = leg.hip_dof, leg.knee_dof
+            _, _, fvx, fvz, jx_h, jz_h, jx_k, jz_k = kin[leg.name]
             if leg.phase == STANCE:
-                s = max((t - leg.force_start_s) / ts, 0.0)
-                (shx, shz) = leg.shapes
                 waiting = t < leg.force_start_s
-                fz = 0.0 if waiting else leg.alpha_z * _shape_value(shz, s)
+                s = 0.0 if waiting else (t - leg.force_start_s) / ts
+                shx, shz = leg.shapes
+                envelope = _shape_value(shz, s)
+                fz = 0.0 if waiting else leg.alpha_z * envelope
                 fx = 0.0 if waiting else leg.alpha_x * _shape_value(shx, s)
                 if leg.feedback:
-                    k = min(int(round(s * (leg.pitch_ref.size - 1))), leg.pitch_ref.size - 1)
-                    th_ref, w_ref = leg.pitch_ref[k], leg.pitch_rate_ref[k]
-                    acc = p.pitch_kp_per_s2 * (th_ref - th) + p.pitch_kd_per_s * (w_ref - w)
+                    n_ref = len(leg.pitch_ref)
+                    k = min(int(s * (n_ref - 1) + 0.5), n_ref - 1)
+                    acc = p.pitch_kp_per_s2 * (leg.pitch_ref[k] - th) + p.pitch_kd_per_s * (
+                        leg.pitch_rate_ref[k] - w
+                    )
                     # θ̈ = (z F_x − (x − p) F_z)/I: the horizontal force moves the pitch.
-                    envelope = _shape_value(shz, s)
                     fx += envelope * self.robot.pitch_inertia_kgm2 * acc / max(z, 0.2)
                 fz = min(max(fz, 0.0), self.robot.max_leg_force_n)
                 lim = p.friction_coefficient * fz
                 fx = min(max(fx, -lim), lim)
-                # Impulse servo: the legs' inertia and the impact make the ground force
-                # differ from the command; feed back the impulse error so that each
-                # stance delivers the impulse of its Bézier profile (what the model uses).
-                dt = p.control_period_s
-                if leg.servo_active:
-                    leg.imp_err_x += leg.des_x * dt - leg.imp_x
-                    leg.imp_err_z += leg.des_z * dt - leg.imp_z
-                leg.servo_active = True
-                leg.des_x, leg.des_z = fx, fz
-                if p.impulse_servo_time_s > 0.0 and not waiting and not leg.feedback:
-                    fz = fz + leg.imp_err_z / p.impulse_servo_time_s
-                    fx = fx + leg.imp_err_x / p.impulse_servo_time_s
-                    fz = min(max(fz, 0.0), 1.2 * self.robot.max_leg_force_n)
-                    lim = p.friction_coefficient * fz
-                    fx = min(max(fx, -lim), lim)
-                # The leg pushes the ground with −F: τ = −Jᵀ F.
-                th_h = -(jx_h * fx + jz_h * fz)
-                th_k = -(jx_k * fx + jz_k * fz)
-                th_h -= p.stance_damping_nms * qd[leg.hip_dof]
-                th_k -= p.stance_damping_nms * qd[leg.knee_dof]
-                # Cancel the legs' own gravity and velocity terms: the ground then sees
-                # the commanded force, as if the legs were massless (the model's assumption).
-                th_h += bias[leg.hip_dof]
-                th_k += bias[leg.knee_dof]
-                if self.current is not None:
-                    dt = p.control_period_s
+                if servo and not leg.feedback:
+                    # Impulse servo: legs' inertia and the touchdown impact make the ground
+                    # force differ from the profile; feed back the impulse error so each
+                    # stance delivers its Bézier profile's impulse (what the model uses).
+                    if leg.servo_active:
+                        leg.imp_err_x += leg.des_x * dt - leg.imp_x
+                        leg.imp_err_z += leg.des_z * dt - leg.imp_z
+                    leg.servo_active = True
+                    leg.des_x, leg.des_z = fx, fz
+                    if not waiting:
+                        fz = fz + leg.imp_err_z / p.impulse_servo_time_s
+                        fx = fx + leg.imp_err_x / p.impulse_servo_time_s
+                        fz = min(max(fz, 0.0), 1.2 * self.robot.max_leg_force_n)
+                        lim = p.friction_coefficient * fz
+                        fx = min(max(fx, -lim), lim)
+                # The leg pushes the ground with −F: τ = −Jᵀ F; the bias terms cancel the
+                # legs' own gravity and velocity forces, as if they were massless (the model).
+                th_h = -(jx_h * fx + jz_h * fz) - p.stance_damping_nms * qd[hd] + bias[hd]
+                th_k = -(jx_k * fx + jz_k * fz) - p.stance_damping_nms * qd[kd] + bias[kd]
+                if rec is not None:
                     if leg.name == FRONT:
-                        ix, iz = self.current.impulse_front_ns
-                        self.current.impulse_front_ns = (ix + fx * dt, iz + fz * dt)
+                        ix, iz = rec.impulse_front_ns
+                        rec.impulse_front_ns = (ix + fx * dt, iz + fz * dt)
                     else:
-                        ix, iz = self.current.impulse_hind_ns
-                        self.current.impulse_hind_ns = (ix + fx * dt, iz + fz * dt)
-                    self.current.peak_force_n = max(self.current.peak_force_n, fz)
+                        ix, iz = rec.impulse_hind_ns
+                        rec.impulse_hind_ns = (ix + fx * dt, iz + fz * dt)
+                    if fz > rec.peak_force_n:
+                        rec.peak_force_n = fz
             else:
-                xs, zs, vxs, vzs = self._shoulder(leg, *state)
-                frac_t = p.control_period_s  # noqa: F841 (kept for clarity of units)
-                t_swing = self.gait.swing_fraction * leg.expected_flight_s
+                xs, zs, vxs, vzs = self._shoulder(leg, x, z, th, vx, vz, w)
                 flown = t - leg.phase_start_s
-                tau_s = min(max(flown / t_swing, 0.0), 1.0)
-                dx, ddx = _bezier_and_rate((leg.lift_dx, *leg.curve_x), tau_s)
-                dz, ddz = _bezier_and_rate((leg.lift_dz, *leg.curve_z), tau_s)
-                rate = 1.0 / t_swing if tau_s < 1.0 else 0.0
-                vdx, vdz = ddx * rate, ddz * rate
+                u = flown * leg.swing_rate
+                if u < 1.0:
+                    u = max(u, 0.0)
+                    cx, cz = leg.swing_poly_x, leg.swing_poly_z
+                    dx = ((cx[3] * u + cx[2]) * u + cx[1]) * u + cx[0]
+                    dz = ((cz[3] * u + cz[2]) * u + cz[1]) * u + cz[0]
+                    vdx = ((3.0 * cx[3] * u + 2.0 * cx[2]) * u + cx[1]) * leg.swing_rate
+                    vdz = ((3.0 * cz[3] * u + 2.0 * cz[2]) * u + cz[1]) * leg.swing_rate
+                else:
+                    dx, dz = leg.curve_x[-1], leg.curve_z[-1]
+                    vdx = vdz = 0.0
                 late = flown - leg.expected_flight_s
                 if late > 0.0:  # no touchdown yet: keep reaching for the ground
                     dz -= p.search_speed_mps * late
                     vdz -= p.search_speed_mps
-                reach = self.robot.leg_length_m - 0.02
-                dz = max(dz, -reach)
+                dz = max(dz, 0.02 - self.robot.leg_length_m)
+                leg.foot_vx = fvx
+                foot = feet[leg.name]
                 # Targets for the foot site (sphere centre = contact point + r).
-                px_d, pz_d = xs + dx, zs + dz + self.foot_r
-                vx_d, vz_d = vxs + vdx, vzs + vdz
-                fx_pos, fz_pos = feet[leg.name]
-                jv = self._jac @ qd
-                leg.foot_vx = float(jv[0])
-                fx = p.swing_kp_npm[0] * (px_d - fx_pos) + p.swing_kd_nspm[0] * (vx_d - jv[0])
-                fz = p.swing_kp_npm[1] * (pz_d - fz_pos) + p.swing_kd_nspm[1] * (vz_d - jv[2])
-                th_h = jx_h * fx + jz_h * fz + bias[leg.hip_dof]
-                th_k = jx_k * fx + jz_k * fz + bias[leg.knee_dof]
-            tau[2 * i], tau[2 * i + 1] = th_h, th_k
-
-        sat = False
-        for i, leg in enumerate((front, hind)):
-            lh, lk = self.tau_limit["hip"], self.tau_limit["knee"]
-            h, k = tau[2 * i], tau[2 * i + 1]
-            if abs(h) > lh or abs(k) > lk:
+                fx = p.swing_kp_npm[0] * (xs + dx - foot[0]) + p.swing_kd_nspm[0] * (
+                    vxs + vdx - fvx
+                )
+                fz = p.swing_kp_npm[1] * (zs + dz + self.foot_r - foot[2]) + p.swing_kd_nspm[1] * (
+                    vzs + vdz - fvz
+                )
+                th_h = jx_h * fx + jz_h * fz + bias[hd]
+                th_k = jx_k * fx + jz_k * fz + bias[kd]
+            lh, lk = self._tau_hip, self._tau_knee
+            if th_h > lh or th_h < -lh or th_k > lk or th_k < -lk:
                 sat = True
-            data.ctrl[leg.hip_act] = min(max(h, -lh), lh)
-            data.ctrl[leg.knee_act] = min(max(k, -lk), lk)
-        if sat and self.current is not None:
-            self.current.torque_saturated = True
-        rec = self.current
-        if rec is not None and rec.hind_liftoff_s is not None and front.phase == SWING:
-            zc = float(data.subtree_com[1, 2])  # whole-robot CoM height, aerial II
-            rec.apex_height_m = zc if rec.apex_height_m is None else max(rec.apex_height_m, zc)
+            ctrl[leg.hip_act] = min(max(th_h, -lh), lh)
+            ctrl[leg.knee_act] = min(max(th_k, -lk), lk)
+        if rec is not None:
+            if sat:
+                rec.torque_saturated = True
+            if rec.hind_liftoff_s is not None and front.phase == SWING:
+                zc = float(data.subtree_com[1, 2])  # whole-robot CoM height, aerial II
+                if rec.apex_height_m is None or zc > rec.apex_height_m:
+                    rec.apex_height_m = zc

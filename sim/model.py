@@ -199,7 +199,8 @@ def _robot_body_xml(
              limited="false"/>
       <joint name="{C.ROOT_PITCH_JOINT}" type="hinge" axis="0 -1 0" damping="0" armature="0"
              limited="false"/>
-      <inertial pos="{_vec(0, 0, torso_com_z)}" mass="{_f(m_torso)}" diaginertia="{_vec(ixx, torso_iyy, izz)}"/>
+      <inertial pos="{_vec(0, 0, torso_com_z)}" mass="{_f(m_torso)}"
+                diaginertia="{_vec(ixx, torso_iyy, izz)}"/>
       <geom name="{C.TORSO_GEOM}" type="box" size="{_vec(hl, hw, hh)}" material="body"
             group="{C.ROBOT_VISUAL_GROUP}" {coll} mass="0"/>
       <site name="{C.LIDAR_SITE}" pos="{_vec(hl, 0, 0)}" size="0.02" rgba="1 0.3 0.1 1"/>{legs}
@@ -304,15 +305,19 @@ def scene_xml(mp: ModelParams = ModelParams()) -> str:
     Obstacles are a pool of ``mp.n_obstacles`` mocap bodies, each holding one
     box geom. :class:`sim.simulator.Simulator` places, resizes, adds and
     removes them at run time by writing ``data.mocap_pos`` and the geom's
-    size/bounding data; unused slots are parked far away, transparent and
-    non-colliding. No recompilation is needed, so the simulation state survives.
+    size/bounding data; unused slots are parked far behind and under the floor,
+    transparent (the collision masks are compiled in: MuJoCo also keeps them per
+    body, so they are not toggled at run time). No recompilation is needed, so the
+    simulation state survives.
     """
     obstacles = []
     for i in range(mp.n_obstacles):
         obstacles.append(
-            f"""    <body name="{C.obstacle_body(i)}" mocap="true" pos="{_vec(*PARKED_OBSTACLE_POS)}">
+            f"""    <body name="{C.obstacle_body(i)}" mocap="true"
+          pos="{_vec(*PARKED_OBSTACLE_POS)}">
       <geom name="{C.obstacle_geom(i)}" type="box" size="0.025 0.5 0.15" rgba="0.2 0.5 0.9 0"
-            mass="0" group="{C.WORLD_GROUP}" contype="0" conaffinity="0"/>
+            mass="0" group="{C.WORLD_GROUP}" contype="{C.OBSTACLE_CONTYPE}"
+            conaffinity="{C.OBSTACLE_CONAFFINITY}"/>
     </body>"""
         )
     obstacle_xml = "\n".join(obstacles)

@@ -99,9 +99,12 @@ class Simulator:
                 f"time step {self.model.opt.timestep:g}"
             )
         m = self.model
-        self._obstacle_geoms = [m.geom(C.obstacle_geom(i)).id for i in range(model_params.n_obstacles)]
+        self._obstacle_geoms = [
+            m.geom(C.obstacle_geom(i)).id for i in range(model_params.n_obstacles)
+        ]
         self._obstacle_mocap = [
-            int(m.body_mocapid[m.body(C.obstacle_body(i)).id]) for i in range(model_params.n_obstacles)
+            int(m.body_mocapid[m.body(C.obstacle_body(i)).id])
+            for i in range(model_params.n_obstacles)
         ]
         self._floor = m.geom(C.FLOOR_GEOM).id
         robot_body_ids = set()
@@ -115,6 +118,9 @@ class Simulator:
         self._robot_geom = np.array([m.geom_bodyid[g] in robot_body_ids for g in range(m.ngeom)])
         self._foot_geoms = {m.geom(C.foot_geom(leg)).id for leg in C.LEGS}
         self._names = [m.geom(g).name for g in range(m.ngeom)]
+        self._touch_adr = [
+            int(m.sensor_adr[m.sensor(C.foot_touch_sensor(leg)).id]) for leg in C.LEGS
+        ]
         self.obstacles: list[Obstacle] = []
         self.reset(seed=seed)
 
@@ -132,8 +138,8 @@ class Simulator:
             speed_mps: Initial speed command. Unless ``standing``, the robot starts on the
                 periodic bound at this speed, just before a front touchdown.
             seed: New seed (keeps the previous one when None).
-            standing: Start standing still on all four feet instead (the speed command
-                is then ramped up by the caller, see :meth:`run_bound`).
+            standing: Start standing still on all four feet instead: the controller hops
+                into the bound and ramps the speed command up to ``speed_mps``.
             x_m: Initial torso x.
         """
         if seed is not None:
@@ -142,7 +148,7 @@ class Simulator:
         m, d = self.model, self.data
         mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
         d.qpos[0] = x_m
-        self.controller.reset(speed_mps if not standing else 0.0)
+        self.controller.reset(max(speed_mps, 0.1))
         if not standing:
             s = nominal_touchdown_state(
                 max(speed_mps, 0.1), self.robot, self.gait
@@ -163,6 +169,8 @@ class Simulator:
                 d.qpos[m.jnt_qposadr[m.joint(C.hip_joint(leg)).id]] = hip
                 d.qpos[m.jnt_qposadr[m.joint(C.knee_joint(leg)).id]] = knee
             self.controller.start_on_orbit(0.0, traj)
+        if standing:
+            self.controller.launch_from_standing(float(d.time), speed_mps)
         mujoco.mj_forward(m, d)
         self.contact_events: list[ContactEvent] = []
         self._active_contacts: set[tuple[int, int]] = set()
@@ -192,18 +200,21 @@ class Simulator:
             self.obstacle_x0 = 0.0
         m, d = self.model, self.data
         self.obstacles = list(obstacles)
-        for i, (g, mocap) in enumerate(zip(self._obstacle_geoms, self._obstacle_mocap, strict=True)):
+        self._obstacle_spans = [
+            (self.obstacle_x0 + ob.distance_m, self.obstacle_x0 + ob.far_face_m) for ob in obstacles
+        ]
+        for i, (g, mocap) in enumerate(
+            zip(self._obstacle_geoms, self._obstacle_mocap, strict=True)
+        ):
             if i < len(obstacles):
                 ob = obstacles[i]
                 half = np.array([ob.depth_m / 2, OBSTACLE_WIDTH_M / 2, ob.height_m / 2])
                 d.mocap_pos[mocap] = (self.obstacle_x0 + ob.distance_m + half[0], 0.0, half[2])
                 m.geom_rgba[g, 3] = 1.0
-                m.geom_contype[g], m.geom_conaffinity[g] = C.OBSTACLE_CONTYPE, C.OBSTACLE_CONAFFINITY
             else:
                 half = np.array([0.025, 0.5, 0.15])
                 d.mocap_pos[mocap] = PARKED_OBSTACLE_POS
                 m.geom_rgba[g, 3] = 0.0
-                m.geom_contype[g], m.geom_conaffinity[g] = 0, 0
             m.geom_size[g] = half
             # Broad- and mid-phase bounds must follow the new size.
             m.geom_rbound[g] = float(np.linalg.norm(half))
@@ -224,16 +235,27 @@ class Simulator:
         """One control period: controller tick, then the physics sub-steps."""
         self.controller.compute(self.data)
         mujoco.mj_step(self.model, self.data, nstep=self._substeps)
-        self._scan_contacts()
+        # Scan contacts only when something besides the feet on the floor may touch:
+        # more contacts than touching feet, or an obstacle within reach.
+        d = self.data
+        feet_down = sum(1 for a in self._touch_adr if d.sensordata[a] > 0.0)
+        if d.ncon > feet_down or self._active_contacts or self._near_obstacle():
+            self._scan_contacts()
 
     def run(self, duration_s: float, stop_on_fall: bool = True) -> None:
         """Step for a duration (stops early when the robot falls, if asked)."""
         check_range("duration_s", duration_s, 0.0, 1e5)
-        n = int(round(duration_s / self.control_period_s))
+        n = round(duration_s / self.control_period_s)
         for _ in range(n):
             self.step()
             if stop_on_fall and self.fell:
                 break
+
+    def _near_obstacle(self) -> bool:
+        if not self.obstacles:
+            return False
+        x = float(self.data.qpos[0])
+        return any(lo - 1.0 <= x <= hi + 1.0 for lo, hi in self._obstacle_spans)
 
     def _scan_contacts(self) -> None:
         d = self.data
