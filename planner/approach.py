@@ -68,6 +68,7 @@ PIQP_EPS_GAP = 1e-12
 # A "solved" answer that violates a constraint by more than this is rejected.
 FEASIBILITY_TOL = 1e-7
 _CACHE_LIMIT = 256  # workspaces kept (one per parameter set and horizon)
+_EMPTY = np.empty(0)
 
 
 # --------------------------------------------------------------------------- the condensed QP
@@ -94,7 +95,7 @@ class ApproachQP:
         hessian: P, N×N, symmetric positive definite.
         gradient: q, N.
         constant: The cost at z = 0 minus nothing: c(N) = ½zᵀPz + qᵀz + constant.
-        constraint_matrix: G, (3N + 2)×N.
+        constraint_matrix: G, (3N + 1)×N.
         lower: Lower row bounds (−∞ for one-sided rows).
         upper: Upper row bounds (+∞ for one-sided rows).
         distance_offset: Predicted d_i with no speed change.
@@ -149,10 +150,13 @@ class _Template:
     constraint_matrix: np.ndarray
     row_names: tuple[str, ...]
     # One stacked map so an update is a single small matvec: rows are
-    # [gradient (N); lower (m); upper (m)].
+    # [gradient (N); lower (m); upper (m); −lower (m); upper (m)].
     stacked_map: np.ndarray
     stacked_inf: np.ndarray
+    residual_matrix: np.ndarray  # [G; −G]: residual = this @ z + stacked[N + 2m:] ≥ 0
     const_map: np.ndarray
+    const_coeffs: tuple[float, ...]  # θᵀCθ = (c0 d + c1 v + c2) d + (c3 v + c4) v + c5
+    bound_coeffs: tuple[float, ...]  # the same for the unconstrained minimum (a lower bound)
     distance_map: np.ndarray
     distance_gain: np.ndarray
     speed_map: np.ndarray
@@ -204,8 +208,10 @@ def _template(params: ApproachParams, n_steps: int) -> _Template:
 
     # Goal box on x_N (eqs. 3-4): bounds minus the free response.
     add(distance_gain[n], [-1.0, t * n, d_lo], [-1.0, t * n, d_hi], "goal distance d_N")
-    add(speed_gain[n], [0.0, -1.0, vf_lo], [0.0, -1.0, vf_hi], "goal speed v_N")
-    for k in range(1, n + 1):
+    # v_N has the goal speeds and the speed bounds: one row with the tighter of each.
+    v_n_lo, v_n_hi = max(vf_lo, v_min), min(vf_hi, v_max)
+    add(speed_gain[n], [0.0, -1.0, v_n_lo], [0.0, -1.0, v_n_hi], "goal speed and bounds v_N")
+    for k in range(1, n):
         add(speed_gain[k], [0.0, -1.0, v_min], [0.0, -1.0, v_max], f"speed bounds v_{k}")
     # |Δv_k| ≤ β v_k  ⇔  Δv_k − β(v_k − v0) ≤ β v0  and  Δv_k + β(v_k − v0) ≥ −β v0.
     for k in range(n):
@@ -214,20 +220,32 @@ def _template(params: ApproachParams, n_steps: int) -> _Template:
         add(unit - beta * speed_gain[k], None, [0.0, beta, 0.0], f"Δv_{k} ≤ β v_{k}", True)
         add(unit + beta * speed_gain[k], [0.0, -beta, 0.0], None, f"Δv_{k} ≥ −β v_{k}", False, True)
 
-    m = len(rows)
-    stacked_map = np.vstack([grad_map, np.array(lo_maps), np.array(up_maps)])
-    stacked_inf = np.concatenate([np.zeros(n), lo_inf, up_inf])
-    assert stacked_map.shape == (n + 2 * m, 3)
+    lo_maps, up_maps = np.array(lo_maps), np.array(up_maps)
+    lo_inf, up_inf = np.array(lo_inf), np.array(up_inf)
+    stacked_map = np.vstack([grad_map, lo_maps, up_maps, -lo_maps, up_maps])
+    stacked_inf = np.concatenate([np.zeros(n), lo_inf, up_inf, -lo_inf, up_inf])
+    g_rows = np.array(rows)
+
+    def coeffs(c):
+        return tuple(
+            float(v) for v in (c[0, 0], 2 * c[0, 1], 2 * c[0, 2], c[1, 1], 2 * c[1, 2], c[2, 2])
+        )
+
+    # Without constraints the minimum is constant − ½ qᵀP⁻¹q, a lower bound on c(N).
+    bound_map = const_map - 0.5 * grad_map.T @ np.linalg.solve(hessian, grad_map)
     for arr in (hessian, stacked_map, const_map, distance_gain, speed_gain):
         arr.setflags(write=False)
     return _Template(
         n_steps=n,
         hessian=np.asfortranarray(hessian),
-        constraint_matrix=np.asfortranarray(np.array(rows)),
+        constraint_matrix=np.asfortranarray(g_rows),
         row_names=tuple(names),
         stacked_map=stacked_map,
         stacked_inf=stacked_inf,
+        residual_matrix=np.vstack([g_rows, -g_rows]),
         const_map=const_map,
+        const_coeffs=coeffs(const_map),
+        bound_coeffs=coeffs(bound_map),
         distance_map=distance_map,
         distance_gain=distance_gain,
         speed_map=speed_map,
@@ -287,7 +305,7 @@ def build_approach_qp(
         constant=float(theta @ tpl.const_map @ theta),
         constraint_matrix=np.array(tpl.constraint_matrix),
         lower=stacked[n : n + m].copy(),
-        upper=stacked[n + m :].copy(),
+        upper=stacked[n + m : n + 2 * m].copy(),
         distance_offset=tpl.distance_map @ theta,
         distance_gain=np.array(tpl.distance_gain),
         speed_offset=tpl.speed_map @ theta,
@@ -348,9 +366,10 @@ class HorizonWorkspace:
     def solve(self, d0: float, v0: float) -> HorizonSolution:
         """Solve the QP of this horizon from a validated start (d0, v0)."""
         tpl, n, m = self._tpl, self.n_steps, self._m
-        theta = np.array([d0, v0, 1.0])
-        stacked = tpl.stacked_map @ theta + tpl.stacked_inf
-        grad, lower, upper = stacked[:n], stacked[n : n + m], stacked[n + m :]
+        # One matvec gives the gradient, both row bounds and the offsets of the
+        # feasibility residual [G z − lower; upper − G z] (small numpy calls cost µs).
+        stacked = tpl.stacked_map @ np.array([d0, v0, 1.0]) + tpl.stacked_inf
+        grad, lower, upper = stacked[:n], stacked[n : n + m], stacked[n + m : n + 2 * m]
         with self._lock:
             if self._is_setup:
                 self._solver.update(c=grad, h_l=lower, h_u=upper)
@@ -361,20 +380,20 @@ class HorizonWorkspace:
                 self._is_setup = True
             status = self._solver.solve()
             result = self._solver.result
-            z = np.array(result.x)
-            iterations = int(result.info.iter)
+            z = result.x.copy()  # a view into PIQP's workspace otherwise
+            info = result.info
+            iterations = info.iter
+            objective = info.primal_obj
             self.solves += 1
-        name = status.name
         if status != piqp.PIQP_SOLVED:
-            return HorizonSolution(n, False, np.empty(0), math.inf, name, iterations)
-        g = tpl.constraint_matrix @ z
-        violation = max(0.0, float(np.max(lower - g)), float(np.max(g - upper)))
+            return HorizonSolution(n, False, _EMPTY, math.inf, status.name, iterations)
+        violation = -float((tpl.residual_matrix @ z + stacked[n + 2 * m :]).min())
         if not violation <= FEASIBILITY_TOL:
-            return HorizonSolution(
-                n, False, np.empty(0), math.inf, f"{name}, violation {violation:.1e}", iterations
-            )
-        cost = float(0.5 * z @ tpl.hessian @ z + grad @ z + theta @ tpl.const_map @ theta)
-        return HorizonSolution(n, True, z, cost, name, iterations)
+            name = f"{status.name}, violation {violation:.1e}"
+            return HorizonSolution(n, False, _EMPTY, math.inf, name, iterations)
+        c = tpl.const_coeffs  # constant term θᵀCθ, in plain floats
+        constant = (c[0] * d0 + c[1] * v0 + c[2]) * d0 + (c[3] * v0 + c[4]) * v0 + c[5]
+        return HorizonSolution(n, True, z, objective + constant, "PIQP_SOLVED", iterations)
 
 
 _WORKSPACES: dict[tuple[ApproachParams, int], HorizonWorkspace] = {}
@@ -474,6 +493,31 @@ def horizon_range(
     return [], reason
 
 
+def horizon_possible(n_steps: int, d0: float, v0: float, params: ApproachParams) -> bool:
+    """Whether horizon N passes the test of :func:`horizon_range` (one N, plain floats).
+
+    The same necessary condition, for walking the horizon one step at a time
+    without building the whole range. Inputs are not validated.
+    """
+    t, beta = params.step_period_s, params.beta
+    (d_lo, d_hi), (vf_lo, vf_hi) = params.goal_distance_m, params.goal_speed_mps
+    v_min, v_max = params.speed_bounds_mps
+    shortest = longest = 0.0
+    prev_low = prev_high = v0
+    for i in range(1, n_steps + 1):
+        back = n_steps - i
+        low = max(v_min, v0 * (1.0 - beta) ** i, vf_lo / (1.0 + beta) ** back)
+        high = min(v_max, v0 * (1.0 + beta) ** i, vf_hi / (1.0 - beta) ** back)
+        if i == n_steps:
+            low, high = max(low, vf_lo), min(high, vf_hi)
+        if low > high + 1e-12:
+            return False
+        shortest += 0.5 * (prev_low + low)
+        longest += 0.5 * (prev_high + high)
+        prev_low, prev_high = low, high
+    return t * shortest <= d0 - d_lo + 1e-9 and t * longest >= d0 - d_hi - 1e-9
+
+
 def paper_horizon_bounds(distance_m: float, params: ApproachParams = ApproachParams()) -> tuple:
     """Eq. (8) exactly as printed, with T*: ⌈(d0 − d̄_F)/(v̄_F T*)⌉ … ⌊(d0 − d̲_F)/(v̲_F T*)⌋.
 
@@ -519,6 +563,8 @@ class ApproachPlan:
         search: How the plan was found: "window", "estimate" (N̂ was best),
             "estimate+walk" (the window was extended), "estimate→exhaustive"
             (nothing feasible in the window) or "exhaustive".
+        pruned_horizons: Horizons skipped with ``prune=True`` because their
+            unconstrained minimum already exceeds the best c(N) found.
     """
 
     feasible: bool
@@ -531,6 +577,7 @@ class ApproachPlan:
     reason: str = ""
     solve_time_s: float = 0.0
     search: str = "estimate"
+    pruned_horizons: tuple[int, ...] = ()
 
     @property
     def next_distance_m(self) -> float:
@@ -559,24 +606,41 @@ def predict_next_state(
     return d0 - t * (v0 + 0.5 * dv), v0 + dv
 
 
-def _solve_horizons(
-    horizons: Sequence[int],
-    d0: float,
-    v0: float,
-    params: ApproachParams,
-    solutions: dict[int, HorizonSolution],
-) -> None:
-    for n in horizons:
-        if n not in solutions:
-            solutions[n] = workspace(params, n).solve(d0, v0)
+def _lower_bound(params: ApproachParams, n: int, d0: float, v0: float) -> float:
+    c = _template(params, n).bound_coeffs
+    return (c[0] * d0 + c[1] * v0 + c[2]) * d0 + (c[3] * v0 + c[4]) * v0 + c[5]
 
 
-def _best(solutions: dict[int, HorizonSolution]) -> HorizonSolution | None:
-    best = None
-    for sol in solutions.values():
-        if sol.feasible and (best is None or sol.cost < best.cost):
-            best = sol
-    return best
+class _Search:
+    """The horizons solved so far, the best of them, and (optionally) pruning."""
+
+    def __init__(self, d0: float, v0: float, params: ApproachParams, prune: bool) -> None:
+        self.d0, self.v0, self.params, self.prune = d0, v0, params, prune
+        self.solutions: dict[int, HorizonSolution] = {}
+        self.pruned: set[int] = set()
+        self.best: HorizonSolution | None = None
+
+    def solve(self, n: int) -> None:
+        """Solve horizon n unless done already or, pruning, it cannot beat the best."""
+        if n in self.solutions or n in self.pruned:
+            return
+        if self.prune and self.best is not None:
+            bound = _lower_bound(self.params, n, self.d0, self.v0)
+            if bound - 1e-9 * (1.0 + abs(bound)) >= self.best.cost:  # margin for rounding
+                self.pruned.add(n)
+                return
+        sol = workspace(self.params, n).solve(self.d0, self.v0)
+        self.solutions[n] = sol
+        if sol.feasible and (self.best is None or sol.cost < self.best.cost):
+            self.best = sol
+
+    def solve_all(self, horizons: Sequence[int]) -> None:
+        """Solve every horizon; pruning, in order of increasing lower bound (branch and bound)."""
+        if self.prune:
+            p, d0, v0 = self.params, self.d0, self.v0
+            horizons = sorted(horizons, key=lambda n: _lower_bound(p, n, d0, v0))
+        for n in horizons:
+            self.solve(n)
 
 
 def plan_approach(
@@ -584,6 +648,8 @@ def plan_approach(
     speed_mps: float,
     params: ApproachParams = ApproachParams(),
     search: str = "estimate",
+    *,
+    prune: bool = False,
 ) -> ApproachPlan:
     """Choose the number of strides and the speed changes before the jump (Sec. IV-B).
 
@@ -607,6 +673,12 @@ def plan_approach(
         speed_mps: v0, forward speed at the current stride start, m/s (> 0).
         params: Approach parameters (Table I).
         search: ``"estimate"``, ``"window"`` or ``"exhaustive"``.
+        prune: Skip a horizon whose unconstrained minimum (a closed-form lower
+            bound on c(N)) is no better than the best c(N) already found; the
+            exhaustive search then runs best-bound first. N*, Δv* and c(N*) are
+            unchanged (tested on the Fig. 4 grid); fewer QPs are solved, and the
+            skipped horizons are listed in ``pruned_horizons`` instead of
+            ``costs_by_horizon``.
 
     Returns:
         The plan; an infeasible start gives ``feasible=False`` with a reason.
@@ -619,77 +691,72 @@ def plan_approach(
     d0, v0 = _check_start(distance_m, speed_mps)
     if search not in SEARCHES:
         raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
-    solutions: dict[int, HorizonSolution] = {}
+    run = _Search(d0, v0, params, bool(prune))
     used = search
-    best = None
     if search != "exhaustive":
         n_hat = estimate_horizon(d0, v0, params)
         lo, hi = max(n_hat - 1, 1), min(n_hat + 1, params.max_steps)
-        _solve_horizons(range(lo, hi + 1), d0, v0, params, solutions)
-        best = _best(solutions)
-        if search == "window" and best is None:
+        run.solve_all(range(lo, hi + 1))
+        if search == "window" and run.best is None:
             reason = (
                 f"no feasible horizon in the window N = {lo}…{hi} of eq. (9) from "
                 f"d0 = {d0:.3f} m, v0 = {v0:.3f} m/s"
             )
-            return _infeasible(d0, v0, solutions, reason, start, used)
-        if search == "window" or (best is not None and best.n_steps == n_hat):
-            return _feasible(d0, v0, params, best, solutions, start, used)
-        if best is not None:
+            return _plan(d0, v0, params, run, reason, start, used)
+        if search == "window" or (run.best is not None and run.best.n_steps == n_hat):
+            return _plan(d0, v0, params, run, "", start, used)
+        if run.best is not None:
             # The window's best is on its edge, so c(N) may keep falling outside
             # it: extend one horizon at a time until the optimum is bracketed.
             used = "estimate+walk"
-            step = -1 if best.n_steps == lo else 1
-            horizons, _ = horizon_range(d0, v0, params)
-            n = best.n_steps + step
-            while n in horizons:
-                _solve_horizons((n,), d0, v0, params, solutions)
-                if not solutions[n].cost < best.cost:
+            step = -1 if run.best.n_steps == lo else 1
+            n = run.best.n_steps + step
+            while 1 <= n <= params.max_steps and horizon_possible(n, d0, v0, params):
+                before = run.best
+                run.solve(n)
+                if run.best is before:
                     break
-                best = solutions[n]
                 n += step
-            return _feasible(d0, v0, params, best, solutions, start, used)
+            return _plan(d0, v0, params, run, "", start, used)
     horizons, reason = horizon_range(d0, v0, params)
     if search == "estimate":
         used = "estimate→exhaustive"
-    _solve_horizons(horizons, d0, v0, params, solutions)
-    best = _best(solutions)
-    if best is not None:
-        return _feasible(d0, v0, params, best, solutions, start, used)
-    if not reason:
+    run.solve_all(horizons)
+    if run.best is None and not reason:
+        tried = sorted(run.solutions)
         reason = (
-            f"every horizon tried (N = {min(solutions)}…{max(solutions)}) is infeasible "
+            f"every horizon tried (N = {tried[0]}…{tried[-1]}) is infeasible "
             f"from d0 = {d0:.3f} m, v0 = {v0:.3f} m/s"
         )
-    return _infeasible(d0, v0, solutions, reason, start, used)
+    return _plan(d0, v0, params, run, reason, start, used)
 
 
-def _infeasible(
-    d0: float, v0: float, solutions: dict, reason: str, start: float, used: str
-) -> ApproachPlan:
-    return ApproachPlan(
-        feasible=False,
-        n_steps=0,
-        speed_changes_mps=np.empty(0),
-        distances_m=np.array([d0]),
-        speeds_mps=np.array([v0]),
-        cost=math.inf,
-        costs_by_horizon={n: solutions[n].cost for n in sorted(solutions)},
-        reason=reason,
-        solve_time_s=time.perf_counter() - start,
-        search=used,
-    )
-
-
-def _feasible(
+def _plan(
     d0: float,
     v0: float,
     params: ApproachParams,
-    best: HorizonSolution,
-    solutions: dict,
+    run: _Search,
+    reason: str,
     start: float,
     used: str,
 ) -> ApproachPlan:
+    costs = {n: run.solutions[n].cost for n in sorted(run.solutions)}
+    pruned = tuple(sorted(run.pruned))
+    best = run.best
+    if best is None:
+        return ApproachPlan(
+            feasible=False,
+            n_steps=0,
+            speed_changes_mps=np.empty(0),
+            distances_m=np.array([d0]),
+            speeds_mps=np.array([v0]),
+            cost=math.inf,
+            costs_by_horizon=costs,
+            reason=reason,
+            solve_time_s=time.perf_counter() - start,
+            search=used,
+            pruned_horizons=pruned,
+        )
     tpl = _template(params, best.n_steps)
     theta = np.array([d0, v0, 1.0])
     z = best.speed_changes_mps
@@ -700,10 +767,11 @@ def _feasible(
         distances_m=tpl.distance_map @ theta + tpl.distance_gain @ z,
         speeds_mps=tpl.speed_map @ theta + tpl.speed_gain @ z,
         cost=best.cost,
-        costs_by_horizon={n: solutions[n].cost for n in sorted(solutions)},
+        costs_by_horizon=costs,
         reason="",
         solve_time_s=time.perf_counter() - start,
         search=used,
+        pruned_horizons=pruned,
     )
 
 

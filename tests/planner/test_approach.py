@@ -21,6 +21,7 @@ from planner.approach import (
     approach_map,
     build_approach_qp,
     estimate_horizon,
+    horizon_possible,
     horizon_range,
     input_weights,
     paper_horizon_bounds,
@@ -168,7 +169,7 @@ def test_condensed_qp_reproduces_stride_map_cost_and_constraints():
     for d0, v0 in random_starts(40, 1):
         n = int(rng.integers(1, 15))
         qp = build_approach_qp(d0, v0, n, PARAMS)
-        assert qp.hessian.shape == (n, n) and qp.constraint_matrix.shape == (3 * n + 2, n)
+        assert qp.hessian.shape == (n, n) and qp.constraint_matrix.shape == (3 * n + 1, n)
         assert np.allclose(qp.hessian, qp.hessian.T, atol=0)
         assert np.linalg.eigvalsh(qp.hessian).min() > 0
         for _ in range(5):
@@ -225,6 +226,14 @@ def test_feasibility_of_every_horizon_matches_reference_and_range_contains_it():
             assert sol.feasible == ok, (d0, v0, n, sol.status)
             if ok:
                 assert n in horizons, (d0, v0, n, horizons)
+
+
+def test_scalar_horizon_test_matches_range():
+    for d0, v0 in random_starts(200, 13, d_range=(0.3, 45.0), v_range=(0.5, 5.0)):
+        horizons, reason = horizon_range(d0, v0, PARAMS)
+        scalar = [n for n in range(1, PARAMS.max_steps + 1) if horizon_possible(n, d0, v0, PARAMS)]
+        assert horizons == scalar, (d0, v0)
+        assert bool(reason) == (not horizons)
 
 
 def test_paper_eq8_with_goal_speeds_cuts_a_feasible_horizon():
@@ -284,24 +293,36 @@ def test_infeasible_starts_return_a_reason(d0, v0, words, search):
 
 
 def test_estimate_search_agrees_with_exhaustive_on_fig4_grid():
-    window_misses = []
+    window_misses, pruned_qps = [], []
     for d0 in FIG4_D0:
         for v0 in FIG4_V0:
             ex = plan_approach(d0, v0, PARAMS, search="exhaustive")
-            est = plan_approach(d0, v0, PARAMS, search="estimate")
             win = plan_approach(d0, v0, PARAMS, search="window")
-            assert est.feasible == ex.feasible
+            others = [
+                plan_approach(d0, v0, PARAMS, search="estimate"),
+                plan_approach(d0, v0, PARAMS, search="estimate", prune=True),
+                plan_approach(d0, v0, PARAMS, search="exhaustive", prune=True),
+            ]
+            for other in others:
+                assert other.feasible == ex.feasible, (d0, v0)
+                if not ex.feasible:
+                    continue
+                assert other.n_steps == ex.n_steps, (d0, v0)
+                assert other.cost == pytest.approx(ex.cost, abs=1e-12)
+                assert np.allclose(other.speed_changes_mps, ex.speed_changes_mps, atol=1e-12)
             if not ex.feasible:
                 continue
-            assert est.n_steps == ex.n_steps, (d0, v0)
-            assert est.cost == pytest.approx(ex.cost, abs=1e-12)
-            assert np.allclose(est.speed_changes_mps, ex.speed_changes_mps, atol=1e-12)
+            pruned_qps.append(len(others[1].costs_by_horizon))
+            # A pruned horizon really cannot beat N*: its c(N) is no lower.
+            for n in others[2].pruned_horizons:
+                assert ex.costs_by_horizon[n] >= ex.cost
             if win.n_steps != ex.n_steps:
                 window_misses.append((d0, v0, ex.n_steps, win.n_steps))
     speeds = sorted({v for _, v, _, _ in window_misses})
     print(
         f"\nbare N̂±1 window misses N* at {len(window_misses)} cells, v0 in {speeds}; "
-        f"worst |ΔN| = {max(abs(a - b) for *_, a, b in window_misses if b)}"
+        f"worst |ΔN| = {max(abs(a - b) for *_, a, b in window_misses if b)}; "
+        f"estimate with pruning solves {np.mean(pruned_qps):.2f} QPs on average"
     )
     # The documented finding: the paper's bare window fails only where the goal box
     # forces a speed change (slow or fast starts), never around the 2.4 m/s gait.
