@@ -342,8 +342,7 @@ class HorizonWorkspace:
     """A PIQP dense solver for one horizon N, set up once and updated per start.
 
     P and G depend only on N and the parameters, so after the first call only
-    the gradient and the row bounds are passed to PIQP (``update``), which
-    also lets PIQP reuse its preconditioner.
+    the gradient and the row bounds are passed to PIQP (``update``).
     """
 
     def __init__(self, params: ApproachParams, n_steps: int) -> None:
@@ -358,7 +357,9 @@ class HorizonWorkspace:
         s.eps_rel = PIQP_EPS_REL
         s.eps_duality_gap_abs = PIQP_EPS_GAP
         s.eps_duality_gap_rel = PIQP_EPS_GAP
-        s.preconditioner_reuse_on_update = True  # P and G never change
+        # No Ruiz scaling: the QP is tiny and well scaled, and on our starts
+        # skipping it saves ~1.5 of ~9.5 iterations (bench/bench_approach.py).
+        s.preconditioner_iter = 0
         self._is_setup = False
         self._lock = threading.Lock()  # a PIQP workspace is not re-entrant
         self.solves = 0
@@ -635,12 +636,22 @@ class _Search:
             self.best = sol
 
     def solve_all(self, horizons: Sequence[int]) -> None:
-        """Solve every horizon; pruning, in order of increasing lower bound (branch and bound)."""
-        if self.prune:
-            p, d0, v0 = self.params, self.d0, self.v0
-            horizons = sorted(horizons, key=lambda n: _lower_bound(p, n, d0, v0))
+        """Solve every horizon, pruning (when on) in the given order."""
         for n in horizons:
             self.solve(n)
+
+    def branch_and_bound(self) -> None:
+        """Every horizon 1…max_steps best bound first; skip those eq. (8) rules out."""
+        p, d0, v0 = self.params, self.d0, self.v0
+        bounds = sorted((_lower_bound(p, n, d0, v0), n) for n in range(1, p.max_steps + 1))
+        for bound, n in bounds:
+            if n in self.solutions or n in self.pruned:
+                continue
+            if self.best is not None and bound - 1e-9 * (1.0 + abs(bound)) >= self.best.cost:
+                self.pruned.update(m for _, m in bounds if m not in self.solutions)
+                return  # sorted: no later horizon can beat the best either
+            if horizon_possible(n, d0, v0, p):
+                self.solve(n)
 
 
 def plan_approach(
@@ -675,7 +686,8 @@ def plan_approach(
         search: ``"estimate"``, ``"window"`` or ``"exhaustive"``.
         prune: Skip a horizon whose unconstrained minimum (a closed-form lower
             bound on c(N)) is no better than the best c(N) already found; the
-            exhaustive search then runs best-bound first. N*, Δv* and c(N*) are
+            exhaustive search then runs best-bound first over 1…max_steps
+            (branch and bound), testing eq. (8) only for horizons it solves. N*, Δv* and c(N*) are
             unchanged (tested on the Fig. 4 grid); fewer QPs are solved, and the
             skipped horizons are listed in ``pruned_horizons`` instead of
             ``costs_by_horizon``.
@@ -718,10 +730,14 @@ def plan_approach(
                     break
                 n += step
             return _plan(d0, v0, params, run, "", start, used)
-    horizons, reason = horizon_range(d0, v0, params)
     if search == "estimate":
         used = "estimate→exhaustive"
-    run.solve_all(horizons)
+    if prune:
+        run.branch_and_bound()
+        horizons, reason = ([], "") if run.best is not None else horizon_range(d0, v0, params)
+    else:
+        horizons, reason = horizon_range(d0, v0, params)
+        run.solve_all(horizons)
     if run.best is None and not reason:
         tried = sorted(run.solutions)
         reason = (

@@ -315,7 +315,7 @@ def test_estimate_search_agrees_with_exhaustive_on_fig4_grid():
             pruned_qps.append(len(others[1].costs_by_horizon))
             # A pruned horizon really cannot beat N*: its c(N) is no lower.
             for n in others[2].pruned_horizons:
-                assert ex.costs_by_horizon[n] >= ex.cost
+                assert ex.costs_by_horizon.get(n, math.inf) >= ex.cost
             if win.n_steps != ex.n_steps:
                 window_misses.append((d0, v0, ex.n_steps, win.n_steps))
     speeds = sorted({v for _, v, _, _ in window_misses})
