@@ -5,6 +5,14 @@ the closed-form bounding model, approach MPC, jump NLP, landing control and
 lidar obstacle detection.
 """
 
+from planner.approach import (
+    ApproachPlan,
+    ApproachQP,
+    approach_map,
+    build_approach_qp,
+    plan_approach,
+    predict_next_state,
+)
 from planner.model import (
     BodyState,
     ForceShapes,
@@ -19,6 +27,8 @@ from planner.params import ApproachParams, GaitParams, RobotParams, SwingCurve
 
 __all__ = [
     "ApproachParams",
+    "ApproachPlan",
+    "ApproachQP",
     "BodyState",
     "ForceShapes",
     "GaitParams",
@@ -27,7 +37,11 @@ __all__ = [
     "StanceScalings",
     "StrideTrajectory",
     "SwingCurve",
+    "approach_map",
+    "build_approach_qp",
     "build_stride",
     "nominal_touchdown_state",
     "periodic_bound",
+    "plan_approach",
+    "predict_next_state",
 ]

@@ -597,9 +597,16 @@ class ApproachPlan:
 
 
 def predict_next_state(
-    distance_m: float, speed_mps: float, speed_change_mps: float, params: ApproachParams
+    distance_m: float,
+    speed_mps: float,
+    speed_change_mps: float,
+    params: ApproachParams = ApproachParams(),
 ) -> tuple[float, float]:
-    """One stride of eq. (2): (d0 − T*(v0 + Δv/2), v0 + Δv)."""
+    """One stride of eq. (2): (d0 − T*(v0 + Δv/2), v0 + Δv).
+
+    This is the state the jump planner starts from (Sec. V-C passes
+    d0 − v0 T* − ½ Δv0* T*); ``ApproachPlan.next_distance_m`` is the same number.
+    """
     d0 = check_finite("distance_m", distance_m)
     v0 = check_finite("speed_mps", speed_mps)
     dv = check_finite("speed_change_mps", speed_change_mps)
@@ -824,7 +831,8 @@ def approach_map(
     cost = np.full((d0s.size, v0s.size), math.inf)
     for a, d in enumerate(d0s):
         for b, v in enumerate(v0s):
-            plan = plan_approach(d, v, params, search)
+            # Pruning leaves N* and c(N*) unchanged and skips most QPs.
+            plan = plan_approach(d, v, params, search, prune=True)
             if plan.feasible:
                 n_star[a, b] = plan.n_steps
                 cost[a, b] = plan.cost
