@@ -614,8 +614,13 @@ def predict_next_state(
     return d0 - t * (v0 + 0.5 * dv), v0 + dv
 
 
+@lru_cache(maxsize=64)
+def _bound_table(params: ApproachParams) -> tuple[tuple[float, ...], ...]:
+    return tuple(_template(params, n).bound_coeffs for n in range(1, params.max_steps + 1))
+
+
 def _lower_bound(params: ApproachParams, n: int, d0: float, v0: float) -> float:
-    c = _template(params, n).bound_coeffs
+    c = _bound_table(params)[n - 1]
     return (c[0] * d0 + c[1] * v0 + c[2]) * d0 + (c[3] * v0 + c[4]) * v0 + c[5]
 
 
@@ -650,7 +655,10 @@ class _Search:
     def branch_and_bound(self) -> None:
         """Every horizon 1…max_steps best bound first; skip those eq. (8) rules out."""
         p, d0, v0 = self.params, self.d0, self.v0
-        bounds = sorted((_lower_bound(p, n, d0, v0), n) for n in range(1, p.max_steps + 1))
+        bounds = sorted(
+            ((c[0] * d0 + c[1] * v0 + c[2]) * d0 + (c[3] * v0 + c[4]) * v0 + c[5], n)
+            for n, c in enumerate(_bound_table(p), start=1)
+        )
         for bound, n in bounds:
             if n in self.solutions or n in self.pruned:
                 continue
