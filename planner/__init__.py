@@ -5,6 +5,14 @@ the closed-form bounding model, approach MPC, jump NLP, landing control and
 lidar obstacle detection.
 """
 
+from planner.approach import (
+    ApproachPlan,
+    ApproachQP,
+    approach_map,
+    build_approach_qp,
+    plan_approach,
+    predict_next_state,
+)
 from planner.jump import (
     JumpPlanner,
     JumpSolution,
@@ -28,6 +36,8 @@ from planner.params import ApproachParams, GaitParams, JumpParams, RobotParams, 
 
 __all__ = [
     "ApproachParams",
+    "ApproachPlan",
+    "ApproachQP",
     "BodyState",
     "ForceShapes",
     "GaitParams",
@@ -42,11 +52,15 @@ __all__ = [
     "StrideTrajectory",
     "SwingCurve",
     "TouchdownPrediction",
+    "approach_map",
+    "build_approach_qp",
     "build_jump_nlp",
     "build_stride",
     "impact_angular_momentum",
     "nominal_touchdown_state",
     "periodic_bound",
+    "plan_approach",
     "plan_landing",
+    "predict_next_state",
     "predict_touchdown_state",
 ]
