@@ -457,7 +457,7 @@ class PerceptionParams:
     @property
     def n_beams(self) -> int:
         """Number of beams in one scan (541 for +45° … −90° at 0.25°)."""
-        return int(round((self.fov_max_rad - self.fov_min_rad) / self.resolution_rad)) + 1
+        return round((self.fov_max_rad - self.fov_min_rad) / self.resolution_rad) + 1
 
     @property
     def beam_angles_rad(self) -> np.ndarray:

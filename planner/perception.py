@@ -61,6 +61,7 @@ FLAG_TOP_SURFACE_SEEN = "top surface seen"  # height read off beams that hit the
 _MAX_PITCH_RAD = math.pi / 2.0
 _CLUSTER_BREAK = 3.0  # a step this many cluster tolerances long starts a new cluster
 _MIN_LEAN_POINTS = 5  # face points needed to call a face leaning (3 dof for its test)
+_MIN_GROUND_TOL = 1e-3  # floor of the ground inlier band, for noise-free scans
 _MAX_GAP = 2  # outliers tolerated inside a face run (3σ noise at the threshold)
 
 
@@ -223,6 +224,15 @@ def _iepf_split(x: np.ndarray, z: np.ndarray, i: int, j: int, thr: float, out: l
 # --------------------------------------------------------------------------- detection
 
 
+def _fit_line(u: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    """Least-squares line v = slope · u + intercept (slope 0 if u does not vary)."""
+    n = u.size
+    su, sv = float(u.sum()), float(v.sum())
+    suu = float(u @ u) - su * su / n
+    slope = (float(u @ v) - su * sv / n) / suu if suu > 1e-12 * n else 0.0
+    return slope, (sv - slope * su) / n
+
+
 def _as_scan(
     ranges_m: Sequence[float] | np.ndarray, angles_rad: Sequence[float] | np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -243,17 +253,31 @@ def _as_scan(
         raise ValueError(
             f"ranges_m and angles_rad must have the same length, got {r.size} and {a.size}"
         )
-    if not np.isfinite(a).all() or np.abs(a).max() > math.pi:
+    if not (-math.pi <= a.min() and a.max() <= math.pi):  # NaN fails both
         raise ValueError(f"angles_rad must be finite and in [-pi, pi], got {a!r}")
     if r.size > 1:
-        step = np.diff(a)
-        if not (step > 0.0).all():
-            if (step < 0.0).all():
+        step = a[1:] - a[:-1]
+        if not step.min() > 0.0:
+            if step.max() < 0.0:
                 r, a = r[::-1], a[::-1]
             else:
                 order = np.argsort(a, kind="stable")
                 r, a = r[order], a[order]
     return r, a
+
+
+_TRIG_CACHE: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+
+def _beam_trig(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cosines and sines of the beam angles, cached for the usual fixed angle array."""
+    if _TRIG_CACHE:
+        angles, cos, sin = _TRIG_CACHE[0]
+        if angles.size == a.size and (angles == a).all():
+            return cos, sin
+    cos, sin = np.cos(a), np.sin(a)
+    _TRIG_CACHE[:] = [(a.copy(), cos, sin)]
+    return cos, sin
 
 
 def detect_obstacle(
@@ -308,20 +332,22 @@ def analyse_scan(
         )  # fmt: skip
 
     # 1. Pitch correction of the valid returns (NaN compares False, so it drops out).
-    with np.errstate(invalid="ignore"):
-        valid = (r >= p.min_range_m) & (r <= p.max_range_m)
+    valid = (r >= p.min_range_m) & (r <= p.max_range_m)
     beam = np.flatnonzero(valid)
     n = beam.size
     if n < 3:
         return empty(f"only {n} valid returns")
     rv = r[beam]
-    phi = a[beam] + pitch
-    x = rv * np.cos(phi)
-    z = rv * np.sin(phi)
+    cos, sin = _beam_trig(a)
+    xb, zb = rv * cos[beam], rv * sin[beam]  # sensor frame, then rotated by the pitch
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    x = xb * cp - zb * sp
+    z = xb * sp + zb * cp
     raw = np.column_stack((x, z))
 
     # 2. Contiguous subset: first range jump (per beam skipped) or the far cut.
-    jump = np.abs(np.diff(rv)) > p.range_jump_m * np.diff(beam)
+    range_step = np.abs(rv[1:] - rv[:-1])
+    jump = range_step > p.range_jump_m * (beam[1:] - beam[:-1])
     k = int(np.argmax(jump))
     m = k + 1 if jump[k] else n
     far = x[:m] > p.max_distance_m
@@ -334,21 +360,20 @@ def analyse_scan(
 
     # 3. Clustering: average runs of points spanning cluster_tolerance_m across the
     # beams (r · Δangle, which range noise cannot inflate, unlike the path length
-    # between noisy points), and break runs at steps of a few tolerances (sparse
-    # ground far away, gaps); a shorter break would isolate noise outliers.
-    step_angle = np.diff(a[beam[:m]])
+    # between noisy points), and break runs at range steps of a few tolerances
+    # (sparse ground far away, gaps); a shorter break would isolate noise outliers.
+    beam_angle = a[beam[:m]]
     across = np.empty(m)
     across[0] = 0.0
-    np.cumsum(rv[1:m] * step_angle, out=across[1:])
+    np.cumsum(rv[1:m] * (beam_angle[1:] - beam_angle[:-1]), out=across[1:])
     cell = (across * (1.0 / p.cluster_tolerance_m)).astype(np.int64)
-    step = np.hypot(np.diff(xs), np.diff(zs))
     first = np.empty(m, dtype=bool)
     first[0] = True
     np.not_equal(cell[1:], cell[:-1], out=first[1:])
-    first[1:] |= step > _CLUSTER_BREAK * p.cluster_tolerance_m
+    first[1:] |= range_step[: m - 1] > _CLUSTER_BREAK * p.cluster_tolerance_m
     starts = np.flatnonzero(first)
     bounds = np.append(starts, m)  # cluster c holds raw points bounds[c] : bounds[c + 1]
-    counts = np.diff(bounds)
+    counts = bounds[1:] - bounds[:-1]
     xc = np.add.reduceat(xs, starts) / counts
     zc = np.add.reduceat(zs, starts) / counts
     points = np.column_stack((xc, zc))
@@ -367,7 +392,7 @@ def analyse_scan(
     # segments just before it, and the steep ones after it). Ground: every segment
     # before the face, checked to be one long flat line in _refine.
     n_seg = len(brk) - 1
-    vec = np.diff(seg_pts, axis=0)
+    vec = seg_pts[1:] - seg_pts[:-1]
     seg_dz = vec[:, 1].tolist()
     seg_len = np.hypot(vec[:, 0], vec[:, 1]).tolist()
     seg_angle = np.arctan2(vec[:, 1], vec[:, 0]).tolist()
@@ -427,21 +452,20 @@ def _refine(
     f0, f_init = face_span
     # Ground: least squares z = a x + c over the raw points before the face's first
     # cluster (it holds the face's foot), refitted without the points farther than
-    # the threshold (noise near the robot, the foot of a bridge).
+    # the threshold (noise near the robot), then without those beyond 3 σ of the
+    # residuals (the lowest face hits, which a corner cluster may have left here).
     hi = int(bounds[brk[f0]])
     gx, gz = x[:hi], z[:hi]
-    keep = slice(None)
+    g_slope, g_icpt = _fit_line(gx, gz)
+    keep = np.abs(gz - (g_slope * gx + g_icpt)) <= thr
     for _ in range(2):
         kx, kz = gx[keep], gz[keep]
         if kx.size < 2:
             return None, "too few ground points"
-        gxm, gzm = float(kx.mean()), float(kz.mean())
-        gdx = kx - gxm
-        sxx = float(gdx @ gdx)
-        g_slope = float(gdx @ (kz - gzm)) / sxx if sxx > 0.0 else 0.0
-        g_icpt = gzm - g_slope * gxm
-        keep = np.abs(gz - (g_slope * gx + g_icpt)) <= thr
-    kx = gx[keep]
+        g_slope, g_icpt = _fit_line(kx, kz)
+        res = np.abs(gz - (g_slope * gx + g_icpt))
+        sigma = 1.25 * float(res[keep].sum()) / kx.size  # mean |residual| → σ (Gaussian)
+        keep = res <= max(3.0 * sigma, _MIN_GROUND_TOL)
     if kx.size < 2 or float(kx.max() - kx.min()) < p.min_ground_length_m:
         return None, "no long ground plane before the face"
     if abs(g_slope) > math.tan(p.ground_max_slope_rad):
@@ -454,45 +478,50 @@ def _refine(
     # Face: the raw points from the face segment's start to the cut that stand above
     # the ground and near a line x = f_slope · z + f_icpt, fitted first to the
     # segments classified as the face, then to its own selection: a run in beam
-    # order (gaps of _MAX_GAP outliers allowed) that ends where the beams leave the face. The fit leaves
-    # out the top corner, where top-surface points may still be within tolerance.
+    # order (gaps of _MAX_GAP outliers allowed) that ends where the beams leave the
+    # face. The fit leaves out the top corner, where top-surface points may still be
+    # within tolerance.
     lo = int(bounds[brk[f0]])
     fx, fz = x[lo:m], z[lo:m]
     up = fz - (g_slope * fx + g_icpt) > 0.5 * thr
     fit = up.copy()
     fit[int(bounds[brk[f_init + 1] + 1]) - lo :] = False
+    fit = np.flatnonzero(fit)
     tol = 2.0 * thr
-    for _ in range(3):
-        if np.count_nonzero(fit) < 2:
+    for _ in range(2):
+        if fit.size < 2:
             return None, "too few face points"
         px, pz = fx[fit], fz[fit]
-        fxm, fzm = float(px.mean()), float(pz.mean())
-        dzs = pz - fzm
-        szz = float(dzs @ dzs)
-        # Too few points to fit a lean: take the face as vertical (x = mean).
-        f_slope = float(dzs @ (px - fxm)) / szz if px.size >= _MIN_LEAN_POINTS else 0.0
-        f_icpt = fxm - f_slope * fzm
+        if px.size >= _MIN_LEAN_POINTS:
+            f_slope, f_icpt = _fit_line(pz, px)
+        else:  # too few points to fit a lean: take the face as vertical
+            f_slope, f_icpt = 0.0, float(px.sum()) / px.size
         run = np.flatnonzero(up & (np.abs(fx - (f_slope * fz + f_icpt)) <= tol))
         if run.size < 2:
             return None, "too few face points"
-        gap = np.flatnonzero(np.diff(run) > _MAX_GAP + 1)
+        gap = np.flatnonzero(run[1:] - run[:-1] > _MAX_GAP + 1)
         if gap.size:
             run = run[: gap[0] + 1]
         rz = fz[run]
         lower = run[rz <= rz.max() - thr]
-        fit = np.zeros(fx.size, dtype=bool)
-        fit[lower if lower.size >= 2 else run] = True
+        fit = lower if lower.size >= 2 else run
         tol = thr
+    px, pz = fx[fit], fz[fit]
+    fxm = float(px.sum()) / px.size
     last = lo + int(run[-1])  # raw index of the highest face hit (beams go up the face)
     seg_starts = bounds[np.asarray(brk[:-1])]
     f1 = max(f0, int(np.searchsorted(seg_starts, last, side="right")) - 1)
     face_ids = tuple(range(f0, min(f1, len(brk) - 2) + 1))
     n_fit = px.size
     # A lean is reported only when the fit has the points to tell it from noise.
-    leaning = n_fit >= _MIN_LEAN_POINTS and abs(f_slope) > math.tan(p.vertical_tolerance_rad)
+    leaning = n_fit >= _MIN_LEAN_POINTS
+    if leaning:
+        f_slope, f_icpt = _fit_line(pz, px)
+        leaning = abs(f_slope) > math.tan(p.vertical_tolerance_rad)
     if leaning:
         resid = px - (f_slope * pz + f_icpt)
-        std_err = math.sqrt(float(resid @ resid) / (n_fit - 2) / szz)
+        dz = pz - float(pz.sum()) / n_fit
+        std_err = math.sqrt(float(resid @ resid) / (n_fit - 2) / float(dz @ dz))
         leaning = abs(f_slope) > 3.0 * std_err
     flags: list[str] = []
 
@@ -514,7 +543,7 @@ def _refine(
             on_top = (tz >= z_last - 0.5 * thr) & (tz <= z_up + 0.5 * thr) & (tx >= x_top - thr)
             run = int(np.argmin(on_top)) if not on_top.all() else on_top.size
             if run > 0:
-                z_top = min(max(float(tz[:run].mean()), z_last), z_up)
+                z_top = min(max(float(tz[:run].sum()) / run, z_last), z_up)
                 flags.append(FLAG_TOP_SURFACE_SEEN)
     else:
         flags.append(FLAG_TOP_NOT_SEEN)
@@ -626,7 +655,7 @@ def synthetic_scan(
     angles = params.beam_angles_rad
     phi = angles + pitch
     c, s = np.cos(phi), np.sin(phi)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t = np.where(s < 0.0, -sz / s, np.inf)  # ground plane
         if world.shape[0]:
             # Slab method, beams × boxes. A direction component of exactly 0 gives
@@ -728,8 +757,9 @@ class ObstacleEstimator:
                     faces = [q[0] for q in pend]
                     heights = [q[1] for q in pend]
                     if all(self._agrees(q, faces, heights) for q in pend):
+                        switch = pend[-self._params.track_window :]
                         self.reset()
-                        for q in pend[-self._params.track_window :]:
+                        for q in switch:
                             self._append(q)
                     else:
                         del pend[0]
