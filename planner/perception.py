@@ -196,27 +196,41 @@ def iepf(x: np.ndarray, z: np.ndarray, threshold_m: float) -> list[int]:
         return []
     breaks = [0]
     if n > 1:
-        _iepf_split(x, z, 0, n - 1, threshold_m, breaks)
+        x = np.asarray(x, dtype=float)
+        z = np.asarray(z, dtype=float)
+        _iepf_split(x, z, x.tolist(), z.tolist(), 0, n - 1, threshold_m, breaks)
     return breaks
 
 
-def _iepf_split(x: np.ndarray, z: np.ndarray, i: int, j: int, thr: float, out: list[int]) -> None:
+def _iepf_split(
+    x: np.ndarray,
+    z: np.ndarray,
+    xl: list[float],
+    zl: list[float],
+    i: int,
+    j: int,
+    thr: float,
+    out: list[int],
+) -> None:
     if j - i >= 2:
-        x0, z0 = float(x[i]), float(z[i])
-        dx, dz = float(x[j]) - x0, float(z[j]) - z0
+        x0, z0 = xl[i], zl[i]
+        dx, dz = xl[j] - x0, zl[j] - z0
         length = math.hypot(dx, dz)
         xs, zs = x[i + 1 : j], z[i + 1 : j]
         if length > 0.0:
             # |cross product| / length is the distance to the chord's line.
-            dist = np.abs(dx * zs - dz * xs + (dz * x0 - dx * z0))
+            dist = dx * zs
+            dist -= dz * xs
+            dist += dz * x0 - dx * z0
+            np.abs(dist, out=dist)
             limit = thr * length
         else:
             dist = np.hypot(xs - x0, zs - z0)
             limit = thr
-        k = int(np.argmax(dist))
+        k = int(dist.argmax())
         if dist[k] > limit:
-            _iepf_split(x, z, i, i + 1 + k, thr, out)
-            _iepf_split(x, z, i + 1 + k, j, thr, out)
+            _iepf_split(x, z, xl, zl, i, i + 1 + k, thr, out)
+            _iepf_split(x, z, xl, zl, i + 1 + k, j, thr, out)
             return
     out.append(j)
 
@@ -224,12 +238,20 @@ def _iepf_split(x: np.ndarray, z: np.ndarray, i: int, j: int, thr: float, out: l
 # --------------------------------------------------------------------------- detection
 
 
-def _fit_line(u: np.ndarray, v: np.ndarray) -> tuple[float, float]:
-    """Least-squares line v = slope · u + intercept (slope 0 if u does not vary)."""
-    n = u.size
-    su, sv = float(u.sum()), float(v.sum())
-    suu = float(u @ u) - su * su / n
-    slope = (float(u @ v) - su * sv / n) / suu if suu > 1e-12 * n else 0.0
+def _fit_line(u: np.ndarray, v: np.ndarray, w: np.ndarray | None = None) -> tuple[float, float]:
+    """Least-squares line v = slope · u + intercept, optionally weighted by w.
+
+    The slope is 0 if u does not vary.
+    """
+    if w is None:
+        n, su, sv = float(u.size), float(u.sum()), float(v.sum())
+        suu, suv = float(u @ u), float(u @ v)
+    else:
+        wu = w * u
+        n, su, sv = float(w.sum()), float(wu.sum()), float(w @ v)
+        suu, suv = float(wu @ u), float(wu @ v)
+    suu -= su * su / n
+    slope = (suv - su * sv / n) / suu if suu > 1e-12 * n else 0.0
     return slope, (sv - slope * su) / n
 
 
@@ -266,18 +288,18 @@ def _as_scan(
     return r, a
 
 
-_TRIG_CACHE: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+_BEAM_CACHE: list[tuple[np.ndarray, np.ndarray]] = []
 
 
-def _beam_trig(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Cosines and sines of the beam angles, cached for the usual fixed angle array."""
-    if _TRIG_CACHE:
-        angles, cos, sin = _TRIG_CACHE[0]
+def _beam_directions(a: np.ndarray) -> np.ndarray:
+    """Unit beam directions cos + i·sin of the angles, cached for the usual fixed array."""
+    if _BEAM_CACHE:
+        angles, unit = _BEAM_CACHE[0]
         if angles.size == a.size and (angles == a).all():
-            return cos, sin
-    cos, sin = np.cos(a), np.sin(a)
-    _TRIG_CACHE[:] = [(a.copy(), cos, sin)]
-    return cos, sin
+            return unit
+    unit = np.exp(1j * a)
+    _BEAM_CACHE[:] = [(a.copy(), unit)]
+    return unit
 
 
 def detect_obstacle(
@@ -338,12 +360,10 @@ def analyse_scan(
     if n < 3:
         return empty(f"only {n} valid returns")
     rv = r[beam]
-    cos, sin = _beam_trig(a)
-    xb, zb = rv * cos[beam], rv * sin[beam]  # sensor frame, then rotated by the pitch
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    x = xb * cp - zb * sp
-    z = xb * sp + zb * cp
-    raw = np.column_stack((x, z))
+    # Points as complex numbers x + i·z: the pitch rotation is one multiplication.
+    hit = rv * _beam_directions(a)[beam] * complex(math.cos(pitch), math.sin(pitch))
+    raw = hit.view(float).reshape(-1, 2)  # (n, 2) view of the same memory
+    x, z = raw[:, 0], raw[:, 1]
 
     # 2. Contiguous subset: first range jump (per beam skipped) or the far cut.
     range_step = np.abs(rv[1:] - rv[:-1])
@@ -373,7 +393,7 @@ def analyse_scan(
     first[1:] |= range_step[: m - 1] > _CLUSTER_BREAK * p.cluster_tolerance_m
     starts = np.flatnonzero(first)
     bounds = np.append(starts, m)  # cluster c holds raw points bounds[c] : bounds[c + 1]
-    counts = bounds[1:] - bounds[:-1]
+    counts = (bounds[1:] - bounds[:-1]).astype(float)
     xc = np.add.reduceat(xs, starts) / counts
     zc = np.add.reduceat(zs, starts) / counts
     points = np.column_stack((xc, zc))
@@ -416,8 +436,9 @@ def analyse_scan(
         return partial("no ground in view before the face")
     ground_ids = tuple(range(face0))
     detection, reason = _refine(
-        x, z, m, a, beam, bounds, brk, ground_ids, (face0, face1), pitch, p, points, segments
-    )
+        x, z, m, a, beam, bounds, counts, brk, ground_ids, (face0, face1), pitch, p, points,
+        segments,
+    )  # fmt: skip
     face_ids = () if detection is None else detection.face_segments
     return ScanAnalysis(
         detection,
@@ -439,6 +460,7 @@ def _refine(
     angles: np.ndarray,
     beam: np.ndarray,
     bounds: np.ndarray,
+    counts: np.ndarray,
     brk: list[int],
     ground_ids: tuple[int, ...],
     face_span: tuple[int, int],
@@ -450,22 +472,27 @@ def _refine(
     """Fit ground and face to the raw points of their segments; bracket the face top."""
     thr = p.split_threshold_m
     f0, f_init = face_span
-    # Ground: least squares z = a x + c over the raw points before the face's first
-    # cluster (it holds the face's foot), refitted without the points farther than
+    # Ground: least squares z = a x + c over the clusters before the face's first
+    # (it holds the face's foot), weighted by their sizes (as if over the raw
+    # points, at a tenth of the cost), refitted without the clusters farther than
     # the threshold (noise near the robot), then without those beyond 3 σ of the
-    # residuals (the lowest face hits, which a corner cluster may have left here).
-    hi = int(bounds[brk[f0]])
-    gx, gz = x[:hi], z[:hi]
-    g_slope, g_icpt = _fit_line(gx, gz)
-    keep = np.abs(gz - (g_slope * gx + g_icpt)) <= thr
-    for _ in range(2):
-        kx, kz = gx[keep], gz[keep]
-        if kx.size < 2:
-            return None, "too few ground points"
-        g_slope, g_icpt = _fit_line(kx, kz)
+    # residuals (the lowest face hits, which a corner cluster may hold).
+    hi = brk[f0]
+    if hi < 2:
+        return None, "too few ground points"
+    gx, gz, weight = points[:hi, 0], points[:hi, 1], counts[:hi]
+    tol = thr
+    for _ in range(3):
+        g_slope, g_icpt = _fit_line(gx, gz, weight)
         res = np.abs(gz - (g_slope * gx + g_icpt))
-        sigma = 1.25 * float(res[keep].sum()) / kx.size  # mean |residual| → σ (Gaussian)
-        keep = res <= max(3.0 * sigma, _MIN_GROUND_TOL)
+        inlier = res <= tol
+        weight = counts[:hi] * inlier  # outliers weigh nothing in the next fit
+        total = float(weight.sum())
+        if total < 2.0:
+            return None, "too few ground points"
+        sigma = 1.25 * float(res @ weight) / total  # mean |residual| → σ (Gaussian)
+        tol = max(3.0 * sigma, _MIN_GROUND_TOL)
+    kx = gx[inlier]
     if kx.size < 2 or float(kx.max() - kx.min()) < p.min_ground_length_m:
         return None, "no long ground plane before the face"
     if abs(g_slope) > math.tan(p.ground_max_slope_rad):

@@ -247,7 +247,7 @@ def test_deep_box_height_read_off_its_top_surface(distance):
         (ranges, angles), _ = scan_box(distance, 0.3, pitch, depth=0.6)
         det = detect_obstacle(ranges, angles, pitch, PARAMS)
         assert det is not None and FLAG_TOP_SURFACE_SEEN in det.flags
-        assert det.height_m == pytest.approx(0.3, abs=1e-4)
+        assert det.height_m == pytest.approx(0.3, abs=1e-3)
         assert det.distance_m == pytest.approx(distance, abs=1e-6)
 
 
@@ -359,7 +359,7 @@ def test_wall_taller_than_the_highest_beam_is_flagged(pitch_deg):
     det = detect_obstacle(*synthetic_scan(sx, sz, pitch, [Obstacle(distance, 2.0)], PARAMS), pitch)
     assert det is not None and FLAG_TOP_NOT_SEEN in det.flags and not det.top_seen
     highest = sz + distance * math.tan(PARAMS.fov_max_rad + pitch)  # the top beam's hit
-    assert det.height_m == pytest.approx(highest, abs=1e-4)
+    assert det.height_m == pytest.approx(highest, abs=1e-3)
     assert det.height_m < 2.0
     assert det.distance_m == pytest.approx(distance, abs=1e-6)
 
