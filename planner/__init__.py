@@ -15,19 +15,44 @@ from planner.model import (
     nominal_touchdown_state,
     periodic_bound,
 )
-from planner.params import ApproachParams, GaitParams, RobotParams, SwingCurve
+from planner.params import (
+    ApproachParams,
+    GaitParams,
+    PerceptionParams,
+    RobotParams,
+    SwingCurve,
+)
+from planner.perception import (
+    Detection,
+    ObstacleEstimate,
+    ObstacleEstimator,
+    ScanAnalysis,
+    analyse_scan,
+    detect_obstacle,
+    sensor_in_world,
+    synthetic_scan,
+)
 
 __all__ = [
     "ApproachParams",
     "BodyState",
+    "Detection",
     "ForceShapes",
     "GaitParams",
     "Obstacle",
+    "ObstacleEstimate",
+    "ObstacleEstimator",
+    "PerceptionParams",
     "RobotParams",
+    "ScanAnalysis",
     "StanceScalings",
     "StrideTrajectory",
     "SwingCurve",
+    "analyse_scan",
     "build_stride",
+    "detect_obstacle",
     "nominal_touchdown_state",
     "periodic_bound",
+    "sensor_in_world",
+    "synthetic_scan",
 ]
