@@ -474,24 +474,21 @@ def _refine(
     f0, f_init = face_span
     # Ground: least squares z = a x + c over the clusters before the face's first
     # (it holds the face's foot), weighted by their sizes (as if over the raw
-    # points, at a tenth of the cost), refitted without the clusters farther than
-    # the threshold (noise near the robot), then without those beyond 3 σ of the
-    # residuals (the lowest face hits, which a corner cluster may hold).
+    # points, at a tenth of the cost), then refitted without the clusters beyond
+    # 3 σ of the residuals (noise near the robot, the lowest face hits that a
+    # corner cluster may hold).
     hi = brk[f0]
     if hi < 2:
         return None, "too few ground points"
     gx, gz, weight = points[:hi, 0], points[:hi, 1], counts[:hi]
-    tol = thr
-    for _ in range(3):
-        g_slope, g_icpt = _fit_line(gx, gz, weight)
-        res = np.abs(gz - (g_slope * gx + g_icpt))
-        inlier = res <= tol
-        weight = counts[:hi] * inlier  # outliers weigh nothing in the next fit
-        total = float(weight.sum())
-        if total < 2.0:
-            return None, "too few ground points"
-        sigma = 1.25 * float(res @ weight) / total  # mean |residual| → σ (Gaussian)
-        tol = max(3.0 * sigma, _MIN_GROUND_TOL)
+    g_slope, g_icpt = _fit_line(gx, gz, weight)
+    res = np.abs(gz - (g_slope * gx + g_icpt))
+    sigma = 1.25 * float(res @ weight) / float(weight.sum())  # mean |residual| → σ
+    inlier = res <= min(max(3.0 * sigma, _MIN_GROUND_TOL), thr)
+    weight = weight * inlier
+    if float(weight.sum()) < 2.0:
+        return None, "too few ground points"
+    g_slope, g_icpt = _fit_line(gx, gz, weight)
     kx = gx[inlier]
     if kx.size < 2 or float(kx.max() - kx.min()) < p.min_ground_length_m:
         return None, "no long ground plane before the face"
