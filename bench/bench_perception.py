@@ -73,7 +73,7 @@ def timing_table(repeats):
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; {repeats} calls each")
     print(f"numpy unit: np.sin over {PARAMS.n_beams} values = {unit * 1e6:.1f} µs\n")
     header = (
-        f"{'scene':26s} {'median µs':>10s} {'p95 µs':>8s} {'IEPF raw µs':>12s} "
+        f"{'scene':26s} {'min µs':>7s} {'median µs':>10s} {'p95 µs':>8s} {'IEPF raw µs':>12s} "
         f"{'ratio':>6s} {'units':>6s} {'IEPF pts':>9s} {'segs':>5s}"
     )
     print(header)
@@ -91,7 +91,7 @@ def timing_table(repeats):
         an = analyse_scan(*args[0])
         med = np.median(t)
         print(
-            f"{name:26s} {med * 1e6:10.1f} {np.percentile(t, 95) * 1e6:8.1f} "
+            f"{name:26s} {t.min() * 1e6:7.1f} {med * 1e6:10.1f} {np.percentile(t, 95) * 1e6:8.1f} "
             f"{np.median(t_raw) * 1e6:12.1f} {np.median(t_raw) / med:6.2f} {med / unit:6.1f} "
             f"{len(an.points):9d} {len(an.segments):5d}"
         )
@@ -102,7 +102,10 @@ def timing_table(repeats):
         max(repeats // 4, 50),
     )
     print(f"\nsynthetic_scan (2 boxes, noise, drop-outs): median {np.median(t_scan) * 1e6:.1f} µs")
-    print("ratio = IEPF on raw points / detect_obstacle; units = detect / np.sin(541)")
+    print(
+        "ratio = IEPF on raw points / detect_obstacle (medians); units = detect / np.sin(541);\n"
+        "min ≈ the cost on an unloaded core, median and p95 include the machine's load"
+    )
 
 
 def approach_accuracy(height=0.275, seed=0):

@@ -43,6 +43,7 @@ obstacle over successive scans, Sec. VI).
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from collections import deque
@@ -507,10 +508,8 @@ def _refine(
     # within tolerance.
     lo = int(bounds[brk[f0]])
     fx, fz = x[lo:m], z[lo:m]
-    up = fz - (g_slope * fx + g_icpt) > 0.5 * thr
-    fit = up.copy()
-    fit[int(bounds[brk[f_init + 1] + 1]) - lo :] = False
-    fit = np.flatnonzero(fit)
+    up = fz - g_slope * fx > g_icpt + 0.5 * thr
+    fit = np.flatnonzero(up[: int(bounds[brk[f_init + 1] + 1]) - lo])
     tol = 2.0 * thr
     for _ in range(2):
         if fit.size < 2:
@@ -518,23 +517,26 @@ def _refine(
         px, pz = fx[fit], fz[fit]
         if px.size >= _MIN_LEAN_POINTS:
             f_slope, f_icpt = _fit_line(pz, px)
+            off = fx - f_slope * fz
         else:  # too few points to fit a lean: take the face as vertical
             f_slope, f_icpt = 0.0, float(px.sum()) / px.size
-        run = np.flatnonzero(up & (np.abs(fx - (f_slope * fz + f_icpt)) <= tol))
+            off = fx
+        run = np.flatnonzero(up & (np.abs(off - f_icpt) <= tol))
         if run.size < 2:
             return None, "too few face points"
-        gap = np.flatnonzero(run[1:] - run[:-1] > _MAX_GAP + 1)
-        if gap.size:
-            run = run[: gap[0] + 1]
-        rz = fz[run]
-        lower = run[rz <= rz.max() - thr]
+        if int(run[-1]) - int(run[0]) + 1 - run.size > _MAX_GAP:  # holes: maybe a gap
+            gap = np.flatnonzero(run[1:] - run[:-1] > _MAX_GAP + 1)
+            if gap.size:
+                run = run[: gap[0] + 1]
+        # Beams climb the face, so the run's last point is (about) its highest.
+        lower = run[fz[run] <= float(fz[run[-1]]) - thr]
         fit = lower if lower.size >= 2 else run
         tol = thr
     px, pz = fx[fit], fz[fit]
     fxm = float(px.sum()) / px.size
     last = lo + int(run[-1])  # raw index of the highest face hit (beams go up the face)
-    seg_starts = bounds[np.asarray(brk[:-1])]
-    f1 = max(f0, int(np.searchsorted(seg_starts, last, side="right")) - 1)
+    seg_starts = bounds[brk[:-1]].tolist()
+    f1 = max(f0, bisect.bisect_right(seg_starts, last) - 1)
     face_ids = tuple(range(f0, min(f1, len(brk) - 2) + 1))
     n_fit = px.size
     # A lean is reported only when the fit has the points to tell it from noise.
