@@ -10,24 +10,28 @@ height of the obstacle ahead come out. The pipeline is the paper's:
    range jump between successive valid returns (the beam that passes over the
    obstacle's top lands far behind it, or in the sky), and at the far-distance
    cut that ignores distant static clutter.
-3. **Clustering.** Points within a small arc length along the scan are
-   averaged, which shrinks the input of the segmentation and its noise.
+3. **Clustering.** Consecutive points spanning a small tolerance across the
+   beams (range × angle step, which range noise cannot inflate) are averaged,
+   which shrinks the input of the segmentation and its noise.
 4. **IEPF** (iterative end-point fit): split the polyline at the point
    farthest from the chord until every point is within a threshold.
-5. **Ground and face.** The ground is the first long near-horizontal segment
-   (collinear continuations merged); the face is the next steep one. The
-   paper then reads d0 off the face segment and h0 as its length.
+5. **Ground and face.** The face is the first steep rising segment (with the
+   short rising "bridge" from the last ground sample before it, and further
+   steep pieces after it); everything before it must be one long flat ground
+   line. The paper then reads d0 off the face segment and h0 as its length.
 
 Step 5 is refined here beyond the paper, because segment endpoints are
-averages of clusters and so cut the corners: the raw points are assigned to
-the nearest of the ground, face and following line; the ground is refitted by
-least squares, the face position is the mean (or the fitted line's nearest
-end, for a face that leans), and the face top is bracketed between the
-highest beam that hit the face and the next beam, which passed over it — or
-read off the box's top surface when beams hit it. The bracket halves the
-quantisation error of taking the highest hit, and is the resolution limit of
-the sensor: at distance d the beams are d · 0.25° apart on the face (2.6 cm
-at 6 m).
+cluster averages and so cut the corners: the ground line is refitted by
+weighted least squares to the clusters before the face (outliers beyond 3 σ
+dropped); the face is the run of raw returns above the ground that stay near
+a line fitted to them (vertical unless enough points show a significant
+lean); d0 is the face's mean position (or, for a leaning face, its nearest
+end); the face top is bracketed between the highest beam that hit the face
+and the next beam, which passed over it, or read off the top surface when
+beams hit it. The bracket halves the quantisation error of taking the
+highest hit and is the resolution limit of the sensor: at distance d the
+beams are about d · 0.25° apart on the face (2.6 cm at 6 m), so the height
+error is at most half that when no beam hits the top surface.
 
 Frames: :class:`Detection` points and segments are in world-aligned axes with
 their origin at the lidar (x forward, z up); add the lidar's world position
