@@ -418,6 +418,7 @@ def analyse_scan(
     # before the face, checked to be one long flat line in _refine.
     n_seg = len(brk) - 1
     vec = seg_pts[1:] - seg_pts[:-1]
+    ex = seg_pts[:, 0].tolist()
     seg_dz = vec[:, 1].tolist()
     seg_len = np.hypot(vec[:, 0], vec[:, 1]).tolist()
     seg_angle = np.arctan2(vec[:, 1], vec[:, 0]).tolist()
@@ -426,20 +427,33 @@ def analyse_scan(
     def steep(t: int) -> bool:
         return seg_len[t] >= p.min_segment_length_m and lo_angle <= seg_angle[t] <= hi_angle
 
-    first = next((t for t in range(n_seg) if steep(t)), -1)
-    if first < 0:
-        return partial("no obstacle face: ground up to the cut", tuple(range(n_seg)))
-    face0 = first
-    while face0 > max(0, first - 2) and seg_dz[face0 - 1] > 0.0:
-        if seg_angle[face0 - 1] <= p.ground_max_slope_rad:
+    # A steep structure with no long ground before it (a leg of the robot in the
+    # lowest beams, say) is skipped: the ground then starts at the next
+    # near-horizontal segment after it.
+    g_start, face0, face1 = 0, -1, -1
+    t = 0
+    while t < n_seg:
+        if not steep(t):
+            t += 1
+            continue
+        face0 = t
+        while face0 > max(g_start, t - 2) and seg_dz[face0 - 1] > 0.0:
+            if seg_angle[face0 - 1] <= p.ground_max_slope_rad:
+                break
+            face0 -= 1
+        face1 = t
+        while face1 + 1 < n_seg and steep(face1 + 1):
+            face1 += 1
+        if face0 > g_start and ex[face0] - ex[g_start] >= p.min_ground_length_m:
             break
-        face0 -= 1
-    face1 = first
-    while face1 + 1 < n_seg and steep(face1 + 1):
-        face1 += 1
-    if face0 == 0:
-        return partial("no ground in view before the face")
-    ground_ids = tuple(range(face0))
+        g_start = face1 + 1
+        while g_start < n_seg and abs(seg_angle[g_start]) > p.ground_max_slope_rad:
+            g_start += 1
+        face0 = -1
+        t = g_start
+    if face0 < 0:
+        return partial("no obstacle face: ground up to the cut", tuple(range(g_start, n_seg)))
+    ground_ids = tuple(range(g_start, face0))
     detection, reason = _refine(
         x, z, m, a, beam, bounds, counts, brk, ground_ids, (face0, face1), pitch, p, points,
         segments,
@@ -482,10 +496,10 @@ def _refine(
     # points, at a tenth of the cost), then refitted without the clusters beyond
     # 3 σ of the residuals (noise near the robot, the lowest face hits that a
     # corner cluster may hold).
-    hi = brk[f0]
-    if hi < 2:
+    lo, hi = brk[ground_ids[0]], brk[f0]
+    if hi - lo < 2:
         return None, "too few ground points"
-    gx, gz, weight = points[:hi, 0], points[:hi, 1], counts[:hi]
+    gx, gz, weight = points[lo:hi, 0], points[lo:hi, 1], counts[lo:hi]
     g_slope, g_icpt = _fit_line(gx, gz, weight)
     res = np.abs(gz - (g_slope * gx + g_icpt))
     sigma = 1.25 * float(res @ weight) / float(weight.sum())  # mean |residual| → σ
@@ -499,7 +513,7 @@ def _refine(
         return None, "no long ground plane before the face"
     if abs(g_slope) > math.tan(p.ground_max_slope_rad):
         return None, f"ground slope {math.degrees(math.atan(g_slope)):.1f} deg is too steep"
-    ends = points[brk[: f0 + 1]]
+    ends = points[brk[ground_ids[0] : f0 + 1]]
     bump = float(np.abs(ends[:, 1] - (g_slope * ends[:, 0] + g_icpt)).max())
     if bump > p.min_segment_length_m:
         return None, f"ground before the face is not flat ({bump:.3f} m off its line)"

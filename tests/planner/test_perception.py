@@ -181,7 +181,7 @@ def test_iepf_splits_an_l_shape_at_its_corner():
     assert iepf(x[:0], z[:0], 0.01) == []
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(
     st.lists(
         st.tuples(st.floats(-5, 5), st.floats(-5, 5)),
@@ -445,7 +445,7 @@ def test_beam_order_does_not_matter():
         assert (det.distance_m, det.height_m) == (ref.distance_m, ref.height_m)
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=80, deadline=None, derandomize=True)
 @given(
     st.lists(
         st.one_of(
@@ -466,7 +466,7 @@ def test_garbage_ranges_never_crash(values, pitch):
         assert np.isfinite(det.points).all() and np.isfinite(det.segments).all()
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(
     st.floats(0.5, 6.5),
     st.floats(0.06, 1.5),
@@ -564,3 +564,18 @@ def test_estimator_rejects_outliers_and_switches_to_a_new_obstacle():
     assert est.estimate is None
     with pytest.raises(ValueError, match="com_x_m"):
         est.update(None, math.nan)
+
+
+@pytest.mark.parametrize("leg_bottom", [0.0, 0.08])
+def test_a_leg_in_the_lowest_beams_does_not_hide_the_obstacle(leg_bottom):
+    """A shank just ahead of the lidar (standing, or swinging above the ground)."""
+    pitch = math.radians(-4.0)
+    sx, sz = sensor_pose(pitch)
+    leg = [(sx + 0.03, leg_bottom), (sx + 0.06, leg_bottom), (sx + 0.06, 0.3), (sx + 0.03, 0.3)]
+    obstacle = box_polygon(sx + 3.0, sx + 3.05, 0.3)
+    ranges, angles = raycast_polygons(sx, sz, pitch, [leg, obstacle])
+    assert np.nanmin(ranges) < 0.3  # the leg is in view
+    det = detect_obstacle(ranges, angles, pitch, PARAMS)
+    assert det is not None
+    assert det.distance_m == pytest.approx(3.0, abs=0.01)
+    assert det.height_m == pytest.approx(0.3, abs=0.01)
