@@ -381,7 +381,6 @@ def analyse_scan(
         m = k
     if m < 3:
         return empty(f"only {m} points before the first range jump", raw, m)
-    xs, zs = x[:m], z[:m]
 
     # 3. Clustering: average runs of points spanning cluster_tolerance_m across the
     # beams (r · Δangle, which range noise cannot inflate, unlike the path length
@@ -399,9 +398,8 @@ def analyse_scan(
     starts = np.flatnonzero(first)
     bounds = np.append(starts, m)  # cluster c holds raw points bounds[c] : bounds[c + 1]
     counts = (bounds[1:] - bounds[:-1]).astype(float)
-    xc = np.add.reduceat(xs, starts) / counts
-    zc = np.add.reduceat(zs, starts) / counts
-    points = np.column_stack((xc, zc))
+    points = (np.add.reduceat(hit[:m], starts) / counts).view(float).reshape(-1, 2)
+    xc, zc = points[:, 0], points[:, 1]
 
     # 4. IEPF.
     brk = iepf(xc, zc, p.split_threshold_m)
