@@ -32,13 +32,31 @@ from planner.model import (
     nominal_touchdown_state,
     periodic_bound,
 )
-from planner.params import ApproachParams, GaitParams, JumpParams, RobotParams, SwingCurve
+from planner.params import (
+    ApproachParams,
+    GaitParams,
+    JumpParams,
+    PerceptionParams,
+    RobotParams,
+    SwingCurve,
+)
+from planner.perception import (
+    Detection,
+    ObstacleEstimate,
+    ObstacleEstimator,
+    ScanAnalysis,
+    analyse_scan,
+    detect_obstacle,
+    sensor_in_world,
+    synthetic_scan,
+)
 
 __all__ = [
     "ApproachParams",
     "ApproachPlan",
     "ApproachQP",
     "BodyState",
+    "Detection",
     "ForceShapes",
     "GaitParams",
     "JumpParams",
@@ -46,16 +64,22 @@ __all__ = [
     "JumpSolution",
     "LandingProfile",
     "Obstacle",
+    "ObstacleEstimate",
+    "ObstacleEstimator",
+    "PerceptionParams",
     "PlannerError",
     "RobotParams",
+    "ScanAnalysis",
     "StanceScalings",
     "StrideTrajectory",
     "SwingCurve",
     "TouchdownPrediction",
+    "analyse_scan",
     "approach_map",
     "build_approach_qp",
     "build_jump_nlp",
     "build_stride",
+    "detect_obstacle",
     "impact_angular_momentum",
     "nominal_touchdown_state",
     "periodic_bound",
@@ -63,4 +87,6 @@ __all__ = [
     "plan_landing",
     "predict_next_state",
     "predict_touchdown_state",
+    "sensor_in_world",
+    "synthetic_scan",
 ]
