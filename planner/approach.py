@@ -62,7 +62,7 @@ SEARCHES = ("estimate", "window", "exhaustive")
 # PIQP tolerances, tighter than its defaults: residuals so plans meet the goal
 # box to ~1e-9, and the duality gap because away from the two terminal
 # directions the Hessian is only 2 r_i / N (≈ 0.04 at N = 20), so Δv is off by
-# about sqrt(gap / 0.04): 2e-4 at PIQP's default 1e-9, 1e-7 at 1e-13 (measured
+# about sqrt(gap / 0.04): 2e-4 at 1e-9 (PIQP's default relative gap), 1e-7 at 1e-13 (measured
 # against qpOASES on 300 random feasible QPs, N ≤ 22), for ~1.5 more iterations.
 PIQP_EPS_ABS = 1e-9
 PIQP_EPS_REL = 1e-10
@@ -96,7 +96,7 @@ class ApproachQP:
         n_steps: Horizon N.
         hessian: P, N×N, symmetric positive definite.
         gradient: q, N.
-        constant: The cost at z = 0 minus nothing: c(N) = ½zᵀPz + qᵀz + constant.
+        constant: The cost with no speed change, so c(N) = ½zᵀPz + qᵀz + constant.
         constraint_matrix: G, (3N + 1)×N.
         lower: Lower row bounds (−∞ for one-sided rows).
         upper: Upper row bounds (+∞ for one-sided rows).
