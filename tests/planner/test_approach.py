@@ -14,6 +14,8 @@ import casadi as ca
 import numpy as np
 import pytest
 import scipy.optimize as so
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from planner.approach import (
     ApproachPlan,
@@ -429,6 +431,24 @@ def test_replanning_along_own_prediction_stays_feasible(d0, v0, search):
     d_end, v_end = plan.distances_m[-1], plan.speeds_mps[-1]
     assert PARAMS.goal_distance_m[0] - 1e-7 <= d_end <= PARAMS.goal_distance_m[1] + 1e-7
     assert PARAMS.goal_speed_mps[0] - 1e-7 <= v_end <= PARAMS.goal_speed_mps[1] + 1e-7
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    d0=st.floats(1e-6, 80.0, allow_nan=False),
+    v0=st.floats(1e-6, 8.0, allow_nan=False),
+    search=st.sampled_from(["estimate", "window", "exhaustive"]),
+    prune=st.booleans(),
+)
+def test_any_positive_start_gives_a_plan_that_keeps_every_constraint(d0, v0, search, prune):
+    plan = plan_approach(d0, v0, PARAMS, search=search, prune=prune)
+    assert isinstance(plan, ApproachPlan) and np.isfinite(plan.solve_time_s)
+    if plan.feasible:
+        assert plan.reason == "" and 1 <= plan.n_steps <= PARAMS.max_steps
+        assert np.all(np.isfinite(plan.speed_changes_mps)) and math.isfinite(plan.cost)
+        assert direct_violation(d0, v0, plan.speed_changes_mps, PARAMS) <= 1e-7
+    else:
+        assert plan.reason and plan.cost == math.inf
 
 
 # --------------------------------------------------------------------------- bad input
