@@ -41,6 +41,7 @@ from planner.model import (
     build_stride,
     nominal_touchdown_state,
     shoulder_position,
+    touchdown_offset_x,
 )
 from planner.params import (
     GaitParams,
@@ -695,7 +696,7 @@ class JumpPlanner:
     def _precheck(self, state: BodyState, near: float) -> str:
         """Reasons that make the NLP hopeless before solving (fast failure)."""
         foot_x = state.x_m + self.robot.front_shoulder_in_body_m * math.cos(state.pitch_rad)
-        foot_x += self.gait.swing_front.x_m[-1]
+        foot_x += touchdown_offset_x(state.vx_mps, FRONT, self.gait)
         window_start = near - 0.5 * self.params.window_m
         if foot_x >= window_start - 1.0 / self.params.sigmoid_sharpness_per_m:
             return (

@@ -30,6 +30,7 @@ from planner.model import (
     build_stride,
     periodic_bound,
     shoulder_position,
+    touchdown_offset_x,
 )
 from planner.params import GaitParams, RobotParams, check_range
 
@@ -91,7 +92,7 @@ def impact_angular_momentum(
     vz = state.vz_mps + d * math.cos(state.pitch_rad) * state.pitch_rate_radps
     m_eff = robot.leg_mass_kg  # two legs × half a leg: estimate
     jx, jz = -m_eff * vx, -m_eff * vz
-    foot_x = xs + gait.swing_front.x_m[-1]
+    foot_x = xs + touchdown_offset_x(state.vx_mps, FRONT, gait)
     return state.z_m * jx + (foot_x - state.x_m) * jz
 
 

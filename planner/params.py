@@ -483,11 +483,11 @@ JUMP_OBJECTIVES = ("none", "min_peak_force", "max_clearance")
 # until the next hind touchdown). Both end at the gait's touchdown offset (x 0.12, z -0.40) so
 # the foot placement after the jump is the running gait's.
 JUMP_SWING_FRONT = SwingCurve(
-    x_m=(-0.15, -0.15, -0.10, 0.0, 0.12, 0.12),
+    x_m=(-0.15, -0.15, -0.10, 0.0, 0.12, 0.0),  # last: offset beyond the neutral point
     z_m=(0.0, -0.05, -0.05, -0.05, -0.05, -0.40),
 )
 JUMP_SWING_HIND = SwingCurve(
-    x_m=(0.05, 0.12, 0.12, 0.12, 0.12, 0.12, 0.12, 0.12),
+    x_m=(0.05, 0.12, 0.12, 0.12, 0.12, 0.12, 0.12, 0.0),  # last: beyond the neutral point
     z_m=(-0.05, -0.05, -0.05, -0.05, -0.05, -0.05, -0.05, -0.40),
 )
 

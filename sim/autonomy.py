@@ -41,6 +41,7 @@ import numpy as np
 
 from planner.approach import plan_approach
 from planner.jump import JumpPlanner, JumpSolution
+from planner.landing import impact_angular_momentum, plan_landing
 from planner.model import BodyState, Obstacle, nominal_touchdown_state
 from planner.params import (
     ApproachParams,
@@ -171,6 +172,38 @@ class JumpRecord:
     obstacle_index: int | None = None
 
 
+def landing_override(
+    solution: JumpSolution, robot: RobotParams, gait: GaitParams, speed_mps: float
+) -> tuple[StrideOverride, Any]:
+    """Controller override for the landing stride from a jump plan (Sec. V-D).
+
+    The front stance's scalings return ż to the bound's and cancel the extra
+    angular momentum of the landing (including the held foot's impact); the
+    hind stance is left to the nominal controller, with its feedback.
+
+    Args:
+        solution: The executed jump plan.
+        robot: Robot parameters.
+        gait: Running gait.
+        speed_mps: Speed of the bound to return to.
+
+    Returns:
+        (override, landing profile).
+    """
+    landing_state = BodyState(*(float(v) for v in solution.trajectory.final_state()))
+    profile = plan_landing(
+        landing_state,
+        robot,
+        gait,
+        speed_mps=speed_mps,
+        impact_angular_momentum_nms=impact_angular_momentum(landing_state, robot, solution.gait),
+    )
+    override = StrideOverride(
+        alpha_x_front=profile.alpha_x_front, alpha_z_front=profile.alpha_z_front
+    )
+    return override, profile
+
+
 class Autonomy:
     """The high-level loop on one simulator.
 
@@ -211,7 +244,7 @@ class Autonomy:
         self.last_detection: Any = None
         self.last_scan: Any = None
         self._next_scan_s = 0.0
-        self._strides_seen = len(sim.strides)
+        self._current_record = sim.controller.current
         self._precaution: tuple[JumpSolution, float] | None = None  # (plan, face x)
         self._armed_jump: JumpRecord | None = None
         self._recover_left = 0
@@ -226,8 +259,9 @@ class Autonomy:
             self._scan()
             self._next_scan_s += self.params.scan_period_s
         sim.step()
-        if len(sim.strides) != self._strides_seen:
-            self._strides_seen = len(sim.strides)
+        record = sim.controller.current
+        if record is not None and record is not self._current_record:
+            self._current_record = record  # a front touchdown started a new stride
             self._on_touchdown()
 
     def _event(self, text: str) -> None:
@@ -255,7 +289,7 @@ class Autonomy:
         record = sim.controller.current
         state = sim.state()
         entry = StrideLog(
-            index=len(self.log),
+            index=record.index,
             time_s=sim.time_s,
             mode=str(self.mode),
             speed_mps=state.vx_mps,
@@ -379,9 +413,14 @@ class Autonomy:
         if jump is not None:
             jump.stride_index = entry.index
             self.jumps.append(jump)
-            override = landing_override(jump.solution, self.robot, self.gait)
+            override, profile = landing_override(
+                jump.solution, self.robot, self.gait, self.params.nominal_speed_mps
+            )
             self.sim.override_next_stride(override)
-            entry.note = "jump stride; landing profiles armed"
+            entry.note = (
+                f"jump stride; landing armed (α_x^f = {profile.alpha_x_front:.0f} N, "
+                f"α_z^f = {profile.alpha_z_front:.0f} N)"
+            )
         self._armed_jump = None
         self.mode = Mode.LANDING
         self.sim.set_speed(self.params.nominal_speed_mps)
