@@ -114,7 +114,7 @@ class BoundingParams:
     speed_bias_limit_mps: float = 1.0  # anti-windup
     startup_speed_mps: float = 0.3  # estimate: first speed command after the hop
     startup_ramp_mps: float = 0.3  # estimate: per stride, ~β·v of Table I at 1 m/s
-    startup_hop_mps: float = 0.5  # estimate: take-off vertical speed of the first hop
+    startup_hop_mps: float = 0.2  # tuned: a small hop keeps the start-up pitch within ±17°
     impulse_servo_time_s: float = 0.003  # tuned: apex within 2 cm of the model
 
     def __post_init__(self) -> None:

@@ -41,6 +41,8 @@ class ModelParams:
         timestep_s: Physics time step.
         n_obstacles: Size of the scene's obstacle pool (mocap boxes).
         home_height_m: Shoulder height of the standing keyframe.
+        front_knee_forward: Front knees point forward (else backward).
+        hind_knee_forward: Hind knees point forward (else backward).
     """
 
     thigh_mass_fraction: float = 0.7  # estimate: hip and knee motors sit at the hip (Cheetah 2)
@@ -55,6 +57,8 @@ class ModelParams:
     timestep_s: float = 0.0005  # 2 kHz physics (issue: >= 2 kHz)
     n_obstacles: int = 8  # enough for any studio course; unused slots are parked
     home_height_m: float = 0.40  # the swing curves' touchdown height
+    front_knee_forward: bool = False  # estimate: backward keeps the knee above the tuck-back
+    hind_knee_forward: bool = False  # estimate: backward keeps the knee above the tuck-back
 
     def __post_init__(self) -> None:
         check_range(
@@ -84,19 +88,26 @@ PARKED_OBSTACLE_POS = (-1000.0, 0.0, -10.0)  # far behind and under the floor
 # --------------------------------------------------------------------------- kinematics
 
 
+def knee_sign(leg: str, mp: ModelParams = ModelParams()) -> float:
+    """+1 for a knee that points backward (knee angle > 0), −1 for one that points forward."""
+    forward = mp.front_knee_forward if leg == C.FRONT else mp.hind_knee_forward
+    return -1.0 if forward else 1.0
+
+
 def leg_ik(
-    foot_in_hip: tuple[float, float], robot: RobotParams = RobotParams()
+    foot_in_hip: tuple[float, float], robot: RobotParams = RobotParams(), sign: float = 1.0
 ) -> tuple[float, float]:
     """Hip and knee angles that put the foot at a point in the body frame.
 
     Joint convention of the MJCF: both hinges have axis ``0 -1 0``, so a
-    positive hip angle swings the foot forward; the knee angle is positive
-    with the knee pointing backward (Cheetah 2 style). The thigh direction
-    is (sin q1, −cos q1), the shank direction (sin(q1+q2), −cos(q1+q2)).
+    positive hip angle swings the foot forward; a positive knee angle bends
+    the knee backward. The thigh direction is (sin q1, −cos q1), the shank
+    direction (sin(q1+q2), −cos(q1+q2)).
 
     Args:
         foot_in_hip: Foot (x forward, z up) relative to the hip axis, body frame.
         robot: Link lengths.
+        sign: Knee branch, :func:`knee_sign` (+1 knee backward, −1 knee forward).
 
     Returns:
         (hip, knee) angles in rad; the target is clipped to the reachable annulus.
@@ -105,7 +116,7 @@ def leg_ik(
     px, pz = foot_in_hip
     d = min(max(math.hypot(px, pz), abs(l1 - l2) + 1e-6), l1 + l2 - 1e-6)
     cos_knee = (d * d - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
-    knee = math.acos(min(max(cos_knee, -1.0), 1.0))
+    knee = math.copysign(math.acos(min(max(cos_knee, -1.0), 1.0)), sign)
     hip = math.atan2(px, -pz) - math.atan2(l2 * math.sin(knee), l1 + l2 * math.cos(knee))
     return hip, knee
 
@@ -141,8 +152,8 @@ def _leg_xml(leg: str, robot: RobotParams, mp: ModelParams) -> str:
     x_hip = robot.front_shoulder_in_body_m if leg == C.FRONT else robot.hind_shoulder_in_body_m
     y = mp.leg_spacing_y_m
     r = mp.foot_radius_m
-    hip_range = "-2.2 2.2"
-    knee_range = "0.05 2.8"
+    hip_range = "-2.7 2.7"  # the swing tucks fold the thigh up to ~135°
+    knee_range = "0.05 2.8" if knee_sign(leg, mp) > 0 else "-2.8 -0.05"
     visual = f'group="{C.ROBOT_VISUAL_GROUP}" contype="0" conaffinity="0"'
     coll = (
         f'group="{C.ROBOT_COLLISION_GROUP}" contype="{C.ROBOT_CONTYPE}" '
@@ -224,8 +235,10 @@ def _actuators_xml(mp: ModelParams) -> str:
 def _home_qpos(robot: RobotParams, mp: ModelParams) -> list[float]:
     """Standing keyframe: shoulders at home height, feet under the hips, resting on the floor."""
     z = mp.home_height_m
-    hip, knee = leg_ik((0.0, -(z - mp.foot_radius_m)), robot)  # foot site: sphere centre
-    return [0.0, z, 0.0, hip, knee, hip, knee]
+    foot = (0.0, -(z - mp.foot_radius_m))  # the foot site is the sphere centre
+    front = leg_ik(foot, robot, knee_sign(C.FRONT, mp))
+    hind = leg_ik(foot, robot, knee_sign(C.HIND, mp))
+    return [0.0, z, 0.0, *front, *hind]
 
 
 def _robot_xml(

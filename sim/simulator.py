@@ -38,7 +38,7 @@ from sim.bounding import (
     robot_state,
 )
 from sim.lidar import Lidar, LidarParams, LidarScan
-from sim.model import PARKED_OBSTACLE_POS, ModelParams, leg_ik, load_model
+from sim.model import PARKED_OBSTACLE_POS, ModelParams, knee_sign, leg_ik, load_model
 
 OBSTACLE_WIDTH_M = 1.0  # lateral extent of the boxes (the model is planar)
 
@@ -165,7 +165,9 @@ class Simulator:
                 xs, zs = shoulder_position(s.x_m, s.z_m, s.pitch_rad, leg, self.robot)
                 # World-aligned offset → body frame; the foot site is the sphere centre.
                 ox, oz = fx - xs, fz - zs + self.mp.foot_radius_m
-                hip, knee = leg_ik((c * ox + sn * oz, -sn * ox + c * oz), self.robot)
+                hip, knee = leg_ik(
+                    (c * ox + sn * oz, -sn * ox + c * oz), self.robot, knee_sign(leg, self.mp)
+                )
                 d.qpos[m.jnt_qposadr[m.joint(C.hip_joint(leg)).id]] = hip
                 d.qpos[m.jnt_qposadr[m.joint(C.knee_joint(leg)).id]] = knee
             self.controller.start_on_orbit(0.0, traj)

@@ -25,7 +25,7 @@
             group="1" contype="2" conaffinity="5" mass="0"/>
       <site name="lidar" pos="0.35 0 0" size="0.02" rgba="1 0.3 0.1 1"/>
       <body name="front_thigh" pos="0.3 0 0">
-        <joint name="front_hip" type="hinge" axis="0 -1 0" range="-2.2 2.2"/>
+        <joint name="front_hip" type="hinge" axis="0 -1 0" range="-2.7 2.7"/>
         <inertial pos="0 0 -0.125" mass="1.155" diaginertia="0.00601562 0.00601562 0.0001"/>
         <site name="front_shoulder" pos="0 0 0" size="0.01"/>
         <geom name="front_thigh_collision" type="capsule" fromto="0 0 0 0 0 -0.25"
@@ -54,7 +54,7 @@
         </body>
       </body>
       <body name="hind_thigh" pos="-0.3 0 0">
-        <joint name="hind_hip" type="hinge" axis="0 -1 0" range="-2.2 2.2"/>
+        <joint name="hind_hip" type="hinge" axis="0 -1 0" range="-2.7 2.7"/>
         <inertial pos="0 0 -0.125" mass="1.155" diaginertia="0.00601562 0.00601562 0.0001"/>
         <site name="hind_shoulder" pos="0 0 0" size="0.01"/>
         <geom name="hind_thigh_collision" type="capsule" fromto="0 0 0 0 0 -0.25"

@@ -159,6 +159,19 @@ def test_leg_ik_inverts_fk():
     for _ in range(50):
         hip, knee = rng.uniform(-1.5, 1.5), rng.uniform(0.1, 2.6)
         assert leg_ik(leg_fk(hip, knee)) == pytest.approx((hip, knee), abs=1e-9)
+        assert leg_ik(leg_fk(hip, -knee), sign=-1.0) == pytest.approx((hip, -knee), abs=1e-9)
+
+
+def test_forward_knees_compile_and_stand():
+    mp = ModelParams(front_knee_forward=True)
+    model = load_model(mp=mp)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    mujoco.mj_forward(model, data)
+    knee = model.jnt_qposadr[model.joint(C.knee_joint(C.FRONT)).id]
+    assert data.qpos[knee] < 0.0
+    foot = data.site_xpos[model.site(C.foot_site(C.FRONT)).id]
+    assert foot[[0, 2]] == pytest.approx([0.3, mp.foot_radius_m], abs=1e-5)
 
 
 def test_controller_kinematics_equal_mj_jac_site():
