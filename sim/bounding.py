@@ -382,22 +382,18 @@ def _bezier3(c: tuple[float, float, float, float], s: float) -> float:
     return u * u * u * c[0] + 3.0 * u * u * s * c[1] + 3.0 * u * s * s * c[2] + s * s * s * c[3]
 
 
-def _bezier_to_cubic(pts: tuple[float, ...]) -> tuple[float, float, float, float]:
-    """Power-basis coefficients (c0..c3) of a Bézier curve of degree ≤ 3 (elevated to 3)."""
-    pts = [float(v) for v in pts]
-    while len(pts) < 4:  # degree elevation keeps the curve
-        n = len(pts) - 1
-        pts = (
-            [pts[0]]
-            + [(i / (n + 1)) * pts[i - 1] + (1 - i / (n + 1)) * pts[i] for i in range(1, n + 1)]
-            + [pts[-1]]
-        )
-    if len(pts) != 4:
-        raise ValueError(
-            f"swing curves must have at most 4 points with the lift-off, got {len(pts)}"
-        )
-    p0, p1, p2, p3 = pts
-    return (p0, 3.0 * (p1 - p0), 3.0 * (p0 - 2.0 * p1 + p2), p3 - p0 + 3.0 * (p1 - p2))
+def _bezier_to_power(pts: tuple[float, ...]) -> tuple[float, ...]:
+    """Power-basis coefficients c0..cn of a Bézier curve (Horner at 1 kHz is cheap)."""
+    return tuple(float(v) for v in bezier.to_monomial(np.asarray(pts, dtype=float)))
+
+
+def _horner(c: tuple[float, ...], u: float) -> tuple[float, float]:
+    """Polynomial Σ c_k u^k and its derivative at u."""
+    value, rate = 0.0, 0.0
+    for ck in reversed(c):
+        rate = rate * u + value
+        value = value * u + ck
+    return value, rate
 
 
 def _shape_value(shape_pair, s: float) -> float:
@@ -493,8 +489,8 @@ class _Leg:
     imp_z: float = 0.0
     servo_active: bool = False
     swing_rate: float = 1.0  # 1 / (swing_fraction · expected flight)
-    swing_poly_x: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)  # power basis in u
-    swing_poly_z: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    swing_poly_x: tuple[float, ...] = (0.0,)  # power basis in u
+    swing_poly_z: tuple[float, ...] = (0.0,)
     # Stance.
     foot_x_m: float = 0.0
     alpha_x: float = 0.0
@@ -854,8 +850,8 @@ class BoundingController:
     def _prepare_swing(self, leg: _Leg) -> None:
         """Swing curve → power-basis cubic of u ∈ [0, 1] (fast per-tick evaluation)."""
         leg.swing_rate = 1.0 / (self.gait.swing_fraction * leg.expected_flight_s)
-        leg.swing_poly_x = _bezier_to_cubic((leg.lift_dx, *leg.curve_x))
-        leg.swing_poly_z = _bezier_to_cubic((leg.lift_dz, *leg.curve_z))
+        leg.swing_poly_x = _bezier_to_power((leg.lift_dx, *leg.curve_x))
+        leg.swing_poly_z = _bezier_to_power((leg.lift_dz, *leg.curve_z))
 
     def _begin_swing(self, leg: _Leg, t: float, state, torso, foot) -> None:
         xs, zs, _, _ = self._shoulder(leg, *torso)
@@ -1029,11 +1025,10 @@ class BoundingController:
                 u = flown * leg.swing_rate
                 if u < 1.0:
                     u = max(u, 0.0)
-                    cx, cz = leg.swing_poly_x, leg.swing_poly_z
-                    dx = ((cx[3] * u + cx[2]) * u + cx[1]) * u + cx[0]
-                    dz = ((cz[3] * u + cz[2]) * u + cz[1]) * u + cz[0]
-                    vdx = ((3.0 * cx[3] * u + 2.0 * cx[2]) * u + cx[1]) * leg.swing_rate
-                    vdz = ((3.0 * cz[3] * u + 2.0 * cz[2]) * u + cz[1]) * leg.swing_rate
+                    dx, vdx = _horner(leg.swing_poly_x, u)
+                    dz, vdz = _horner(leg.swing_poly_z, u)
+                    vdx *= leg.swing_rate
+                    vdz *= leg.swing_rate
                 else:
                     dx, dz = leg.curve_x[-1], leg.curve_z[-1]
                     vdx = vdz = 0.0

@@ -237,6 +237,9 @@ class Simulator:
         """One control period: controller tick, then the physics sub-steps."""
         self.controller.compute(self.data)
         mujoco.mj_step(self.model, self.data, nstep=self._substeps)
+        if self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            # MuJoCo reset the state after a divergence: count it as a fall, never NaN.
+            self.fell = True
         # Scan contacts only when something besides the feet on the floor may touch:
         # more contacts than touching feet, or an obstacle within reach.
         d = self.data

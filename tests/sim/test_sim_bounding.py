@@ -162,7 +162,11 @@ def test_partial_override_keeps_the_nominal_controller_for_other_channels():
     sim = Simulator()
     sim.reset(2.4)
     sim.run(1.0)
-    sim.override_next_stride(StrideOverride(alpha_x_front=-60.0, alpha_z_front=850.0))
+    # ... with a longer (quartic) front swing curve.
+    curve = SwingCurve(x_m=(-0.2, -0.05, 0.05, 0.12), z_m=(-0.1, -0.08, -0.1, -0.4))
+    sim.override_next_stride(
+        StrideOverride(alpha_x_front=-60.0, alpha_z_front=850.0, swing_front=curve)
+    )
     rec = _run_until_override_done(sim, len(sim.strides))
     assert rec.scalings["alpha_x_front"] == -60.0
     assert rec.scalings["alpha_z_front"] == 850.0
