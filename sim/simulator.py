@@ -256,6 +256,26 @@ class Simulator:
             if stop_on_fall and self.fell:
                 break
 
+    def run_until_touchdown(self, timeout_s: float = 2.0) -> StrideRecord | None:
+        """Step until the next front touchdown (a new stride starts); return the stride just done.
+
+        This is the once-per-stride hook of the planner: at its return,
+        ``controller.current.state`` is the touchdown state of the new stride and a
+        speed command or an override set now applies from the *next* touchdown.
+
+        Returns:
+            The completed stride's record, or None on a fall or after ``timeout_s``.
+        """
+        check_range("timeout_s", timeout_s, 0.0, 60.0, low_open=True)
+        n0 = len(self.strides)
+        for _ in range(round(timeout_s / self.control_period_s)):
+            self.step()
+            if self.fell:
+                return None
+            if len(self.strides) > n0:
+                return self.strides[-1]
+        return None
+
     def _near_obstacle(self) -> bool:
         if not self.obstacles:
             return False

@@ -176,6 +176,16 @@ def test_partial_override_keeps_the_nominal_controller_for_other_channels():
     assert sim.strides[-1].mean_speed_mps == pytest.approx(2.4, abs=0.15)
 
 
+def test_run_until_touchdown_returns_each_stride_once():
+    sim = Simulator()
+    sim.reset(2.4)
+    records = [sim.run_until_touchdown() for _ in range(4)]
+    assert [r.index for r in records] == [0, 1, 2, 3]
+    assert sim.controller.current.index == 4
+    assert sim.controller.current.t_start_s == pytest.approx(records[-1].t_end_s)
+    assert sim.time_s == pytest.approx(records[-1].t_end_s + sim.control_period_s)
+
+
 def test_input_validation():
     with pytest.raises(ValueError, match="control_period_s"):
         BoundingParams(control_period_s=0.01)
