@@ -491,6 +491,7 @@ class _Leg:
     swing_rate: float = 1.0  # 1 / (swing_fraction · expected flight)
     swing_poly_x: tuple[float, ...] = (0.0,)  # power basis in u
     swing_poly_z: tuple[float, ...] = (0.0,)
+    kin: tuple[float, ...] = ()  # this tick's foot_kinematics()
     # Stance.
     foot_x_m: float = 0.0
     alpha_x: float = 0.0
@@ -934,8 +935,8 @@ class BoundingController:
         ts = self.gait.stance_duration_s
         front, hind = self.legs[FRONT], self.legs[HIND]
         sensors = data.sensordata.tolist()
-        kin = {leg.name: self.foot_kinematics(leg, q, qd) for leg in (front, hind)}
-        feet = {name: (k[0], 0.0, k[1]) for name, k in kin.items()}
+        front.kin = self.foot_kinematics(front, q, qd)
+        hind.kin = self.foot_kinematics(hind, q, qd)
         com_state = None  # whole-robot CoM state, computed only when an event needs it
         servo = p.impulse_servo_time_s > 0.0 and (
             self.override is not None or self._pending_override is not None
@@ -950,8 +951,7 @@ class BoundingController:
             if leg.phase == STANCE:
                 if t - leg.force_start_s >= ts - 1e-9:
                     com_state = com_state or robot_state(m, data)
-                    f = feet[leg.name]
-                    self._begin_swing(leg, t, com_state, state, (f[0], f[2]))
+                    self._begin_swing(leg, t, com_state, state, leg.kin[:2])
                 continue
             if sensors[leg.touch_adr] <= 1.0:
                 continue
@@ -962,7 +962,7 @@ class BoundingController:
             com_state = com_state or robot_state(m, data)
             if leg.name == FRONT:
                 self._start_stride(t, com_state)
-            self._begin_stance(leg, t, com_state, feet[leg.name][0])
+            self._begin_stance(leg, t, com_state, leg.kin[0])
 
         # ---- forces and torques
         bias = data.qfrc_bias.tolist()  # gravity + Coriolis (from the last physics step)
@@ -972,7 +972,7 @@ class BoundingController:
         sat = False
         for leg in (front, hind):
             hd, kd = leg.hip_dof, leg.knee_dof
-            _, _, fvx, fvz, jx_h, jz_h, jx_k, jz_k = kin[leg.name]
+            foot_x, foot_z, fvx, fvz, jx_h, jz_h, jx_k, jz_k = leg.kin
             if leg.phase == STANCE:
                 waiting = t < leg.force_start_s
                 s = 0.0 if waiting else (t - leg.force_start_s) / ts
@@ -1038,12 +1038,11 @@ class BoundingController:
                     vdz -= p.search_speed_mps
                 dz = max(dz, 0.02 - self.robot.leg_length_m)
                 leg.foot_vx = fvx
-                foot = feet[leg.name]
                 # Targets for the foot site (sphere centre = contact point + r).
-                fx = p.swing_kp_npm[0] * (xs + dx - foot[0]) + p.swing_kd_nspm[0] * (
+                fx = p.swing_kp_npm[0] * (xs + dx - foot_x) + p.swing_kd_nspm[0] * (
                     vxs + vdx - fvx
                 )
-                fz = p.swing_kp_npm[1] * (zs + dz + self.foot_r - foot[2]) + p.swing_kd_nspm[1] * (
+                fz = p.swing_kp_npm[1] * (zs + dz + self.foot_r - foot_z) + p.swing_kd_nspm[1] * (
                     vzs + vdz - fvz
                 )
                 th_h = jx_h * fx + jz_h * fz + bias[hd]

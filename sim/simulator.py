@@ -243,7 +243,9 @@ class Simulator:
         # Scan contacts only when something besides the feet on the floor may touch:
         # more contacts than touching feet, or an obstacle within reach.
         d = self.data
-        feet_down = sum(1 for a in self._touch_adr if d.sensordata[a] > 0.0)
+        sd = d.sensordata
+        a0, a1 = self._touch_adr
+        feet_down = (sd[a0] > 0.0) + (sd[a1] > 0.0)
         if d.ncon > feet_down or self._active_contacts or self._near_obstacle():
             self._scan_contacts()
 
