@@ -1039,9 +1039,7 @@ class BoundingController:
                 dz = max(dz, 0.02 - self.robot.leg_length_m)
                 leg.foot_vx = fvx
                 # Targets for the foot site (sphere centre = contact point + r).
-                fx = p.swing_kp_npm[0] * (xs + dx - foot_x) + p.swing_kd_nspm[0] * (
-                    vxs + vdx - fvx
-                )
+                fx = p.swing_kp_npm[0] * (xs + dx - foot_x) + p.swing_kd_nspm[0] * (vxs + vdx - fvx)
                 fz = p.swing_kp_npm[1] * (zs + dz + self.foot_r - foot_z) + p.swing_kd_nspm[1] * (
                     vzs + vdz - fvz
                 )

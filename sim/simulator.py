@@ -117,6 +117,9 @@ class Simulator:
                 robot_body_ids.add(b)
         self._robot_geom = np.array([m.geom_bodyid[g] in robot_body_ids for g in range(m.ngeom)])
         self._foot_geoms = {m.geom(C.foot_geom(leg)).id for leg in C.LEGS}
+        self._robot_collision_geoms = [
+            g for g in range(m.ngeom) if self._robot_geom[g] and m.geom_contype[g]
+        ]
         self._names = [m.geom(g).name for g in range(m.ngeom)]
         self._touch_adr = [
             int(m.sensor_adr[m.sensor(C.foot_touch_sensor(leg)).id]) for leg in C.LEGS
@@ -340,6 +343,23 @@ class Simulator:
     def strides(self) -> list[StrideRecord]:
         """Completed strides, oldest first."""
         return self.controller.records
+
+    def obstacle_clearance_m(self, max_distance_m: float = 2.0) -> list[float]:
+        """Smallest signed distance from any robot collision geom to each placed obstacle.
+
+        Uses ``mujoco.mj_geomDistance`` on the current poses (negative = penetration;
+        ``max_distance_m`` when farther than that). One value per obstacle, in the
+        order of :meth:`place_obstacles`.
+        """
+        check_range("max_distance_m", max_distance_m, 0.0, 100.0, low_open=True)
+        m, d = self.model, self.data
+        out = []
+        for g in self._obstacle_geoms[: len(self.obstacles)]:
+            best = max_distance_m
+            for r in self._robot_collision_geoms:
+                best = min(best, mujoco.mj_geomDistance(m, d, r, g, max_distance_m, None))
+            out.append(float(best))
+        return out
 
     def obstacle_contacts(self) -> list[ContactEvent]:
         """Robot–obstacle contact events so far."""

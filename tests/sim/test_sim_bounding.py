@@ -147,6 +147,17 @@ def test_robot_obstacle_contact_is_reported():
     assert 1.5 - 0.1 <= hits[0].position_m[0] <= 1.5 + 0.35
 
 
+def test_obstacle_clearance_is_the_geometric_gap():
+    sim = Simulator()
+    sim.reset(2.4, standing=True)  # standing still at x = 0, before the first push
+    torso_front = sim.robot.body_length_m / 2
+    sim.place_obstacles([Obstacle(torso_front + 0.3, 0.6, 0.1), Obstacle(5.0, 0.1)])
+    near, far = sim.obstacle_clearance_m()
+    # The torso's front face is the nearest robot part to a tall box just ahead.
+    assert near == pytest.approx(0.3, abs=1e-6)
+    assert far == pytest.approx(2.0)  # beyond max_distance_m
+
+
 def test_nominal_orbit_tables_follow_the_model():
     robot_gait = GaitParams()
     n = nominal_stride(2.4, RobotParams(), robot_gait)
