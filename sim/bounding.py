@@ -72,7 +72,6 @@ class BoundingParams:
         pitch_kp_per_s2: Pitch PD stiffness: commanded θ̈ per rad of pitch error.
         pitch_kd_per_s: Pitch PD damping: commanded θ̈ per rad/s of pitch-rate error.
         speed_gain: Fraction of the speed error removed per stride by the horizontal impulse.
-        vertical_gain: Fraction of the touchdown vertical-velocity error removed per stance.
         friction_coefficient: Friction limit |F_x| ≤ μ F_z the controller respects.
         min_swing_fraction: A contact before this fraction of the expected flight is ignored.
         search_speed_mps: Rate at which a late foot keeps extending downward.
@@ -100,7 +99,6 @@ class BoundingParams:
     pitch_kp_per_s2: float = 100.0  # estimate, tuned in MuJoCo
     pitch_kd_per_s: float = 10.0  # estimate, tuned in MuJoCo
     speed_gain: float = 1.0  # tuned in MuJoCo (speed steps 2.4→1.8→3.0)
-    vertical_gain: float = 0.5  # estimate, tuned in MuJoCo
     friction_coefficient: float = 0.8  # below the MJCF's 1.0 for margin
     min_swing_fraction: float = 0.5  # estimate
     search_speed_mps: float = 1.0  # estimate
@@ -129,7 +127,6 @@ class BoundingParams:
         check_range("pitch_kp_per_s2", self.pitch_kp_per_s2, 0.0, 1e4)
         check_range("pitch_kd_per_s", self.pitch_kd_per_s, 0.0, 1e3)
         check_range("speed_gain", self.speed_gain, 0.0, 1.0)
-        check_range("vertical_gain", self.vertical_gain, 0.0, 1.0)
         check_range("friction_coefficient", self.friction_coefficient, 0.0, 2.0, low_open=True)
         check_range("min_swing_fraction", self.min_swing_fraction, 0.0, 1.0)
         check_positive("search_speed_mps", self.search_speed_mps)
@@ -296,12 +293,8 @@ class NominalStride:
     alpha_x_front: float
     alpha_x_hind: float
     alpha_z: float
-    vz_touchdown_front: float
-    vz_touchdown_hind: float
     liftoff_front: tuple[float, float]  # (ż, θ̇) at the end of the front stance
     liftoff_hind: tuple[float, float]  # (ż, θ̇) at the end of the hind stance
-    pitch_ref: np.ndarray  # θ at 1 ms samples from front touchdown over one stride
-    pitch_rate_ref: np.ndarray
 
 
 def gait_for_speed(gait: GaitParams, speed_mps: float) -> GaitParams:
@@ -329,21 +322,15 @@ def _nominal_on_grid(speed_mps: float, robot: RobotParams, gait: GaitParams) -> 
     gait = gait_for_speed(gait, speed_mps)
     pb = periodic_bound(speed_mps, robot, gait)
     traj = build_stride(pb.state, pb.scalings, pb.flight_time_s, robot, gait)
-    t = np.arange(0.0, float(traj.duration_s) + 1e-9, 1e-3)
-    states = traj.state(t)
-    t1, t2, t3, _ = traj.phase_times
+    t1, _, t3, _ = traj.phase_times
     lo_f, lo_h = traj.state(t1)[0], traj.state(t3)[0]
     return NominalStride(
         speed_mps,
         float(pb.scalings.alpha_x_front),
         float(pb.scalings.alpha_x_hind),
         float(pb.scalings.alpha_z_front),
-        float(pb.state.vz_mps),
-        float(traj.state(t2)[0, 4]),
         (float(lo_f[4]), float(lo_f[5])),
         (float(lo_h[4]), float(lo_h[5])),
-        states[:, 2].copy(),
-        states[:, 5].copy(),
     )
 
 
@@ -360,19 +347,14 @@ def nominal_stride(
         return a
     b = _nominal_on_grid(hi, robot, gait)
     w = (speed - lo) / grid_mps
-    n = min(a.pitch_ref.size, b.pitch_ref.size)
     mix = lambda u, v: (1.0 - w) * u + w * v  # noqa: E731
     return NominalStride(
         speed,
         mix(a.alpha_x_front, b.alpha_x_front),
         mix(a.alpha_x_hind, b.alpha_x_hind),
         mix(a.alpha_z, b.alpha_z),
-        mix(a.vz_touchdown_front, b.vz_touchdown_front),
-        mix(a.vz_touchdown_hind, b.vz_touchdown_hind),
         (mix(a.liftoff_front[0], b.liftoff_front[0]), mix(a.liftoff_front[1], b.liftoff_front[1])),
         (mix(a.liftoff_hind[0], b.liftoff_hind[0]), mix(a.liftoff_hind[1], b.liftoff_hind[1])),
-        mix(a.pitch_ref[:n], b.pitch_ref[:n]),
-        mix(a.pitch_rate_ref[:n], b.pitch_rate_ref[:n]),
     )
 
 
@@ -535,7 +517,6 @@ class BoundingController:
         self.foot_r = model_params.foot_radius_m
         self._tau_hip = model_params.hip_torque_limit_nm
         self._tau_knee = model_params.knee_torque_limit_nm
-        self._jac = np.zeros((3, model.nv))
         self._f6 = np.zeros(6)
         self._last_com_v: tuple[float, float] | None = None
         self._foot_geom_leg: dict[int, _Leg] = {}
@@ -575,7 +556,6 @@ class BoundingController:
         self.stride_index = -1
         self.current: StrideRecord | None = None
         self.records: list[StrideRecord] = []
-        self.saturated = False
         self.speed_bias = 0.0  # integral of the stride speed error (m/s)
         self._last_com_v: tuple[float, float] | None = None
         for leg in self.legs.values():
