@@ -3,28 +3,41 @@
 One stride runs from a front touchdown to the next (the phases of
 :mod:`planner.model`): front stance, aerial I, hind stance, aerial II.
 
-* **Gait clock.** Stance durations and aerial I are fixed (``GaitParams``);
-  the stride starts at the detected front touchdown and the hind stance is
-  scheduled one stance plus one aerial phase later, exactly the time-switched
-  pattern the planner's model assumes. Gait-pattern stabiliser: a stance can
-  only begin on contact, so a late foot keeps extending (and its stance
-  starts at impact); an early foot is held at its touchdown offset until the
-  schedule; the vertical impulse is split between the pairs with feedback on
-  the touchdown vertical velocities so the pattern returns to the nominal
-  timing.
-* **Stance.** The vertical force is the Bézier profile α_z·shape; the
-  scaling is the vertical impulse scaling (both stances supply m·g·T* per
-  stride) plus the pattern feedback. The horizontal force is the periodic
-  orbit's feed-forward α_x·shape, a per-stance impulse that tracks the
-  commanded speed, and a pitch PD about the model's nominal pitch trajectory.
-  Forces are clipped to the friction cone and to ``max_leg_force_n``.
+* **Gait clock.** Each stance lasts ``GaitParams.stance_duration_s`` from its
+  start; a stride starts at the detected front touchdown. Gait-pattern
+  stabiliser: in normal strides a stance starts at the touchdown whenever it
+  comes after half the expected flight (an early foot held against the moving
+  ground would only brake the robot; a late one keeps extending until it
+  lands), and the stance plan below steers the lift-off state back to the
+  periodic orbit, which restores the pattern. In overridden strides the hind
+  stance's force starts on the model's clock at t2 = T_stance + T_air (an early
+  hind foot waits, limp), exactly the time-switched pattern the planner assumes.
+* **Stance.** The vertical force is the Bézier profile α_z·shape, the
+  horizontal force α_x·shape. In normal strides the pair (α_x, α_z) is planned
+  at touchdown on the planner's own model from the measured state: α_z starts
+  from the vertical impulse scaling (both stances supply m·g·T* per stride) and
+  corrects the lift-off vertical velocity, α_x stabilises the pitch (lift-off
+  pitch rate of the periodic orbit) and tracks the commanded speed (with an
+  integral over strides against leg and impact losses); a weighted least
+  squares picks both (the lift-off state is affine/bilinear in them, computed
+  in closed form, :func:`stance_basis`). A pitch PD about the model's predicted
+  pitch of that stance acts through the horizontal force. Forces respect the
+  friction cone and ``RobotParams.max_leg_force_n``.
+* **Overridden strides** (jump, landing): the given α's and shapes are applied
+  open loop, with an impulse servo that makes the measured ground impulse
+  equal the profile's (the model's legs are massless; the simulated ones lose
+  momentum at touchdown).
 * **Swing.** The foot follows the swing Bézier curve relative to the
   shoulder (world-aligned axes, first point = lift-off offset, completed in
   ``swing_fraction`` of the expected flight, then held; see
   :class:`planner.params.SwingCurve`) with a Cartesian PD, so the foot lands
-  at shoulder x + the curve's touchdown offset, the model's placement rule.
+  at shoulder x + the curve's touchdown offset, the model's placement rule
+  (at 2.4 m/s; at other speeds the touchdown point moves to the neutral point,
+  :func:`gait_for_speed`).
 * **Torques.** Every force goes to the hip and knee through the transpose of
-  the foot site's Jacobian (``mujoco.mj_jacSite``), clipped to the motor limits.
+  the foot Jacobian (closed form, equal to ``mujoco.mj_jacSite`` on the foot
+  site, tested), plus the legs' own gravity/Coriolis terms, clipped to the
+  motor limits.
 
 Inputs per stride: a desired speed (:meth:`BoundingController.set_speed`) and
 an optional :class:`StrideOverride` for the next stride (jump or landing).
