@@ -107,14 +107,14 @@ class BoundingParams:
     """
 
     control_period_s: float = 0.001  # 1 kHz (issue: ≥ 1 kHz)
-    swing_kp_npm: tuple[float, float] = (2500.0, 2500.0)  # estimate, tuned in MuJoCo
-    swing_kd_nspm: tuple[float, float] = (60.0, 60.0)  # estimate, tuned in MuJoCo
+    swing_kp_npm: tuple[float, float] = (5000.0, 5000.0)  # tuned: lands ~1 cm from the rule
+    swing_kd_nspm: tuple[float, float] = (100.0, 100.0)  # tuned (ζ ≈ 0.55 with the leg pair)
     pitch_kp_per_s2: float = 100.0  # estimate, tuned in MuJoCo
     pitch_kd_per_s: float = 10.0  # estimate, tuned in MuJoCo
     speed_gain: float = 1.0  # tuned in MuJoCo (speed steps 2.4→1.8→3.0)
     friction_coefficient: float = 0.8  # below the MJCF's 1.0 for margin
     min_swing_fraction: float = 0.5  # estimate
-    search_speed_mps: float = 1.0  # estimate
+    search_speed_mps: float = 0.3  # tuned: a late foot extends slowly
     stance_damping_nms: float = 0.5  # estimate
     speed_grid_mps: float = 0.1  # estimate: orbits change smoothly with speed
     impact_compensation: float = 0.8  # measured: a touchdown takes ~0.8 m_pair·v_foot
