@@ -92,6 +92,9 @@ class BoundingParams:
         speed_grid_mps: Grid step of the cached periodic orbits (interpolated between).
         impact_compensation: Share of the leg pair's touchdown momentum m_pair·v_foot
             returned through the horizontal force of the stance that follows.
+        impact_vertical_compensation: Share of m_pair·|v_foot| taken off the planned
+            vertical impulse: stopping the foot by friction at touchdown needs a normal
+            impulse of about that size, which the massless-leg model does not see.
         weight_vertical: Weight of the lift-off vertical-velocity error in the stance plan.
         weight_pitch_rate: Weight of the lift-off pitch-rate error in the stance plan.
         weight_speed: Weight of the lift-off speed error in the stance plan.
@@ -118,6 +121,7 @@ class BoundingParams:
     stance_damping_nms: float = 0.5  # estimate
     speed_grid_mps: float = 0.1  # estimate: orbits change smoothly with speed
     impact_compensation: float = 0.8  # measured: a touchdown takes ~0.8 m_pair·v_foot
+    impact_vertical_compensation: float = 0.6  # tuned: stride period = T* within 1 %
     weight_vertical: float = 0.3  # (m/s)⁻²: lift-off ż error in the stance plan, tuned
     weight_pitch_rate: float = 0.1  # (rad/s)⁻²: lift-off θ̇ error in the stance plan, tuned
     weight_speed: float = 10.0  # (m/s)⁻²: lift-off ẋ error in the stance plan, tuned
@@ -146,6 +150,7 @@ class BoundingParams:
         check_range("stance_damping_nms", self.stance_damping_nms, 0.0, 100.0)
         check_range("speed_grid_mps", self.speed_grid_mps, 0.01, 1.0)
         check_range("impact_compensation", self.impact_compensation, 0.0, 2.0)
+        check_range("impact_vertical_compensation", self.impact_vertical_compensation, 0.0, 3.0)
         check_range("speed_integral_gain", self.speed_integral_gain, 0.0, 1.0)
         check_range("impulse_servo_time_s", self.impulse_servo_time_s, 0.0, 1.0)
         check_range("startup_speed_mps", self.startup_speed_mps, 0.1, 2.0)
@@ -778,6 +783,9 @@ class BoundingController:
         # The foot lands moving with the body (held relative to the shoulder): the
         # impact takes about m_pair·v_foot of forward momentum; ask for it back.
         vx_t += p.impact_compensation * 2.0 * self.robot.leg_mass_kg * leg.foot_vx / m
+        # Stopping the foot by friction also needs a normal impulse, which the model
+        # does not see: take it off the vertical target.
+        vz_t -= p.impact_vertical_compensation * 2.0 * self.robot.leg_mass_kg * abs(leg.foot_vx) / m
         kx = _shape_mean(shp_x) * ts / m
         kz = _shape_mean(shp_z) * ts / m
         az0 = nom.alpha_z
