@@ -92,6 +92,8 @@ class BoundingParams:
         speed_grid_mps: Grid step of the cached periodic orbits (interpolated between).
         impact_compensation: Share of the leg pair's touchdown momentum m_pair·v_foot
             returned through the horizontal force of the stance that follows.
+        placement_learning_gain: Share of each touchdown's placement error (foot x minus
+            shoulder x minus the curve's touchdown x) taken off the next swing's end point.
         impact_vertical_compensation: Share of m_pair·|v_foot| taken off the planned
             vertical impulse: stopping the foot by friction at touchdown needs a normal
             impulse of about that size, which the massless-leg model does not see.
@@ -121,7 +123,8 @@ class BoundingParams:
     stance_damping_nms: float = 0.5  # estimate
     speed_grid_mps: float = 0.1  # estimate: orbits change smoothly with speed
     impact_compensation: float = 0.8  # measured: a touchdown takes ~0.8 m_pair·v_foot
-    impact_vertical_compensation: float = 0.6  # tuned: stride period = T* within 1 %
+    placement_learning_gain: float = 0.5  # per touchdown, tuned
+    impact_vertical_compensation: float = 0.2  # tuned: stride period ≈ T*
     weight_vertical: float = 0.3  # (m/s)⁻²: lift-off ż error in the stance plan, tuned
     weight_pitch_rate: float = 0.1  # (rad/s)⁻²: lift-off θ̇ error in the stance plan, tuned
     weight_speed: float = 10.0  # (m/s)⁻²: lift-off ẋ error in the stance plan, tuned
@@ -150,6 +153,7 @@ class BoundingParams:
         check_range("stance_damping_nms", self.stance_damping_nms, 0.0, 100.0)
         check_range("speed_grid_mps", self.speed_grid_mps, 0.01, 1.0)
         check_range("impact_compensation", self.impact_compensation, 0.0, 2.0)
+        check_range("placement_learning_gain", self.placement_learning_gain, 0.0, 1.0)
         check_range("impact_vertical_compensation", self.impact_vertical_compensation, 0.0, 3.0)
         check_range("speed_integral_gain", self.speed_integral_gain, 0.0, 1.0)
         check_range("impulse_servo_time_s", self.impulse_servo_time_s, 0.0, 1.0)
@@ -253,7 +257,10 @@ class StrideRecord:
         measured_impulse_hind_ns: The same for the hind feet.
         peak_force_n: Largest commanded vertical force of the stride.
         torque_saturated: Whether any motor command hit its limit.
-        hind_liftoff_state: Torso state at hind lift-off (start of aerial II).
+        hind_liftoff_state: Robot state at hind lift-off (start of aerial II).
+        front_foot_offset_m: Front foot x minus front shoulder x at the front touchdown
+            (the model's placement rule puts it at the swing curve's touchdown x).
+        hind_foot_offset_m: The same for the hind pair at its touchdown.
         apex_height_m: Highest torso height in aerial II.
     """
 
@@ -276,6 +283,8 @@ class StrideRecord:
     peak_force_n: float = 0.0
     torque_saturated: bool = False
     hind_liftoff_state: BodyState | None = None
+    front_foot_offset_m: float | None = None
+    hind_foot_offset_m: float | None = None
     apex_height_m: float | None = None
 
 
@@ -492,6 +501,8 @@ class _Leg:
     swing_poly_x: tuple[float, ...] = (0.0,)  # power basis in u
     swing_poly_z: tuple[float, ...] = (0.0,)
     kin: tuple[float, ...] = ()  # this tick's foot_kinematics()
+    swing_end_x: float = 0.0  # held touchdown offset actually commanded
+    placement_correction: float = 0.0  # learned: commanded minus intended end x
     # Stance.
     foot_x_m: float = 0.0
     alpha_x: float = 0.0
@@ -840,6 +851,18 @@ class BoundingController:
             # Time-switched like the model: an early hind foot waits, limp, for t2.
             leg.force_start_s = max(t, self.hind_scheduled_s)
         leg.foot_x_m = foot_x
+        offset = foot_x - self._shoulder(leg, *self._torso_state)[0]
+        if leg.curve_x:
+            # Learn the landing error of the foot PD (placement rule: the curve's end x).
+            err = offset - leg.curve_x[-1]
+            gain = self.params.placement_learning_gain
+            leg.placement_correction = min(max(leg.placement_correction - gain * err, -0.05), 0.05)
+        rec = self.current
+        if rec is not None:
+            if front and rec.front_foot_offset_m is None:
+                rec.front_foot_offset_m = offset
+            elif not front and rec.hind_foot_offset_m is None:
+                rec.hind_foot_offset_m = offset
         leg.alpha_x, leg.alpha_z = ax, az
         leg.shapes = (tuple(shp_x[0]), tuple(shp_x[1])), (tuple(shp_z[0]), tuple(shp_z[1]))
         leg.feedback = leg_fb
@@ -850,9 +873,15 @@ class BoundingController:
                 self.current.hind_touchdown_s = t
 
     def _prepare_swing(self, leg: _Leg) -> None:
-        """Swing curve → power-basis cubic of u ∈ [0, 1] (fast per-tick evaluation)."""
+        """Swing curve → power-basis polynomial of u ∈ [0, 1] (fast per-tick evaluation).
+
+        The end point is moved by the leg's learned placement correction, so that
+        the foot *lands* at the curve's touchdown offset despite the PD's overshoot.
+        """
         leg.swing_rate = 1.0 / (self.gait.swing_fraction * leg.expected_flight_s)
-        leg.swing_poly_x = _bezier_to_power((leg.lift_dx, *leg.curve_x))
+        end_x = leg.curve_x[-1] + leg.placement_correction
+        leg.swing_end_x = end_x
+        leg.swing_poly_x = _bezier_to_power((leg.lift_dx, *leg.curve_x[:-1], end_x))
         leg.swing_poly_z = _bezier_to_power((leg.lift_dz, *leg.curve_z))
 
     def _begin_swing(self, leg: _Leg, t: float, state, torso, foot) -> None:
@@ -861,7 +890,12 @@ class BoundingController:
         leg.lift_dx, leg.lift_dz = foot[0] - xs, foot[1] - self.foot_r - zs
         ts, ta, t2 = self.gait.stance_duration_s, self.gait.aerial_duration_s, self._flight_time()
         ov = self.override
-        gait = gait_for_speed(self.gait, self.speed_command)
+        # A flight that ends in an overridden stride lands by the planner's own rule
+        # (the gait's curves, unshifted), since the model places that stride's feet so.
+        if self._pending_override is not None:
+            gait = self.gait
+        else:
+            gait = gait_for_speed(self.gait, self.speed_command)
         if leg.name == FRONT:
             leg.expected_flight_s = ta + ts + t2
             curve = ov.swing_front if ov is not None and ov.swing_front else gait.swing_front
@@ -933,6 +967,7 @@ class BoundingController:
         qd = data.qvel.tolist()
         state = (q[0], q[1], q[2], qd[0], qd[1], qd[2])
         x, z, th, vx, vz, w = state
+        self._torso_state = state
         ts = self.gait.stance_duration_s
         front, hind = self.legs[FRONT], self.legs[HIND]
         sensors = data.sensordata.tolist()
@@ -1031,7 +1066,7 @@ class BoundingController:
                     vdx *= leg.swing_rate
                     vdz *= leg.swing_rate
                 else:
-                    dx, dz = leg.curve_x[-1], leg.curve_z[-1]
+                    dx, dz = leg.swing_end_x, leg.curve_z[-1]
                     vdx = vdz = 0.0
                 late = flown - leg.expected_flight_s
                 if late > 0.0:  # no touchdown yet: keep reaching for the ground

@@ -168,6 +168,22 @@ def test_nominal_orbit_tables_follow_the_model():
     assert gait_for_speed(robot_gait, 1.8).swing_front.x_m[-1] == pytest.approx(0.09)
 
 
+def test_feet_land_by_the_model_rule_before_an_overridden_stride():
+    # At 2.0 m/s the controller lands at the neutral point v·T_stance/2 = 0.10 m ahead of
+    # the shoulder; a stride the planner drives starts with the planner's 0.12 m.
+    gait = GaitParams()
+    sim = Simulator()
+    sim.reset(2.0)
+    sim.run(2.0)
+    normal = sim.run_until_touchdown()
+    assert normal.front_foot_offset_m == pytest.approx(0.10, abs=0.015)
+    sim.override_next_stride(StrideOverride.from_scalings(StanceScalings(0, 763, 0, 763), 0.065))
+    rec = _run_until_override_done(sim, len(sim.strides))
+    rule = gait.swing_front.touchdown_offset_m[0]
+    assert rec.front_foot_offset_m == pytest.approx(rule, abs=0.015)
+    assert rec.hind_foot_offset_m == pytest.approx(gait.swing_hind.touchdown_offset_m[0], abs=0.015)
+
+
 def test_partial_override_keeps_the_nominal_controller_for_other_channels():
     # A landing-style override: only the front stance is prescribed.
     sim = Simulator()
