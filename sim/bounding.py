@@ -32,8 +32,9 @@ One stride runs from a front touchdown to the next (the phases of
   ``swing_fraction`` of the expected flight, then held; see
   :class:`planner.params.SwingCurve`) with a Cartesian PD, so the foot lands
   at shoulder x + the curve's touchdown offset, the model's placement rule
-  (at 2.4 m/s; at other speeds the touchdown point moves to the neutral point,
-  :func:`gait_for_speed`).
+  (a correction learned from each touchdown removes the PD's overshoot; at
+  speeds other than 2.4 m/s the touchdown point moves to the neutral point,
+  :func:`gait_for_speed`, except before an overridden stride).
 * **Torques.** Every force goes to the hip and knee through the transpose of
   the foot Jacobian (closed form, equal to ``mujoco.mj_jacSite`` on the foot
   site, tested), plus the legs' own gravity/Coriolis terms, clipped to the
@@ -588,6 +589,7 @@ class BoundingController:
         self.speed_bias = 0.0  # integral of the stride speed error (m/s)
         self._last_com_v: tuple[float, float] | None = None
         for leg in self.legs.values():
+            leg.placement_correction = 0.0
             leg.phase = SWING
             leg.expected_flight_s = self.gait.aerial_duration_s * 2 + self.gait.stance_duration_s
             # As if the swing had just finished, so a touchdown is accepted at once.

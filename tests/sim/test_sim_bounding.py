@@ -128,6 +128,17 @@ def test_same_seed_gives_bit_identical_trajectories():
 
     q1, s1 = run(7)
     q2, s2 = run(7)
+    # A reset simulator replays the same run too.
+    sim = Simulator(seed=1)
+    sim.reset(2.4)
+    sim.run(1.0)
+    sim.reset(2.4, seed=7)
+    sim.place_obstacles([Obstacle(6.0, 0.2)])
+    replay = []
+    for _ in range(600):
+        sim.step()
+        replay.append(sim.data.qpos.copy())
+    assert np.array_equal(q1, np.array(replay))
     q3, s3 = run(8)
     assert np.array_equal(q1, q2)
     assert np.array_equal(np.isnan(s1), np.isnan(s2))
