@@ -7,7 +7,7 @@ Everything random (lidar noise) comes from the seed, and MuJoCo itself is
 deterministic, so the same seed gives the same trajectory bit for bit.
 
 Obstacles live in a pool of mocap boxes compiled into the scene (see
-:func:`sim.model.scene_xml`): :meth:`Simulator.set_obstacles` moves and
+:func:`sim.model.scene_xml`): :meth:`Simulator.place_obstacles` moves and
 resizes them in place, without recompiling.
 """
 
@@ -327,7 +327,7 @@ class Simulator:
         return float(self.data.time)
 
     def state(self) -> BodyState:
-        """Torso state (x, z, θ, ẋ, ż, θ̇) as the planner's :class:`BodyState`.
+        """Robot state (x, z, θ, ẋ, ż, θ̇) as the planner's :class:`BodyState`.
 
         Position and velocity are the whole robot's CoM (legs included), which is what
         the planner's massless-leg rigid body moves like; pitch and pitch rate are
