@@ -31,9 +31,8 @@ ahead, so the paper's N* is the MPC's horizon plus one).
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
 
@@ -358,12 +357,19 @@ class Autonomy:
         if d_next < lo and d_next >= jlo:
             self._plan_final_jump(entry, est, d_next, v_next, t_wall, deadline, "emergency")
         elif d_next < jlo:
-            self._stop(entry, f"obstacle seen too late: {d_next:.2f} m at the next stride ({plan.reason})")
+            self._stop(
+                entry, f"obstacle seen too late: {d_next:.2f} m at the next stride ({plan.reason})"
+            )
         # Farther than any horizon reaches: keep running; it comes into range.
 
     def _solve_jump(
-        self, entry: StrideLog, est: ObstacleEstimate, state: BodyState, distance: float,
-        height: float, kind: str,
+        self,
+        entry: StrideLog,
+        est: ObstacleEstimate,
+        state: BodyState,
+        distance: float,
+        height: float,
+        kind: str,
     ) -> tuple[JumpSolution, float] | None:
         obstacle = Obstacle(distance_m=max(distance, 0.0), height_m=max(height, 1e-3))
         sol = self.planner.solve(state, obstacle)
@@ -376,8 +382,14 @@ class Autonomy:
         return (sol, est.face_x_m) if sol.success else None
 
     def _plan_final_jump(
-        self, entry: StrideLog, est: ObstacleEstimate, d_next: float, v_next: float,
-        t_wall: float, deadline: float, kind: str,
+        self,
+        entry: StrideLog,
+        est: ObstacleEstimate,
+        d_next: float,
+        v_next: float,
+        t_wall: float,
+        deadline: float,
+        kind: str,
     ) -> None:
         state_j = nominal_touchdown_state(max(v_next, 0.5), self.robot, self.gait)
         found = self._solve_jump(entry, est, state_j, d_next, est.height_m, kind)
@@ -397,7 +409,9 @@ class Autonomy:
         self._armed_jump = JumpRecord(entry.index + 1, sol, face_x, apex)
         self.sim.override_next_stride(
             StrideOverride.from_scalings(
-                sol.scalings, sol.flight_time_s, swing_front=sol.swing_front,
+                sol.scalings,
+                sol.flight_time_s,
+                swing_front=sol.swing_front,
                 swing_hind=sol.swing_hind,
             )
         )

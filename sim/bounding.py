@@ -3,28 +3,42 @@
 One stride runs from a front touchdown to the next (the phases of
 :mod:`planner.model`): front stance, aerial I, hind stance, aerial II.
 
-* **Gait clock.** Stance durations and aerial I are fixed (``GaitParams``);
-  the stride starts at the detected front touchdown and the hind stance is
-  scheduled one stance plus one aerial phase later, exactly the time-switched
-  pattern the planner's model assumes. Gait-pattern stabiliser: a stance can
-  only begin on contact, so a late foot keeps extending (and its stance
-  starts at impact); an early foot is held at its touchdown offset until the
-  schedule; the vertical impulse is split between the pairs with feedback on
-  the touchdown vertical velocities so the pattern returns to the nominal
-  timing.
-* **Stance.** The vertical force is the Bézier profile α_z·shape; the
-  scaling is the vertical impulse scaling (both stances supply m·g·T* per
-  stride) plus the pattern feedback. The horizontal force is the periodic
-  orbit's feed-forward α_x·shape, a per-stance impulse that tracks the
-  commanded speed, and a pitch PD about the model's nominal pitch trajectory.
-  Forces are clipped to the friction cone and to ``max_leg_force_n``.
+* **Gait clock.** Each stance lasts ``GaitParams.stance_duration_s`` from its
+  start; a stride starts at the detected front touchdown. Gait-pattern
+  stabiliser: in normal strides a stance starts at the touchdown whenever it
+  comes after half the expected flight (an early foot held against the moving
+  ground would only brake the robot; a late one keeps extending until it
+  lands), and the stance plan below steers the lift-off state back to the
+  periodic orbit, which restores the pattern. In overridden strides the hind
+  stance's force starts on the model's clock at t2 = T_stance + T_air (an early
+  hind foot waits, limp), exactly the time-switched pattern the planner assumes.
+* **Stance.** The vertical force is the Bézier profile α_z·shape, the
+  horizontal force α_x·shape. In normal strides the pair (α_x, α_z) is planned
+  at touchdown on the planner's own model from the measured state: α_z starts
+  from the vertical impulse scaling (both stances supply m·g·T* per stride) and
+  corrects the lift-off vertical velocity, α_x stabilises the pitch (lift-off
+  pitch rate of the periodic orbit) and tracks the commanded speed (with an
+  integral over strides against leg and impact losses); a weighted least
+  squares picks both (the lift-off state is affine/bilinear in them, computed
+  in closed form, :func:`stance_basis`). A pitch PD about the model's predicted
+  pitch of that stance acts through the horizontal force. Forces respect the
+  friction cone and ``RobotParams.max_leg_force_n``.
+* **Overridden strides** (jump, landing): the given α's and shapes are applied
+  open loop, with an impulse servo that makes the measured ground impulse
+  equal the profile's (the model's legs are massless; the simulated ones lose
+  momentum at touchdown).
 * **Swing.** The foot follows the swing Bézier curve relative to the
   shoulder (world-aligned axes, first point = lift-off offset, completed in
   ``swing_fraction`` of the expected flight, then held; see
   :class:`planner.params.SwingCurve`) with a Cartesian PD, so the foot lands
-  at shoulder x + the curve's touchdown offset, the model's placement rule.
+  at shoulder x + the curve's touchdown offset, the model's placement rule
+  (a correction learned from each touchdown removes the PD's overshoot; at
+  speeds other than 2.4 m/s the touchdown point moves to the neutral point,
+  :func:`gait_for_speed`, except before an overridden stride).
 * **Torques.** Every force goes to the hip and knee through the transpose of
-  the foot site's Jacobian (``mujoco.mj_jacSite``), clipped to the motor limits.
+  the foot Jacobian (closed form, equal to ``mujoco.mj_jacSite`` on the foot
+  site, tested), plus the legs' own gravity/Coriolis terms, clipped to the
+  motor limits.
 
 Inputs per stride: a desired speed (:meth:`BoundingController.set_speed`) and
 an optional :class:`StrideOverride` for the next stride (jump or landing).
@@ -72,7 +86,6 @@ class BoundingParams:
         pitch_kp_per_s2: Pitch PD stiffness: commanded θ̈ per rad of pitch error.
         pitch_kd_per_s: Pitch PD damping: commanded θ̈ per rad/s of pitch-rate error.
         speed_gain: Fraction of the speed error removed per stride by the horizontal impulse.
-        vertical_gain: Fraction of the touchdown vertical-velocity error removed per stance.
         friction_coefficient: Friction limit |F_x| ≤ μ F_z the controller respects.
         min_swing_fraction: A contact before this fraction of the expected flight is ignored.
         search_speed_mps: Rate at which a late foot keeps extending downward.
@@ -80,6 +93,11 @@ class BoundingParams:
         speed_grid_mps: Grid step of the cached periodic orbits (interpolated between).
         impact_compensation: Share of the leg pair's touchdown momentum m_pair·v_foot
             returned through the horizontal force of the stance that follows.
+        placement_learning_gain: Share of each touchdown's placement error (foot x minus
+            shoulder x minus the curve's touchdown x) taken off the next swing's end point.
+        impact_vertical_compensation: Share of m_pair·|v_foot| taken off the planned
+            vertical impulse: stopping the foot by friction at touchdown needs a normal
+            impulse of about that size, which the massless-leg model does not see.
         weight_vertical: Weight of the lift-off vertical-velocity error in the stance plan.
         weight_pitch_rate: Weight of the lift-off pitch-rate error in the stance plan.
         weight_speed: Weight of the lift-off speed error in the stance plan.
@@ -95,18 +113,19 @@ class BoundingParams:
     """
 
     control_period_s: float = 0.001  # 1 kHz (issue: ≥ 1 kHz)
-    swing_kp_npm: tuple[float, float] = (2500.0, 2500.0)  # estimate, tuned in MuJoCo
-    swing_kd_nspm: tuple[float, float] = (60.0, 60.0)  # estimate, tuned in MuJoCo
+    swing_kp_npm: tuple[float, float] = (5000.0, 5000.0)  # tuned: lands ~1 cm from the rule
+    swing_kd_nspm: tuple[float, float] = (100.0, 100.0)  # tuned (ζ ≈ 0.55 with the leg pair)
     pitch_kp_per_s2: float = 100.0  # estimate, tuned in MuJoCo
     pitch_kd_per_s: float = 10.0  # estimate, tuned in MuJoCo
     speed_gain: float = 1.0  # tuned in MuJoCo (speed steps 2.4→1.8→3.0)
-    vertical_gain: float = 0.5  # estimate, tuned in MuJoCo
     friction_coefficient: float = 0.8  # below the MJCF's 1.0 for margin
     min_swing_fraction: float = 0.5  # estimate
-    search_speed_mps: float = 1.0  # estimate
+    search_speed_mps: float = 0.3  # tuned: a late foot extends slowly
     stance_damping_nms: float = 0.5  # estimate
     speed_grid_mps: float = 0.1  # estimate: orbits change smoothly with speed
     impact_compensation: float = 0.8  # measured: a touchdown takes ~0.8 m_pair·v_foot
+    placement_learning_gain: float = 0.5  # per touchdown, tuned
+    impact_vertical_compensation: float = 0.2  # tuned: stride period ≈ T*
     weight_vertical: float = 0.3  # (m/s)⁻²: lift-off ż error in the stance plan, tuned
     weight_pitch_rate: float = 0.1  # (rad/s)⁻²: lift-off θ̇ error in the stance plan, tuned
     weight_speed: float = 10.0  # (m/s)⁻²: lift-off ẋ error in the stance plan, tuned
@@ -114,7 +133,7 @@ class BoundingParams:
     speed_bias_limit_mps: float = 1.0  # anti-windup
     startup_speed_mps: float = 0.3  # estimate: first speed command after the hop
     startup_ramp_mps: float = 0.3  # estimate: per stride, ~β·v of Table I at 1 m/s
-    startup_hop_mps: float = 0.5  # estimate: take-off vertical speed of the first hop
+    startup_hop_mps: float = 0.2  # tuned: a small hop keeps the start-up pitch within ±17°
     impulse_servo_time_s: float = 0.003  # tuned: apex within 2 cm of the model
 
     def __post_init__(self) -> None:
@@ -129,13 +148,14 @@ class BoundingParams:
         check_range("pitch_kp_per_s2", self.pitch_kp_per_s2, 0.0, 1e4)
         check_range("pitch_kd_per_s", self.pitch_kd_per_s, 0.0, 1e3)
         check_range("speed_gain", self.speed_gain, 0.0, 1.0)
-        check_range("vertical_gain", self.vertical_gain, 0.0, 1.0)
         check_range("friction_coefficient", self.friction_coefficient, 0.0, 2.0, low_open=True)
         check_range("min_swing_fraction", self.min_swing_fraction, 0.0, 1.0)
         check_positive("search_speed_mps", self.search_speed_mps)
         check_range("stance_damping_nms", self.stance_damping_nms, 0.0, 100.0)
         check_range("speed_grid_mps", self.speed_grid_mps, 0.01, 1.0)
         check_range("impact_compensation", self.impact_compensation, 0.0, 2.0)
+        check_range("placement_learning_gain", self.placement_learning_gain, 0.0, 1.0)
+        check_range("impact_vertical_compensation", self.impact_vertical_compensation, 0.0, 3.0)
         check_range("speed_integral_gain", self.speed_integral_gain, 0.0, 1.0)
         check_range("impulse_servo_time_s", self.impulse_servo_time_s, 0.0, 1.0)
         check_range("startup_speed_mps", self.startup_speed_mps, 0.1, 2.0)
@@ -238,7 +258,10 @@ class StrideRecord:
         measured_impulse_hind_ns: The same for the hind feet.
         peak_force_n: Largest commanded vertical force of the stride.
         torque_saturated: Whether any motor command hit its limit.
-        hind_liftoff_state: Torso state at hind lift-off (start of aerial II).
+        hind_liftoff_state: Robot state at hind lift-off (start of aerial II).
+        front_foot_offset_m: Front foot x minus front shoulder x at the front touchdown
+            (the model's placement rule puts it at the swing curve's touchdown x).
+        hind_foot_offset_m: The same for the hind pair at its touchdown.
         apex_height_m: Highest torso height in aerial II.
     """
 
@@ -261,6 +284,8 @@ class StrideRecord:
     peak_force_n: float = 0.0
     torque_saturated: bool = False
     hind_liftoff_state: BodyState | None = None
+    front_foot_offset_m: float | None = None
+    hind_foot_offset_m: float | None = None
     apex_height_m: float | None = None
 
 
@@ -296,53 +321,46 @@ class NominalStride:
     alpha_x_front: float
     alpha_x_hind: float
     alpha_z: float
-    vz_touchdown_front: float
-    vz_touchdown_hind: float
     liftoff_front: tuple[float, float]  # (ż, θ̇) at the end of the front stance
     liftoff_hind: tuple[float, float]  # (ż, θ̇) at the end of the hind stance
-    pitch_ref: np.ndarray  # θ at 1 ms samples from front touchdown over one stride
-    pitch_rate_ref: np.ndarray
 
 
 def gait_for_speed(gait: GaitParams, speed_mps: float) -> GaitParams:
-    """The gait with its swing curves' touchdown x moved to the neutral point v·T_stance/2.
+    """The gait with each swing curve's last x made the absolute touchdown offset.
 
-    ``GaitParams.foot_touchdown_offset_m`` (0.12 m) is the neutral point at
-    2.4 m/s, where this returns the curves unchanged (the planner model's
-    placement rule holds exactly). At other speeds a fixed placement would
-    need large opposing horizontal forces (the periodic orbit at 1.8 m/s has
-    α_x = ±566 N and a ±0.3 rad pitch swing), so the last control point moves
-    by (v − 2.4)·T_stance/2, as in Raibert-style bounding.
+    In :class:`~planner.params.SwingCurve` the last x is an offset *beyond*
+    the neutral point ẋ·T_stance/2 (the planner model's placement rule, see
+    :func:`planner.model.touchdown_offset_x`); the swing PD needs the absolute
+    target, so this adds the neutral point for the speed expected at
+    touchdown. For the controller's use only: the planner's functions take the
+    unshifted gait.
     """
-    shift = speed_mps * gait.stance_duration_s / 2.0  # TEMP(auto): model adds the neutral point
-    if abs(shift) < 1e-12:
-        return gait
+    return replace(
+        gait,
+        swing_front=absolute_curve(gait.swing_front, gait, speed_mps),
+        swing_hind=absolute_curve(gait.swing_hind, gait, speed_mps),
+    )
 
-    def moved(curve: SwingCurve) -> SwingCurve:
-        return SwingCurve(x_m=(*curve.x_m[:-1], curve.x_m[-1] + shift), z_m=curve.z_m)
 
-    return replace(gait, swing_front=moved(gait.swing_front), swing_hind=moved(gait.swing_hind))
+def absolute_curve(curve: SwingCurve, gait: GaitParams, speed_mps: float) -> SwingCurve:
+    """A swing curve with its last x made absolute: ẋ·T_stance/2 + the curve's extra offset."""
+    end = 0.5 * gait.stance_duration_s * speed_mps + curve.x_m[-1]
+    return SwingCurve(x_m=(*curve.x_m[:-1], end), z_m=curve.z_m)
 
 
 @lru_cache(maxsize=128)
 def _nominal_on_grid(speed_mps: float, robot: RobotParams, gait: GaitParams) -> NominalStride:
     pb = periodic_bound(speed_mps, robot, gait)
     traj = build_stride(pb.state, pb.scalings, pb.flight_time_s, robot, gait)
-    t = np.arange(0.0, float(traj.duration_s) + 1e-9, 1e-3)
-    states = traj.state(t)
-    t1, t2, t3, _ = traj.phase_times
+    t1, _, t3, _ = traj.phase_times
     lo_f, lo_h = traj.state(t1)[0], traj.state(t3)[0]
     return NominalStride(
         speed_mps,
         float(pb.scalings.alpha_x_front),
         float(pb.scalings.alpha_x_hind),
         float(pb.scalings.alpha_z_front),
-        float(pb.state.vz_mps),
-        float(traj.state(t2)[0, 4]),
         (float(lo_f[4]), float(lo_f[5])),
         (float(lo_h[4]), float(lo_h[5])),
-        states[:, 2].copy(),
-        states[:, 5].copy(),
     )
 
 
@@ -359,19 +377,14 @@ def nominal_stride(
         return a
     b = _nominal_on_grid(hi, robot, gait)
     w = (speed - lo) / grid_mps
-    n = min(a.pitch_ref.size, b.pitch_ref.size)
     mix = lambda u, v: (1.0 - w) * u + w * v  # noqa: E731
     return NominalStride(
         speed,
         mix(a.alpha_x_front, b.alpha_x_front),
         mix(a.alpha_x_hind, b.alpha_x_hind),
         mix(a.alpha_z, b.alpha_z),
-        mix(a.vz_touchdown_front, b.vz_touchdown_front),
-        mix(a.vz_touchdown_hind, b.vz_touchdown_hind),
         (mix(a.liftoff_front[0], b.liftoff_front[0]), mix(a.liftoff_front[1], b.liftoff_front[1])),
         (mix(a.liftoff_hind[0], b.liftoff_hind[0]), mix(a.liftoff_hind[1], b.liftoff_hind[1])),
-        mix(a.pitch_ref[:n], b.pitch_ref[:n]),
-        mix(a.pitch_rate_ref[:n], b.pitch_rate_ref[:n]),
     )
 
 
@@ -382,16 +395,16 @@ def _bezier3(c: tuple[float, float, float, float], s: float) -> float:
 
 
 def _bezier_to_power(pts: tuple[float, ...]) -> tuple[float, ...]:
-    """Power-basis coefficients (c0..cn) of a Bézier curve of any degree."""
+    """Power-basis coefficients c0..cn of a Bézier curve (Horner at 1 kHz is cheap)."""
     return tuple(float(v) for v in bezier.to_monomial(np.asarray(pts, dtype=float)))
 
 
-def _horner_and_rate(c: tuple[float, ...], u: float) -> tuple[float, float]:
-    """Value and d/du of the power-basis polynomial c at u (Horner, for the 1 kHz loop)."""
-    value = rate = 0.0
-    for k in range(len(c) - 1, -1, -1):
+def _horner(c: tuple[float, ...], u: float) -> tuple[float, float]:
+    """Polynomial Σ c_k u^k and its derivative at u."""
+    value, rate = 0.0, 0.0
+    for ck in reversed(c):
         rate = rate * u + value
-        value = value * u + c[k]
+        value = value * u + ck
     return value, rate
 
 
@@ -488,8 +501,11 @@ class _Leg:
     imp_z: float = 0.0
     servo_active: bool = False
     swing_rate: float = 1.0  # 1 / (swing_fraction · expected flight)
-    swing_poly_x: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)  # power basis in u
-    swing_poly_z: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    swing_poly_x: tuple[float, ...] = (0.0,)  # power basis in u
+    swing_poly_z: tuple[float, ...] = (0.0,)
+    kin: tuple[float, ...] = ()  # this tick's foot_kinematics()
+    swing_end_x: float = 0.0  # held touchdown offset actually commanded
+    placement_correction: float = 0.0  # learned: commanded minus intended end x
     # Stance.
     foot_x_m: float = 0.0
     alpha_x: float = 0.0
@@ -533,7 +549,6 @@ class BoundingController:
         self.foot_r = model_params.foot_radius_m
         self._tau_hip = model_params.hip_torque_limit_nm
         self._tau_knee = model_params.knee_torque_limit_nm
-        self._jac = np.zeros((3, model.nv))
         self._f6 = np.zeros(6)
         self._last_com_v: tuple[float, float] | None = None
         self._foot_geom_leg: dict[int, _Leg] = {}
@@ -573,15 +588,16 @@ class BoundingController:
         self.stride_index = -1
         self.current: StrideRecord | None = None
         self.records: list[StrideRecord] = []
-        self.saturated = False
         self.speed_bias = 0.0  # integral of the stride speed error (m/s)
         self._last_com_v: tuple[float, float] | None = None
         for leg in self.legs.values():
+            leg.placement_correction = 0.0
             leg.phase = SWING
             leg.expected_flight_s = self.gait.aerial_duration_s * 2 + self.gait.stance_duration_s
             # As if the swing had just finished, so a touchdown is accepted at once.
             leg.phase_start_s = t_s - self.gait.swing_fraction * leg.expected_flight_s
             curve = self.gait.swing_front if leg.name == FRONT else self.gait.swing_hind
+            curve = absolute_curve(curve, self.gait, self.speed_command)
             leg.curve_x, leg.curve_z = curve.x_m, curve.z_m
             # Start as if the swing had finished: hold the touchdown offset.
             leg.lift_dx, leg.lift_dz = curve.x_m[-1], curve.z_m[-1]
@@ -600,7 +616,8 @@ class BoundingController:
         ta, ts = self.gait.aerial_duration_s, self.gait.stance_duration_s
         hind.phase_start_s = t_s - ta
         hind.expected_flight_s = 2 * ta + ts
-        hind.lift_dx, hind.lift_dz = -self.gait.swing_hind.x_m[-1], self.gait.swing_hind.z_m[-1]
+        hind.lift_dx = -hind.curve_x[-1]
+        hind.lift_dz = self.gait.swing_hind.z_m[-1]
         for leg in (front, hind):
             self._prepare_swing(leg)
 
@@ -783,6 +800,9 @@ class BoundingController:
         # The foot lands moving with the body (held relative to the shoulder): the
         # impact takes about m_pair·v_foot of forward momentum; ask for it back.
         vx_t += p.impact_compensation * 2.0 * self.robot.leg_mass_kg * leg.foot_vx / m
+        # Stopping the foot by friction also needs a normal impulse, which the model
+        # does not see: take it off the vertical target.
+        vz_t -= p.impact_vertical_compensation * 2.0 * self.robot.leg_mass_kg * abs(leg.foot_vx) / m
         kx = _shape_mean(shp_x) * ts / m
         kz = _shape_mean(shp_z) * ts / m
         az0 = nom.alpha_z
@@ -837,6 +857,18 @@ class BoundingController:
             # Time-switched like the model: an early hind foot waits, limp, for t2.
             leg.force_start_s = max(t, self.hind_scheduled_s)
         leg.foot_x_m = foot_x
+        offset = foot_x - self._shoulder(leg, *self._torso_state)[0]
+        if leg.curve_x:
+            # Learn the landing error of the foot PD (placement rule: the curve's end x).
+            err = offset - leg.curve_x[-1]
+            gain = self.params.placement_learning_gain
+            leg.placement_correction = min(max(leg.placement_correction - gain * err, -0.05), 0.05)
+        rec = self.current
+        if rec is not None:
+            if front and rec.front_foot_offset_m is None:
+                rec.front_foot_offset_m = offset
+            elif not front and rec.hind_foot_offset_m is None:
+                rec.hind_foot_offset_m = offset
         leg.alpha_x, leg.alpha_z = ax, az
         leg.shapes = (tuple(shp_x[0]), tuple(shp_x[1])), (tuple(shp_z[0]), tuple(shp_z[1]))
         leg.feedback = leg_fb
@@ -847,9 +879,15 @@ class BoundingController:
                 self.current.hind_touchdown_s = t
 
     def _prepare_swing(self, leg: _Leg) -> None:
-        """Swing curve → power-basis cubic of u ∈ [0, 1] (fast per-tick evaluation)."""
+        """Swing curve → power-basis polynomial of u ∈ [0, 1] (fast per-tick evaluation).
+
+        The end point is moved by the leg's learned placement correction, so that
+        the foot *lands* at the curve's touchdown offset despite the PD's overshoot.
+        """
         leg.swing_rate = 1.0 / (self.gait.swing_fraction * leg.expected_flight_s)
-        leg.swing_poly_x = _bezier_to_power((leg.lift_dx, *leg.curve_x))
+        end_x = leg.curve_x[-1] + leg.placement_correction
+        leg.swing_end_x = end_x
+        leg.swing_poly_x = _bezier_to_power((leg.lift_dx, *leg.curve_x[:-1], end_x))
         leg.swing_poly_z = _bezier_to_power((leg.lift_dz, *leg.curve_z))
 
     def _begin_swing(self, leg: _Leg, t: float, state, torso, foot) -> None:
@@ -858,13 +896,17 @@ class BoundingController:
         leg.lift_dx, leg.lift_dz = foot[0] - xs, foot[1] - self.foot_r - zs
         ts, ta, t2 = self.gait.stance_duration_s, self.gait.aerial_duration_s, self._flight_time()
         ov = self.override
-        gait = gait_for_speed(self.gait, self.speed_command)
+        # The touchdown offset is the neutral point for the speed at touchdown: the
+        # command in normal strides; before an overridden stride, the speed now (the
+        # planner's model places that stride's feet with the touchdown ẋ).
+        speed = state[3] if self._pending_override is not None else self.speed_command
         if leg.name == FRONT:
             leg.expected_flight_s = ta + ts + t2
-            curve = ov.swing_front if ov is not None and ov.swing_front else gait.swing_front
+            curve = ov.swing_front if ov is not None and ov.swing_front else self.gait.swing_front
         else:
             leg.expected_flight_s = t2 + ts + ta
-            curve = ov.swing_hind if ov is not None and ov.swing_hind else gait.swing_hind
+            curve = ov.swing_hind if ov is not None and ov.swing_hind else self.gait.swing_hind
+        curve = absolute_curve(curve, self.gait, speed)
         leg.curve_x, leg.curve_z = curve.x_m, curve.z_m
         self._prepare_swing(leg)
         rec = self.current
@@ -930,11 +972,12 @@ class BoundingController:
         qd = data.qvel.tolist()
         state = (q[0], q[1], q[2], qd[0], qd[1], qd[2])
         x, z, th, vx, vz, w = state
+        self._torso_state = state
         ts = self.gait.stance_duration_s
         front, hind = self.legs[FRONT], self.legs[HIND]
         sensors = data.sensordata.tolist()
-        kin = {leg.name: self.foot_kinematics(leg, q, qd) for leg in (front, hind)}
-        feet = {name: (k[0], 0.0, k[1]) for name, k in kin.items()}
+        front.kin = self.foot_kinematics(front, q, qd)
+        hind.kin = self.foot_kinematics(hind, q, qd)
         com_state = None  # whole-robot CoM state, computed only when an event needs it
         servo = p.impulse_servo_time_s > 0.0 and (
             self.override is not None or self._pending_override is not None
@@ -949,8 +992,7 @@ class BoundingController:
             if leg.phase == STANCE:
                 if t - leg.force_start_s >= ts - 1e-9:
                     com_state = com_state or robot_state(m, data)
-                    f = feet[leg.name]
-                    self._begin_swing(leg, t, com_state, state, (f[0], f[2]))
+                    self._begin_swing(leg, t, com_state, state, leg.kin[:2])
                 continue
             if sensors[leg.touch_adr] <= 1.0:
                 continue
@@ -961,7 +1003,7 @@ class BoundingController:
             com_state = com_state or robot_state(m, data)
             if leg.name == FRONT:
                 self._start_stride(t, com_state)
-            self._begin_stance(leg, t, com_state, feet[leg.name][0])
+            self._begin_stance(leg, t, com_state, leg.kin[0])
 
         # ---- forces and torques
         bias = data.qfrc_bias.tolist()  # gravity + Coriolis (from the last physics step)
@@ -971,7 +1013,7 @@ class BoundingController:
         sat = False
         for leg in (front, hind):
             hd, kd = leg.hip_dof, leg.knee_dof
-            _, _, fvx, fvz, jx_h, jz_h, jx_k, jz_k = kin[leg.name]
+            foot_x, foot_z, fvx, fvz, jx_h, jz_h, jx_k, jz_k = leg.kin
             if leg.phase == STANCE:
                 waiting = t < leg.force_start_s
                 s = 0.0 if waiting else (t - leg.force_start_s) / ts
@@ -1024,12 +1066,12 @@ class BoundingController:
                 u = flown * leg.swing_rate
                 if u < 1.0:
                     u = max(u, 0.0)
-                    dx, vdx = _horner_and_rate(leg.swing_poly_x, u)
-                    dz, vdz = _horner_and_rate(leg.swing_poly_z, u)
+                    dx, vdx = _horner(leg.swing_poly_x, u)
+                    dz, vdz = _horner(leg.swing_poly_z, u)
                     vdx *= leg.swing_rate
                     vdz *= leg.swing_rate
                 else:
-                    dx, dz = leg.curve_x[-1], leg.curve_z[-1]
+                    dx, dz = leg.swing_end_x, leg.curve_z[-1]
                     vdx = vdz = 0.0
                 late = flown - leg.expected_flight_s
                 if late > 0.0:  # no touchdown yet: keep reaching for the ground
@@ -1037,12 +1079,9 @@ class BoundingController:
                     vdz -= p.search_speed_mps
                 dz = max(dz, 0.02 - self.robot.leg_length_m)
                 leg.foot_vx = fvx
-                foot = feet[leg.name]
                 # Targets for the foot site (sphere centre = contact point + r).
-                fx = p.swing_kp_npm[0] * (xs + dx - foot[0]) + p.swing_kd_nspm[0] * (
-                    vxs + vdx - fvx
-                )
-                fz = p.swing_kp_npm[1] * (zs + dz + self.foot_r - foot[2]) + p.swing_kd_nspm[1] * (
+                fx = p.swing_kp_npm[0] * (xs + dx - foot_x) + p.swing_kd_nspm[0] * (vxs + vdx - fvx)
+                fz = p.swing_kp_npm[1] * (zs + dz + self.foot_r - foot_z) + p.swing_kd_nspm[1] * (
                     vzs + vdz - fvz
                 )
                 th_h = jx_h * fx + jz_h * fz + bias[hd]

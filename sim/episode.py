@@ -312,7 +312,7 @@ def _result(
         outcomes.append(out)
     collided = any(o.collided for o in outcomes)
     infeasible = loop.mode == Mode.STOPPED
-    cleared = bool(outcomes) and all(o.cleared for o in outcomes) or (
+    cleared = (bool(outcomes) and all(o.cleared for o in outcomes)) or (
         not outcomes and not sim.fell
     )
     if sim.fell:

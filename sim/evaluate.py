@@ -167,7 +167,9 @@ def _pct(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else math.nan
 
 
-def table(rows: list[dict], height_bins_m: Sequence[float] = (0.275, 0.30, 0.325, 0.35, 0.375, 0.40)) -> str:
+def table(
+    rows: list[dict], height_bins_m: Sequence[float] = (0.275, 0.30, 0.325, 0.35, 0.375, 0.40)
+) -> str:
     """Success rate per height bin and speed, clearance and solve-time statistics."""
     lines = []
     speeds = sorted({r["scenario"]["speed_mps"] for r in rows})
@@ -185,13 +187,20 @@ def table(rows: list[dict], height_bins_m: Sequence[float] = (0.275, 0.30, 0.325
         cells = []
         for v in speeds:
             sel = [
-                r for r in rows
-                if r["scenario"]["speed_mps"] == v and lo <= r["scenario"]["height_m"] < hi
-                or (r["scenario"]["speed_mps"] == v and hi == bins[-1][1] and r["scenario"]["height_m"] == hi)
+                r
+                for r in rows
+                if (r["scenario"]["speed_mps"] == v and lo <= r["scenario"]["height_m"] < hi)
+                or (
+                    r["scenario"]["speed_mps"] == v
+                    and hi == bins[-1][1]
+                    and r["scenario"]["height_m"] == hi
+                )
             ]
             ok = sum(bool(r.get("cleared")) for r in sel)
             cells.append(f"{ok}/{len(sel)} ({100 * ok / len(sel):.0f}%)" if sel else "-")
-        lines.append(f"{f'{lo * 100:.1f}-{hi * 100:.1f}':>14} " + " ".join(f"{c:>14}" for c in cells))
+        lines.append(
+            f"{f'{lo * 100:.1f}-{hi * 100:.1f}':>14} " + " ".join(f"{c:>14}" for c in cells)
+        )
     total_ok = sum(bool(r.get("cleared")) for r in rows)
     lines.append(f"{'all':>14} {total_ok}/{len(rows)} ({100 * total_ok / len(rows):.1f}%)")
     outcomes: dict[str, int] = {}
@@ -238,14 +247,33 @@ def write_results(rows: list[dict], path: str) -> None:
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(
-            ["height_m", "distance_m", "speed_mps", "lidar_noise_m", "seed", "outcome",
-             "min_clearance_m", "apex_error_m", "max_jump_solve_s", "reason"]
+            [
+                "height_m",
+                "distance_m",
+                "speed_mps",
+                "lidar_noise_m",
+                "seed",
+                "outcome",
+                "min_clearance_m",
+                "apex_error_m",
+                "max_jump_solve_s",
+                "reason",
+            ]
         )
         for r in rows:
             s = r["scenario"]
             jt = r.get("jump_solve_times_s") or []
             writer.writerow(
-                [s["height_m"], s["distance_m"], s["speed_mps"], s["lidar_noise_m"], s["seed"],
-                 r.get("outcome", "error"), r.get("min_clearance_m"), r.get("apex_error_m"),
-                 max(jt) if jt else None, r.get("reason", r.get("error", ""))]
+                [
+                    s["height_m"],
+                    s["distance_m"],
+                    s["speed_mps"],
+                    s["lidar_noise_m"],
+                    s["seed"],
+                    r.get("outcome", "error"),
+                    r.get("min_clearance_m"),
+                    r.get("apex_error_m"),
+                    max(jt) if jt else None,
+                    r.get("reason", r.get("error", "")),
+                ]
             )

@@ -7,7 +7,7 @@ Everything random (lidar noise) comes from the seed, and MuJoCo itself is
 deterministic, so the same seed gives the same trajectory bit for bit.
 
 Obstacles live in a pool of mocap boxes compiled into the scene (see
-:func:`sim.model.scene_xml`): :meth:`Simulator.set_obstacles` moves and
+:func:`sim.model.scene_xml`): :meth:`Simulator.place_obstacles` moves and
 resizes them in place, without recompiling.
 """
 
@@ -34,11 +34,10 @@ from sim.bounding import (
     BoundingParams,
     StrideOverride,
     StrideRecord,
-    gait_for_speed,
     robot_state,
 )
 from sim.lidar import Lidar, LidarParams, LidarScan
-from sim.model import PARKED_OBSTACLE_POS, ModelParams, leg_ik, load_model
+from sim.model import PARKED_OBSTACLE_POS, ModelParams, knee_sign, leg_ik, load_model
 
 OBSTACLE_WIDTH_M = 1.0  # lateral extent of the boxes (the model is planar)
 
@@ -117,6 +116,9 @@ class Simulator:
                 robot_body_ids.add(b)
         self._robot_geom = np.array([m.geom_bodyid[g] in robot_body_ids for g in range(m.ngeom)])
         self._foot_geoms = {m.geom(C.foot_geom(leg)).id for leg in C.LEGS}
+        self._robot_collision_geoms = [
+            g for g in range(m.ngeom) if self._robot_geom[g] and m.geom_contype[g]
+        ]
         self._names = [m.geom(g).name for g in range(m.ngeom)]
         self._touch_adr = [
             int(m.sensor_adr[m.sensor(C.foot_touch_sensor(leg)).id]) for leg in C.LEGS
@@ -150,9 +152,7 @@ class Simulator:
         d.qpos[0] = x_m
         self.controller.reset(max(speed_mps, 0.1))
         if not standing:
-            s = nominal_touchdown_state(
-                max(speed_mps, 0.1), self.robot, self.gait
-            )
+            s = nominal_touchdown_state(max(speed_mps, 0.1), self.robot, self.gait)
             d.qpos[0:3] = (x_m, s.z_m + 0.001, s.pitch_rad)
             d.qvel[0:3] = (speed_mps, s.vz_mps, s.pitch_rate_radps)
             # Feet where the model has them at front touchdown (hind pair still in flight).
@@ -165,7 +165,9 @@ class Simulator:
                 xs, zs = shoulder_position(s.x_m, s.z_m, s.pitch_rad, leg, self.robot)
                 # World-aligned offset → body frame; the foot site is the sphere centre.
                 ox, oz = fx - xs, fz - zs + self.mp.foot_radius_m
-                hip, knee = leg_ik((c * ox + sn * oz, -sn * ox + c * oz), self.robot)
+                hip, knee = leg_ik(
+                    (c * ox + sn * oz, -sn * ox + c * oz), self.robot, knee_sign(leg, self.mp)
+                )
                 d.qpos[m.jnt_qposadr[m.joint(C.hip_joint(leg)).id]] = hip
                 d.qpos[m.jnt_qposadr[m.joint(C.knee_joint(leg)).id]] = knee
             self.controller.start_on_orbit(0.0, traj)
@@ -235,10 +237,15 @@ class Simulator:
         """One control period: controller tick, then the physics sub-steps."""
         self.controller.compute(self.data)
         mujoco.mj_step(self.model, self.data, nstep=self._substeps)
+        if self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            # MuJoCo reset the state after a divergence: count it as a fall, never NaN.
+            self.fell = True
         # Scan contacts only when something besides the feet on the floor may touch:
         # more contacts than touching feet, or an obstacle within reach.
         d = self.data
-        feet_down = sum(1 for a in self._touch_adr if d.sensordata[a] > 0.0)
+        sd = d.sensordata
+        a0, a1 = self._touch_adr
+        feet_down = (sd[a0] > 0.0) + (sd[a1] > 0.0)
         if d.ncon > feet_down or self._active_contacts or self._near_obstacle():
             self._scan_contacts()
 
@@ -250,6 +257,26 @@ class Simulator:
             self.step()
             if stop_on_fall and self.fell:
                 break
+
+    def run_until_touchdown(self, timeout_s: float = 2.0) -> StrideRecord | None:
+        """Step until the next front touchdown (a new stride starts); return the stride just done.
+
+        This is the once-per-stride hook of the planner: at its return,
+        ``controller.current.state`` is the touchdown state of the new stride and a
+        speed command or an override set now applies from the *next* touchdown.
+
+        Returns:
+            The completed stride's record, or None on a fall or after ``timeout_s``.
+        """
+        check_range("timeout_s", timeout_s, 0.0, 60.0, low_open=True)
+        n0 = len(self.strides)
+        for _ in range(round(timeout_s / self.control_period_s)):
+            self.step()
+            if self.fell:
+                return None
+            if len(self.strides) > n0:
+                return self.strides[-1]
+        return None
 
     def _near_obstacle(self) -> bool:
         if not self.obstacles:
@@ -297,7 +324,7 @@ class Simulator:
         return float(self.data.time)
 
     def state(self) -> BodyState:
-        """Torso state (x, z, θ, ẋ, ż, θ̇) as the planner's :class:`BodyState`.
+        """Robot state (x, z, θ, ẋ, ż, θ̇) as the planner's :class:`BodyState`.
 
         Position and velocity are the whole robot's CoM (legs included), which is what
         the planner's massless-leg rigid body moves like; pitch and pitch rate are
@@ -313,6 +340,23 @@ class Simulator:
     def strides(self) -> list[StrideRecord]:
         """Completed strides, oldest first."""
         return self.controller.records
+
+    def obstacle_clearance_m(self, max_distance_m: float = 2.0) -> list[float]:
+        """Smallest signed distance from any robot collision geom to each placed obstacle.
+
+        Uses ``mujoco.mj_geomDistance`` on the current poses (negative = penetration;
+        ``max_distance_m`` when farther than that). One value per obstacle, in the
+        order of :meth:`place_obstacles`.
+        """
+        check_range("max_distance_m", max_distance_m, 0.0, 100.0, low_open=True)
+        m, d = self.model, self.data
+        out = []
+        for g in self._obstacle_geoms[: len(self.obstacles)]:
+            best = max_distance_m
+            for r in self._robot_collision_geoms:
+                best = min(best, mujoco.mj_geomDistance(m, d, r, g, max_distance_m, None))
+            out.append(float(best))
+        return out
 
     def obstacle_contacts(self) -> list[ContactEvent]:
         """Robot–obstacle contact events so far."""

@@ -128,6 +128,17 @@ def test_same_seed_gives_bit_identical_trajectories():
 
     q1, s1 = run(7)
     q2, s2 = run(7)
+    # A reset simulator replays the same run too.
+    sim = Simulator(seed=1)
+    sim.reset(2.4)
+    sim.run(1.0)
+    sim.reset(2.4, seed=7)
+    sim.place_obstacles([Obstacle(6.0, 0.2)])
+    replay = []
+    for _ in range(600):
+        sim.step()
+        replay.append(sim.data.qpos.copy())
+    assert np.array_equal(q1, np.array(replay))
     q3, s3 = run(8)
     assert np.array_equal(q1, q2)
     assert np.array_equal(np.isnan(s1), np.isnan(s2))
@@ -147,14 +158,43 @@ def test_robot_obstacle_contact_is_reported():
     assert 1.5 - 0.1 <= hits[0].position_m[0] <= 1.5 + 0.35
 
 
+def test_obstacle_clearance_is_the_geometric_gap():
+    sim = Simulator()
+    sim.reset(2.4, standing=True)  # standing still at x = 0, before the first push
+    torso_front = sim.robot.body_length_m / 2
+    sim.place_obstacles([Obstacle(torso_front + 0.3, 0.6, 0.1), Obstacle(5.0, 0.1)])
+    near, far = sim.obstacle_clearance_m()
+    # The torso's front face is the nearest robot part to a tall box just ahead.
+    assert near == pytest.approx(0.3, abs=1e-6)
+    assert far == pytest.approx(2.0)  # beyond max_distance_m
+
+
 def test_nominal_orbit_tables_follow_the_model():
     robot_gait = GaitParams()
     n = nominal_stride(2.4, RobotParams(), robot_gait)
     assert n.alpha_z == pytest.approx(robot_gait.nominal_vertical_scaling_n(RobotParams()))
-    assert abs(n.alpha_x_front) < 1e-6 and abs(n.alpha_x_hind) < 1e-6
-    # Neutral-point placement off 2.4 m/s; exactly the planner's curves at 2.4 m/s.
-    assert gait_for_speed(robot_gait, 2.4) is robot_gait
+    assert abs(n.alpha_x_front) < 0.02 * n.alpha_z and abs(n.alpha_x_hind) < 0.02 * n.alpha_z
+    # The controller's absolute touchdown offset is the planner's neutral point v·T_stance/2.
+    assert gait_for_speed(robot_gait, 2.4).swing_front.x_m[-1] == pytest.approx(0.12)
     assert gait_for_speed(robot_gait, 1.8).swing_front.x_m[-1] == pytest.approx(0.09)
+
+
+def test_feet_land_by_the_model_rule_before_an_overridden_stride():
+    # At 2.0 m/s the controller lands at the neutral point v·T_stance/2 = 0.10 m ahead of
+    # the shoulder; a stride the planner drives lands by the model's rule too.
+    gait = GaitParams()
+    sim = Simulator()
+    sim.reset(2.0)
+    sim.run(2.0)
+    normal = sim.run_until_touchdown()
+    assert normal.front_foot_offset_m == pytest.approx(0.10, abs=0.015)
+    sim.override_next_stride(StrideOverride.from_scalings(StanceScalings(0, 763, 0, 763), 0.065))
+    rec = _run_until_override_done(sim, len(sim.strides))
+    # The model's rule: the neutral point for the touchdown speed (~2.0 m/s here).
+    rule_f = gait.swing_front.touchdown_offset_m(rec.state.vx_mps, gait.stance_duration_s)[0]
+    assert rec.front_foot_offset_m == pytest.approx(rule_f, abs=0.015)
+    rule_h = gait.swing_hind.touchdown_offset_m(rec.state.vx_mps, gait.stance_duration_s)[0]
+    assert rec.hind_foot_offset_m == pytest.approx(rule_h, abs=0.02)
 
 
 def test_partial_override_keeps_the_nominal_controller_for_other_channels():
@@ -162,7 +202,11 @@ def test_partial_override_keeps_the_nominal_controller_for_other_channels():
     sim = Simulator()
     sim.reset(2.4)
     sim.run(1.0)
-    sim.override_next_stride(StrideOverride(alpha_x_front=-60.0, alpha_z_front=850.0))
+    # ... with a longer (quartic) front swing curve.
+    curve = SwingCurve(x_m=(-0.2, -0.05, 0.05, 0.12), z_m=(-0.1, -0.08, -0.1, -0.4))
+    sim.override_next_stride(
+        StrideOverride(alpha_x_front=-60.0, alpha_z_front=850.0, swing_front=curve)
+    )
     rec = _run_until_override_done(sim, len(sim.strides))
     assert rec.scalings["alpha_x_front"] == -60.0
     assert rec.scalings["alpha_z_front"] == 850.0
@@ -170,6 +214,16 @@ def test_partial_override_keeps_the_nominal_controller_for_other_channels():
     sim.run(2.0)
     assert not sim.fell
     assert sim.strides[-1].mean_speed_mps == pytest.approx(2.4, abs=0.15)
+
+
+def test_run_until_touchdown_returns_each_stride_once():
+    sim = Simulator()
+    sim.reset(2.4)
+    records = [sim.run_until_touchdown() for _ in range(4)]
+    assert [r.index for r in records] == [0, 1, 2, 3]
+    assert sim.controller.current.index == 4
+    assert sim.controller.current.t_start_s == pytest.approx(records[-1].t_end_s)
+    assert sim.time_s == pytest.approx(records[-1].t_end_s + sim.control_period_s)
 
 
 def test_input_validation():
