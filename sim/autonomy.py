@@ -353,7 +353,7 @@ class Autonomy:
                 )
             return
         entry.approach_reason = plan.reason
-        jlo, jhi = self.params.jump_distance_bounds_m
+        jlo = self.params.jump_distance_bounds_m[0]
         if d_next < lo and d_next >= jlo:
             self._plan_final_jump(entry, est, d_next, v_next, t_wall, deadline, "emergency")
         elif d_next < jlo:

@@ -14,6 +14,7 @@ obstacle's clearance margin (negative: penetration, i.e. a collision).
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -68,7 +69,7 @@ class Scenario:
                 raise ValueError(f"obstacles[{i}] must be an Obstacle, got {ob!r}")
             check_range(f"obstacles[{i}].distance_m", ob.distance_m, 0.5, 100.0)
         order = sorted(obstacles, key=lambda o: o.distance_m)
-        for a, b in zip(order, order[1:], strict=False):
+        for a, b in itertools.pairwise(order):
             if b.distance_m < a.far_face_m + 0.5:
                 raise ValueError(
                     f"obstacles must be at least 0.5 m apart (far face to near face), got "
@@ -319,7 +320,8 @@ def _result(
         reason = f"fell at t = {sim.time_s:.2f} s, x = {x_end:.2f} m"
     elif collided:
         first = next(o for o in outcomes if o.collided)
-        reason = f"collided with the {first.obstacle.height_m * 100:.1f} cm obstacle ({', '.join(first.contact_geoms)})"
+        parts = ", ".join(first.contact_geoms)
+        reason = f"collided with the {first.obstacle.height_m * 100:.1f} cm obstacle ({parts})"
     elif infeasible:
         reason = f"infeasible: {loop.stop_reason}"
     elif cleared:
