@@ -333,8 +333,15 @@ class Autonomy:
         deadline = period * self.params.plan_budget_fraction
         t_wall = time.perf_counter()
         lo, hi = self.approach_params.goal_distance_m
+        jump_lo = self.params.jump_distance_bounds_m[0]
         if lo <= d_next <= hi:
             self._plan_final_jump(entry, est, d_next, v_next, t_wall, deadline, "final")
+            return
+        if d_next < jump_lo:
+            self._stop(entry, f"obstacle seen too late: {d_next:.2f} m left at the next stride")
+            return
+        if d_next < lo:  # inside the goal box's near edge: jump now or never
+            self._plan_final_jump(entry, est, d_next, v_next, t_wall, deadline, "emergency")
             return
 
         plan = plan_approach(d_next, max(v_next, 1e-3), self.approach_params)
@@ -353,13 +360,6 @@ class Autonomy:
                 )
             return
         entry.approach_reason = plan.reason
-        jlo = self.params.jump_distance_bounds_m[0]
-        if d_next < lo and d_next >= jlo:
-            self._plan_final_jump(entry, est, d_next, v_next, t_wall, deadline, "emergency")
-        elif d_next < jlo:
-            self._stop(
-                entry, f"obstacle seen too late: {d_next:.2f} m at the next stride ({plan.reason})"
-            )
         # Farther than any horizon reaches: keep running; it comes into range.
 
     def _solve_jump(

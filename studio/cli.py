@@ -14,6 +14,7 @@ import tyro
 
 from planner.model import build_stride, periodic_bound
 from planner.params import GaitParams, RobotParams
+from sim.commands import evaluate, run
 
 
 def stride(speed: float = 2.4, samples: int = 12, json_output: bool = False) -> None:
@@ -77,7 +78,7 @@ def stride(speed: float = 2.4, samples: int = 12, json_output: bool = False) -> 
         )
 
 
-COMMANDS = {"stride": stride}
+COMMANDS = {"stride": stride, "run": run, "evaluate": evaluate}
 
 
 def entrypoint() -> None:
