@@ -77,7 +77,19 @@ def stride(speed: float = 2.4, samples: int = 12, json_output: bool = False) -> 
         )
 
 
-COMMANDS = {"stride": stride}
+def studio(host: str = "127.0.0.1", port: int = 8080) -> None:
+    """Launch the Cheetah Jump Studio (viser) and print its URL; Ctrl-C stops it.
+
+    Args:
+        host: Interface to bind; 127.0.0.1 keeps it on this machine, 0.0.0.0 exposes it.
+        port: Port to ask for; when it is busy the next free one is used (and printed).
+    """
+    from studio.app import serve  # viser is imported only for this subcommand
+
+    serve(host=host, port=port)
+
+
+COMMANDS = {"studio": studio, "stride": stride}
 
 
 def entrypoint() -> None:

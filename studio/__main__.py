@@ -1,0 +1,14 @@
+"""``python -m studio``: launch the Cheetah Jump Studio in the browser."""
+
+import tyro
+
+from studio.app import serve
+
+
+def main() -> None:
+    """Parse ``--host``/``--port`` and serve the studio until Ctrl-C."""
+    tyro.cli(serve)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,331 @@
+"""The Cheetah Jump Studio: a viser server with the planning workbench.
+
+``StudioApp`` builds the GUI (one panel per parameter set, in tabs), the
+scene and the charts, and replans in a background worker whenever a panel
+changes: debounced, latest value wins, never a queue of stale solves. The
+status line reports feasibility, N*, each solver's status and solve time;
+an infeasible setting turns it red with the reason and keeps the last
+feasible plan drawn in grey.
+"""
+
+from __future__ import annotations
+
+import html
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+
+from studio.panels import (
+    ApproachPanel,
+    JumpPanel,
+    LidarPanel,
+    ObstaclesPanel,
+    PresetsPanel,
+    RobotStatePanel,
+    ShapesPanel,
+)
+from studio.panels.lidar import LidarPanelParams
+from studio.planning import NOT_AVAILABLE, StudioPlan, availability, compute_plan, planner_api
+from studio.plots import PlotsPanel, map_grids
+from studio.replan import Job, LatestValueWorker, describe
+from studio.scene import StudioScene, display_trajectory
+from studio.settings import ApproachSettings, StudioSettings
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8080
+
+
+@dataclass(frozen=True)
+class PublishedPlan:
+    """A plan as it was sent to the browser.
+
+    Attributes:
+        seq: Sequence number of the parameter change it answers.
+        plan: The plan.
+        latency_s: From the parameter change (submit) to the drawing messages queued.
+    """
+
+    seq: int
+    plan: StudioPlan
+    latency_s: float
+
+
+def _fmt_ms(seconds: float | None) -> str:
+    return "–" if seconds is None else f"{1e3 * seconds:.1f} ms"
+
+
+def status_html(plan: StudioPlan, seq: int, showing_last: bool) -> str:
+    """The status line of a plan: feasibility, N*, solver statuses and times."""
+    if plan.feasible:
+        head = "<b style='color:#1a7f37'>● FEASIBLE</b>"
+    else:
+        head = "<b style='color:#cf222e'>● INFEASIBLE</b>"
+    parts = [head]
+    n_star = plan.n_star
+    if plan.approach is not None:
+        parts.append(f"N* = {n_star}" if n_star is not None else "N* = –")
+    if plan.d0_m is not None:
+        parts.append(f"d0 = {plan.d0_m:.2f} m ({plan.d0_source})")
+    parts.append(f"v0 = {plan.settings.robot.speed_mps:.2f} m/s")
+    lines = [" · ".join(parts)]
+    if not plan.feasible:
+        lines.append(f"<span style='color:#cf222e'>{html.escape(plan.reason)}</span>")
+        if showing_last:
+            lines.append("<span style='color:#777'>grey: the last feasible plan</span>")
+    solver = []
+    t = plan.timings_s
+    if plan.approach is not None:
+        ok = "solved" if plan.approach.feasible else "infeasible"
+        solver.append(f"approach PIQP: {ok}, {_fmt_ms(t.get('approach'))}")
+    if plan.jump is not None:
+        its = getattr(plan.jump, "iterations", None)
+        its = f", {its} it" if its is not None else ""
+        solver.append(
+            f"jump IPOPT: {html.escape(str(plan.jump.status))}, {_fmt_ms(t.get('jump'))}{its}"
+        )
+    if plan.scan is not None:
+        solver.append(f"perception {_fmt_ms(t.get('perception'))}")
+    solver.append(f"total {_fmt_ms(plan.total_time_s)} · plan #{seq}")
+    lines.append("<small>" + " · ".join(solver) + "</small>")
+    missing = [note for key, note in plan.notes.items() if NOT_AVAILABLE in note]
+    if missing:
+        lines.append("<small style='color:#777'>" + html.escape("; ".join(missing)) + "</small>")
+    elif plan.feasible:
+        lines.append(f"<small style='color:#555'>{html.escape(plan.reason)}</small>")
+    return "<div id='cheetah-status' style='font-size:0.85em;line-height:1.35'>" + (
+        "<br>".join(lines) + "</div>"
+    )
+
+
+class StudioApp:
+    """The running studio: server, panels, scene, charts and the replanning workers.
+
+    Args:
+        host: Interface to bind (127.0.0.1: this machine only).
+        port: Port to ask for; viser takes the next free one when it is busy.
+        debounce_s: Quiet time after a change before replanning.
+        settings: Initial parameters (paper defaults when None).
+    """
+
+    def __init__(
+        self,
+        host: str = DEFAULT_HOST,
+        port: int = DEFAULT_PORT,
+        debounce_s: float = 0.02,
+        settings: StudioSettings | None = None,
+    ):
+        self.requested_port = port
+        self.server = viser.ViserServer(
+            host=host, port=port, label="Cheetah Jump Studio", verbose=False
+        )
+        self._lock = threading.RLock()
+        self._published: list[PublishedPlan] = []
+        self._last: PublishedPlan | None = None
+        self._last_feasible: StudioPlan | None = None
+        self._map_params: object = None
+        settings = settings or StudioSettings()
+
+        gui = self.server.gui
+        gui.configure_theme(control_width="large", show_share_button=False)
+        self._status = gui.add_html("<div id='cheetah-status'>planning…</div>")
+        self.scene = StudioScene(self.server.scene)
+        self.plots = PlotsPanel()
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Scene", viser.Icon.ROAD):
+            self.obstacles = ObstaclesPanel(
+                gui, self.server.scene, self._on_change, settings.obstacles
+            )
+            self.robot = RobotStatePanel(gui, self._on_change, settings.robot)
+            with gui.add_folder("View"):
+                self._time = gui.add_slider(
+                    "plan time [s]",
+                    min=0.0,
+                    max=0.33,
+                    step=0.005,
+                    initial_value=0.0,
+                    hint="Scrub the planned robot pose along the jump (or the nominal stride).",
+                )
+        with tabs.add_tab("Approach", viser.Icon.ROUTE):
+            self.approach = ApproachPanel(gui, self._on_change, settings.approach)
+            self.plots.build_approach(gui)
+        with tabs.add_tab("Jump", viser.Icon.JUMP_ROPE):
+            self.jump = JumpPanel(gui, self._on_change, settings.jump)
+            self.plots.build_forces(gui)
+        with tabs.add_tab("Shapes", viser.Icon.WAVE_SINE):
+            self.shapes = ShapesPanel(gui, self._on_change, settings.shapes)
+        with tabs.add_tab("Lidar", viser.Icon.RADAR):
+            self.lidar = LidarPanel(
+                gui, self._on_change, LidarPanelParams(settings.lidar, settings.perception)
+            )
+        with tabs.add_tab("Presets", viser.Icon.DEVICE_FLOPPY):
+            self.presets = PresetsPanel(gui, lambda: self.settings, self.apply_settings)
+        self._time.on_update(lambda _e: self._redraw_pose())
+
+        self.server.scene.set_up_direction("+z")
+        self.server.initial_camera.position = (1.5, -5.5, 1.6)
+        self.server.initial_camera.look_at = (2.5, 0.0, 0.3)
+
+        self.worker: LatestValueWorker[StudioSettings, StudioPlan] = LatestValueWorker(
+            compute_plan, self._publish, self._on_error, debounce_s, name="replan"
+        )
+        self.map_worker: LatestValueWorker[ApproachSettings, np.ndarray] = LatestValueWorker(
+            self._compute_map, self._publish_map, self._on_map_error, 0.3, name="n-star-map"
+        )
+        self._on_change()
+
+    # ------------------------------------------------------------------ settings
+    @property
+    def settings(self) -> StudioSettings:
+        """The whole parameter set as the panels hold it now."""
+        lidar = self.lidar.params
+        return StudioSettings(
+            obstacles=self.obstacles.params,
+            robot=self.robot.params,
+            approach=self.approach.params,
+            jump=self.jump.params,
+            shapes=self.shapes.params,
+            lidar=lidar.lidar,
+            perception=lidar.perception,
+        )
+
+    def apply_settings(self, settings: StudioSettings) -> None:
+        """Show a parameter set in every panel, then replan once."""
+        self.obstacles.set_params(settings.obstacles)
+        self.robot.set_params(settings.robot)
+        self.approach.set_params(settings.approach)
+        if settings.jump is not None:
+            self.jump.set_params(settings.jump)
+        self.shapes.set_params(settings.shapes)
+        self.lidar.set_params(LidarPanelParams(settings.lidar, settings.perception))
+        self._on_change()
+
+    def _on_change(self) -> None:
+        settings = self.settings
+        self.worker.submit(settings)
+        if availability()["approach"] and settings.approach != self._map_params:
+            self._map_params = settings.approach
+            self.map_worker.submit(settings.approach)
+
+    # ------------------------------------------------------------------ results
+    @property
+    def url(self) -> str:
+        """The address actually served."""
+        host = self.server.get_host()
+        shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
+        return f"http://{shown}:{self.server.get_port()}"
+
+    @property
+    def port(self) -> int:
+        """The port actually served (may differ from the requested one)."""
+        return self.server.get_port()
+
+    @property
+    def last(self) -> PublishedPlan | None:
+        """The last plan sent to the browser."""
+        return self._last
+
+    @property
+    def last_feasible(self) -> StudioPlan | None:
+        """The last feasible plan (drawn grey while the current setting is infeasible)."""
+        return self._last_feasible
+
+    @property
+    def latencies_s(self) -> list[float]:
+        """Change → plan-sent latency of every published plan."""
+        return [p.latency_s for p in self._published]
+
+    @property
+    def status_text(self) -> str:
+        """The status line's HTML."""
+        return self._status.content
+
+    def wait_idle(self, timeout_s: float = 30.0) -> bool:
+        """Block until the newest parameter change has been planned and sent."""
+        return self.worker.wait_idle(timeout_s)
+
+    def _publish(self, job: Job[StudioSettings], plan: StudioPlan) -> None:
+        with self._lock:
+            if plan.feasible:
+                self._last_feasible = plan
+                self.scene.clear("/plan_last")
+            elif self._last_feasible is not None:
+                self.scene.draw_plan(self._last_feasible, "/plan_last", grey=True)
+            self.scene.draw_plan(plan, "/plan")
+            self._status.content = status_html(
+                plan, job.seq, showing_last=not plan.feasible and self._last_feasible is not None
+            )
+            self.plots.show_plan(plan)
+            traj, _ = display_trajectory(plan)
+            if traj is not None:
+                self._time.max = round(float(traj.duration_s), 3)
+                if self._time.value > self._time.max:
+                    self._time.value = self._time.max
+            published = PublishedPlan(job.seq, plan, time.perf_counter() - job.submitted_s)
+            self._published.append(published)
+            self._last = published
+            self._redraw_pose()
+
+    def _redraw_pose(self) -> None:
+        with self._lock:
+            last = self._last
+            if last is None:
+                return
+            plan = last.plan
+            grey = False
+            if display_trajectory(plan)[0] is None and self._last_feasible is not None:
+                plan, grey = self._last_feasible, True
+            self.scene.draw_time(plan, self._time.value, grey=grey)
+
+    def _on_error(self, job: Job[StudioSettings], err: BaseException) -> None:
+        # A planner bug must not take the studio down: report it like an infeasible plan.
+        self._status.content = (
+            "<div id='cheetah-status'><b style='color:#cf222e'>● PLANNER ERROR</b><br>"
+            f"<span style='color:#cf222e'>{html.escape(describe(err))}</span><br>"
+            f"<small>plan #{job.seq}</small></div>"
+        )
+
+    # ------------------------------------------------------------------ N* map
+    def _compute_map(self, approach: ApproachSettings) -> np.ndarray:
+        approach_map = planner_api("approach", "approach_map")
+        d0, v0 = map_grids()
+        n_star, _ = approach_map(d0, v0, approach.params)
+        return np.asarray(n_star, dtype=float)
+
+    def _publish_map(self, job: Job[ApproachSettings], n_star: np.ndarray) -> None:
+        with self._lock:
+            plan = self._last.plan if self._last is not None else None
+            self.plots.show_map(n_star, "N* for the current approach parameters.", plan)
+
+    def _on_map_error(self, job: Job[ApproachSettings], err: BaseException) -> None:
+        self.plots.show_map(None, f"N* map failed: {describe(err)}", None)
+
+    # ------------------------------------------------------------------ lifetime
+    def stop(self) -> None:
+        """Stop the workers and the server."""
+        self.worker.stop()
+        self.map_worker.stop()
+        self.server.stop()
+
+
+def serve(host: str = DEFAULT_HOST, port: int = DEFAULT_PORT) -> None:
+    """Run the studio until Ctrl-C.
+
+    Args:
+        host: Interface to bind; 127.0.0.1 keeps it on this machine, 0.0.0.0 exposes it.
+        port: Port to ask for; when it is busy the next free one is used (and printed).
+    """
+    app = StudioApp(host=host, port=port)
+    if app.port != port:
+        print(f"port {port} is busy; serving on port {app.port} instead")
+    print(f"Cheetah Jump Studio: {app.url}  (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        print("\nstopping the studio…", flush=True)
+    finally:
+        app.stop()
+    print("stopped.", flush=True)

@@ -1,0 +1,136 @@
+"""Approach MPC panel: β, μ, μ_min, Q_F, goal box, speed bounds, T* and the horizon search."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import viser
+
+from planner.params import ApproachParams
+from studio.panels._base import Panel
+from studio.settings import APPROACH_SEARCHES, ApproachSettings
+
+
+class ApproachPanel(Panel[ApproachSettings]):
+    """Widgets for :class:`~planner.params.ApproachParams` (Table I) and the search mode."""
+
+    def __init__(
+        self,
+        gui: viser.GuiApi,
+        on_change: Callable[[], None],
+        params: ApproachSettings | None = None,
+    ):
+        params = params if params is not None else ApproachSettings()
+        super().__init__(params, on_change)
+        p = params.params
+        with gui.add_folder("Approach MPC"):
+            self._beta = gui.add_slider(
+                "β",
+                min=0.02,
+                max=0.95,
+                step=0.01,
+                initial_value=p.beta,
+                hint="Largest speed change per stride, |Δv_i| ≤ β v_i (Table I: 0.3).",
+            )
+            self._mu = gui.add_number(
+                "μ",
+                initial_value=p.mu,
+                min=0.05,
+                max=5.0,
+                step=0.05,
+                hint="Discount base of the input weights r_i = max(μ^(i−(N−1)), μ_min).",
+            )
+            self._mu_min = gui.add_number(
+                "μ_min",
+                initial_value=p.mu_min,
+                min=0.01,
+                max=5.0,
+                step=0.05,
+                hint="Floor of the input weights (must be below μ).",
+            )
+            self._q = gui.add_vector2(
+                "Q_F diag (d, v)",
+                initial_value=(p.q_final[0][0], p.q_final[1][1]),
+                min=(0.01, 0.01),
+                max=(100.0, 100.0),
+                step=0.1,
+                hint="Terminal weight on the final distance and speed.",
+            )
+            self._goal_d = gui.add_vector2(
+                "goal d_F [m]",
+                initial_value=p.goal_distance_m,
+                min=(0.0, 0.0),
+                max=(5.0, 5.0),
+                step=0.05,
+                hint="Goal box on the distance at the jump stride.",
+            )
+            self._goal_v = gui.add_vector2(
+                "goal v_F [m/s]",
+                initial_value=p.goal_speed_mps,
+                min=(0.0, 0.0),
+                max=(6.0, 6.0),
+                step=0.05,
+                hint="Goal box on the speed at the jump stride.",
+            )
+            self._bounds = gui.add_vector2(
+                "v bounds [m/s]",
+                initial_value=p.speed_bounds_mps,
+                min=(0.05, 0.05),
+                max=(8.0, 8.0),
+                step=0.05,
+                hint="v_min ≤ v_i ≤ v_max on every stride.",
+            )
+            self._period = gui.add_number(
+                "T* [s]",
+                initial_value=p.step_period_s,
+                min=0.05,
+                max=2.0,
+                step=0.005,
+                hint="Stride period of the approach model (eq. 2).",
+            )
+            self._search = gui.add_dropdown(
+                "N search",
+                options=APPROACH_SEARCHES,
+                initial_value=params.search,
+                hint="estimate: N̂ ± 1 (eq. 9); full: every feasible horizon (eq. 8).",
+            )
+            self._add_message(gui)
+        for widget in (
+            self._beta,
+            self._mu,
+            self._mu_min,
+            self._q,
+            self._goal_d,
+            self._goal_v,
+            self._bounds,
+            self._period,
+            self._search,
+        ):
+            widget.on_update(self._changed)
+
+    def _read(self) -> ApproachSettings:
+        off = self._params.params.q_final[0][1]  # the GUI edits the diagonal only
+        qd, qv = self._q.value
+        params = ApproachParams(
+            beta=self._beta.value,
+            mu=self._mu.value,
+            mu_min=self._mu_min.value,
+            q_final=((qd, off), (off, qv)),
+            goal_distance_m=tuple(self._goal_d.value),
+            goal_speed_mps=tuple(self._goal_v.value),
+            speed_bounds_mps=tuple(self._bounds.value),
+            step_period_s=self._period.value,
+        )
+        return ApproachSettings(params, str(self._search.value))
+
+    def _write(self, params: ApproachSettings) -> None:
+        p = params.params
+        self._beta.value = p.beta
+        self._mu.value = p.mu
+        self._mu_min.value = p.mu_min
+        self._q.value = (p.q_final[0][0], p.q_final[1][1])
+        self._goal_d.value = p.goal_distance_m
+        self._goal_v.value = p.goal_speed_mps
+        self._bounds.value = p.speed_bounds_mps
+        self._period.value = p.step_period_s
+        self._search.value = params.search

@@ -1,0 +1,98 @@
+"""Lidar panel: range noise, drop-outs, angular resolution, seed (and the perception settings)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import viser
+
+from studio.panels._base import Panel
+from studio.panels._form import DataclassForm
+from studio.settings import LidarSettings, PerceptionParams
+
+
+@dataclass(frozen=True)
+class LidarPanelParams:
+    """What the lidar panel hands out.
+
+    Attributes:
+        lidar: Synthetic scan settings.
+        perception: Perception parameters, or None while ``planner.perception`` is missing.
+    """
+
+    lidar: LidarSettings
+    perception: Any
+
+
+class LidarPanel(Panel[LidarPanelParams]):
+    """Scan noise and drop-outs, and the detection parameters when perception is installed."""
+
+    def __init__(
+        self,
+        gui: viser.GuiApi,
+        on_change: Callable[[], None],
+        params: LidarPanelParams | None = None,
+    ):
+        if params is None:
+            params = LidarPanelParams(
+                LidarSettings(), PerceptionParams() if PerceptionParams is not None else None
+            )
+        super().__init__(params, on_change)
+        lidar = params.lidar
+        self._form: DataclassForm | None = None
+        with gui.add_folder("Lidar"):
+            self._noise = gui.add_slider(
+                "noise σ [m]",
+                min=0.0,
+                max=0.1,
+                step=0.001,
+                initial_value=lidar.noise_m,
+                hint="Standard deviation of the range noise (Hokuyo: ~1 cm).",
+            )
+            self._dropout = gui.add_slider(
+                "drop-outs",
+                min=0.0,
+                max=0.9,
+                step=0.01,
+                initial_value=lidar.dropout,
+                hint="Fraction of beams without a return.",
+            )
+            self._resolution = gui.add_number(
+                "resolution [deg]",
+                initial_value=lidar.resolution_deg,
+                min=0.05,
+                max=5.0,
+                step=0.05,
+                hint="Angle between beams (0.25° gives 541 beams over +45°…−90°).",
+            )
+            self._seed = gui.add_number("seed", initial_value=lidar.seed, min=0, step=1)
+            if PerceptionParams is None:
+                self._note = gui.add_markdown(
+                    "Lidar scan and detection: **not available yet** (`planner.perception` has "
+                    "not landed on this branch); the plan uses the true obstacle."
+                )
+            else:
+                with gui.add_folder("Detection", expand_by_default=False):
+                    self._form = DataclassForm(gui, params.perception, self._changed)
+            self._add_message(gui)
+        for widget in (self._noise, self._dropout, self._resolution, self._seed):
+            widget.on_update(self._changed)
+
+    def _read(self) -> LidarPanelParams:
+        lidar = LidarSettings(
+            self._noise.value, self._dropout.value, self._resolution.value, int(self._seed.value)
+        )
+        perception = self._params.perception
+        if self._form is not None:
+            perception = self._form.read(perception)
+        return LidarPanelParams(lidar, perception)
+
+    def _write(self, params: LidarPanelParams) -> None:
+        self._noise.value = params.lidar.noise_m
+        self._dropout.value = params.lidar.dropout
+        self._resolution.value = params.lidar.resolution_deg
+        self._seed.value = params.lidar.seed
+        if self._form is not None and params.perception is not None:
+            self._form.write(params.perception)

@@ -1,0 +1,322 @@
+"""The planning pipeline the studio draws: settings in, one :class:`StudioPlan` out.
+
+Pure Python (no viser): the studio's worker thread calls :func:`compute_plan`
+and the tests call it directly. It chains the planner's parts the way the
+autonomy loop does (DESIGN.md, "Data flow"): synthetic lidar scan →
+perception → approach MPC → jump NLP from the predicted state at the last
+approach stride. Parts of the planner that are not installed yet are
+reported as "not available yet" instead of being imitated.
+
+World frame: x along the track from the origin (the ground's distance
+marks), z up. The robot's CoM is at ``start_x_m`` at front touchdown of
+stride 0; the approach distance d is from the CoM to the obstacle's near face.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from planner.model import (
+    BodyState,
+    Obstacle,
+    PeriodicBound,
+    StrideTrajectory,
+    build_stride,
+    periodic_bound,
+)
+from planner.params import RobotParams
+from studio.settings import ShapeParams, StudioSettings
+
+NOT_AVAILABLE = "not available yet"
+
+
+def planner_api(module: str, name: str) -> Any | None:
+    """A public name of a planner module, or None while that module has not landed."""
+    try:
+        return getattr(importlib.import_module(f"planner.{module}"), name)
+    except (ImportError, AttributeError):
+        return None
+
+
+def availability() -> dict[str, bool]:
+    """Which planner parts are installed: approach, perception, jump."""
+    return {
+        "approach": planner_api("approach", "plan_approach") is not None,
+        "perception": planner_api("perception", "detect_obstacle") is not None
+        and planner_api("perception", "synthetic_scan") is not None,
+        "jump": planner_api("jump", "JumpPlanner") is not None,
+    }
+
+
+@dataclass(frozen=True)
+class ScanResult:
+    """A synthetic scan and what perception made of it.
+
+    Attributes:
+        sensor_xz_m: Sensor position in the world.
+        pitch_rad: Body pitch at the scan.
+        ranges_m: Beam ranges (NaN or inf for no return).
+        angles_rad: Beam angles in the sensor frame.
+        detection: The perception result (None when nothing was detected).
+        solve_time_s: Scan plus detection time.
+    """
+
+    sensor_xz_m: tuple[float, float]
+    pitch_rad: float
+    ranges_m: np.ndarray
+    angles_rad: np.ndarray
+    detection: Any
+    solve_time_s: float
+
+
+@dataclass(frozen=True)
+class StudioPlan:
+    """One planning result, everything the studio draws.
+
+    Attributes:
+        settings: The parameter set this plan was made from.
+        feasible: Whether every available stage produced a feasible plan.
+        reason: Why not, when infeasible; otherwise a short summary.
+        start_state: Periodic bound state at stride 0 (x = start_x_m in the world).
+        nominal: The nominal stride at v0 from the start (None if no bound exists).
+        obstacle: The obstacle the plan targets (world distances), or None.
+        d0_m: CoM-to-obstacle distance at the start used by the approach.
+        d0_source: "lidar" or "ground truth" (while perception is not available).
+        scan: Lidar scan and detection, or None.
+        approach: ``ApproachPlan`` or None.
+        jump: ``JumpSolution`` or None.
+        jump_start_x_m: World x of the CoM at the start of the jump stride.
+        jump_obstacle: The obstacle relative to the jump start (as the jump planner saw it).
+        notes: Per stage: a message when a stage is unavailable or skipped.
+        timings_s: Per stage wall time.
+        total_time_s: Time of the whole pipeline.
+    """
+
+    settings: StudioSettings
+    feasible: bool
+    reason: str
+    start_state: BodyState | None
+    nominal: StrideTrajectory | None
+    obstacle: Obstacle | None
+    d0_m: float | None
+    d0_source: str
+    scan: ScanResult | None
+    approach: Any
+    jump: Any
+    jump_start_x_m: float | None
+    jump_obstacle: Obstacle | None
+    notes: dict[str, str] = field(default_factory=dict)
+    timings_s: dict[str, float] = field(default_factory=dict)
+    total_time_s: float = 0.0
+
+    @property
+    def n_star(self) -> int | None:
+        """The approach horizon N* (None without a feasible approach plan)."""
+        if self.approach is None or not getattr(self.approach, "feasible", False):
+            return None
+        return int(self.approach.n_steps)
+
+    @property
+    def jump_trajectory(self) -> StrideTrajectory | None:
+        """The jump's analytic trajectory, if the jump planner produced one."""
+        if self.jump is None:
+            return None
+        return getattr(self.jump, "trajectory", None)
+
+
+@functools.lru_cache(maxsize=64)
+def _bound(speed_mps: float, shapes: ShapeParams) -> PeriodicBound:
+    """Periodic bound at a speed (cached: ~0.1 s to find)."""
+    return periodic_bound(speed_mps, RobotParams(), shapes.gait())
+
+
+@functools.lru_cache(maxsize=4)
+def _jump_planner(params: Any, shapes: ShapeParams) -> Any:
+    """One JumpPlanner per parameter set (its NLP is built once, then warm-started)."""
+    cls = planner_api("jump", "JumpPlanner")
+    return cls(robot=RobotParams(), gait=shapes.gait(), params=params)
+
+
+def sensor_pose(state: BodyState, start_x_m: float, robot: RobotParams) -> tuple[float, float]:
+    """Lidar position in the world: on the front of the body at the start pose."""
+    forward = 0.5 * robot.body_length_m
+    c, s = np.cos(state.pitch_rad), np.sin(state.pitch_rad)
+    return float(start_x_m + forward * c), float(state.z_m + forward * s)
+
+
+def _scan(settings: StudioSettings, state: BodyState, obstacles: tuple[Obstacle, ...]):
+    synthetic_scan = planner_api("perception", "synthetic_scan")
+    detect_obstacle = planner_api("perception", "detect_obstacle")
+    t0 = time.perf_counter()
+    sx, sz = sensor_pose(state, settings.robot.start_x_m, RobotParams())
+    lidar = settings.lidar
+    # Boxes in world coordinates: the perception API takes the obstacles themselves.
+    ranges, angles = synthetic_scan(
+        sx,
+        sz,
+        state.pitch_rad,
+        list(obstacles),
+        settings.perception,
+        noise_m=lidar.noise_m,
+        dropout=lidar.dropout,
+        seed=lidar.seed,
+    )
+    detection = detect_obstacle(ranges, angles, state.pitch_rad, settings.perception)
+    return ScanResult(
+        (sx, sz),
+        state.pitch_rad,
+        np.asarray(ranges, dtype=float),
+        np.asarray(angles, dtype=float),
+        detection,
+        time.perf_counter() - t0,
+    )
+
+
+def compute_plan(settings: StudioSettings) -> StudioPlan:
+    """Run the whole planning pipeline on one parameter set.
+
+    Never raises for a parameter set that validated: an infeasible or failed
+    stage becomes ``feasible=False`` with a reason.
+
+    Args:
+        settings: The studio's parameters.
+
+    Returns:
+        The plan.
+    """
+    t_start = time.perf_counter()
+    avail = availability()
+    notes: dict[str, str] = {}
+    timings: dict[str, float] = {}
+    robot = RobotParams()
+    v0, start_x = settings.robot.speed_mps, settings.robot.start_x_m
+
+    def result(feasible: bool, reason: str, **kw: Any) -> StudioPlan:
+        base = dict(
+            start_state=None,
+            nominal=None,
+            obstacle=None,
+            d0_m=None,
+            d0_source="",
+            scan=None,
+            approach=None,
+            jump=None,
+            jump_start_x_m=None,
+            jump_obstacle=None,
+        )
+        base.update(kw)
+        return StudioPlan(
+            settings,
+            feasible,
+            reason,
+            notes=notes,
+            timings_s=timings,
+            total_time_s=time.perf_counter() - t_start,
+            **base,
+        )
+
+    # Nominal bound at v0: the start state of the approach and of the drawing.
+    t0 = time.perf_counter()
+    try:
+        bound = _bound(v0, settings.shapes)
+    except (RuntimeError, ValueError) as err:
+        timings["bound"] = time.perf_counter() - t0
+        return result(False, f"no periodic bound at v0 = {v0:.2f} m/s: {err}")
+    start = BodyState(
+        start_x,
+        bound.state.z_m,
+        bound.state.pitch_rad,
+        v0,
+        bound.state.vz_mps,
+        bound.state.pitch_rate_radps,
+    )
+    nominal = build_stride(
+        start,
+        bound.scalings,
+        bound.flight_time_s,
+        robot,
+        settings.shapes.gait(),
+        settings.shapes.force_shapes(),
+    )
+    timings["bound"] = time.perf_counter() - t0
+    kw: dict[str, Any] = {"start_state": start, "nominal": nominal}
+
+    target = settings.obstacles.first_ahead_of(start_x + 0.5 * robot.body_length_m)
+    kw["obstacle"] = target
+    if target is None:
+        notes["approach"] = "no obstacle ahead: running at v0"
+        return result(True, "no obstacle ahead of the robot", **kw)
+
+    # Perception: where the robot believes the obstacle is.
+    d0, h0, source = target.distance_m - start_x, target.height_m, "ground truth"
+    if avail["perception"] and settings.perception is not None:
+        try:
+            scan = _scan(settings, start, settings.obstacles.obstacles)
+        except ValueError as err:
+            scan = None
+            notes["perception"] = f"scan failed: {err}"
+        kw["scan"] = scan
+        if scan is not None:
+            timings["perception"] = scan.solve_time_s
+            det = scan.detection
+            if det is None:
+                notes["perception"] = "lidar sees no obstacle: using ground truth"
+            else:
+                # Detection distance is from the lidar origin; the approach wants the CoM.
+                d0 = float(det.distance_m) + (scan.sensor_xz_m[0] - start_x)
+                h0 = float(det.height_m)
+                source = "lidar"
+    else:
+        notes["perception"] = f"perception {NOT_AVAILABLE}: using the true obstacle"
+    kw.update(d0_m=d0, d0_source=source)
+
+    # Approach MPC.
+    jump_speed, jump_d = v0, d0
+    if avail["approach"]:
+        plan_approach = planner_api("approach", "plan_approach")
+        t0 = time.perf_counter()
+        try:
+            approach = plan_approach(
+                d0, v0, settings.approach.params, search=settings.approach.search
+            )
+        except ValueError as err:
+            timings["approach"] = time.perf_counter() - t0
+            return result(False, f"approach MPC rejected the input: {err}", **kw)
+        timings["approach"] = time.perf_counter() - t0
+        kw["approach"] = approach
+        if not approach.feasible:
+            return result(False, f"approach infeasible: {approach.reason}", **kw)
+        jump_d = float(approach.distances_m[-1])
+        jump_speed = float(approach.speeds_mps[-1])
+    else:
+        notes["approach"] = f"approach MPC {NOT_AVAILABLE}"
+
+    # Jump NLP from the predicted state at the last approach stride.
+    if not avail["jump"] or settings.jump is None:
+        notes["jump"] = f"jump NLP {NOT_AVAILABLE}"
+        summary = "nominal stride only" if not avail["approach"] else "approach planned"
+        return result(True, f"{summary}; jump NLP {NOT_AVAILABLE}", **kw)
+    t0 = time.perf_counter()
+    try:
+        jump_bound = _bound(jump_speed, settings.shapes)
+    except (RuntimeError, ValueError) as err:
+        return result(False, f"no periodic bound at the jump speed {jump_speed:.2f}: {err}", **kw)
+    jump_obstacle = Obstacle(jump_d, h0, target.depth_m)
+    kw.update(jump_start_x_m=target.distance_m - jump_d, jump_obstacle=jump_obstacle)
+    try:
+        planner = _jump_planner(settings.jump, settings.shapes)
+        jump = planner.solve(jump_bound.state, jump_obstacle)
+    except ValueError as err:
+        timings["jump"] = time.perf_counter() - t0
+        return result(False, f"jump NLP rejected the input: {err}", **kw)
+    timings["jump"] = time.perf_counter() - t0
+    kw["jump"] = jump
+    if not jump.success:
+        return result(False, f"jump infeasible: {jump.reason or jump.status}", **kw)
+    return result(True, "jump planned", **kw)

@@ -1,0 +1,247 @@
+"""The 3-D scene: ground with distance marks, the robot, the plans and the lidar.
+
+Draws :class:`~studio.planning.StudioPlan` objects with viser scene nodes;
+nothing here plans. The sagittal plane is world y = 0; the model is planar,
+so each leg pair is drawn as two legs at ±y.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import viser
+
+from planner.params import RobotParams
+from studio.planning import StudioPlan
+from studio.robot_pose import RobotPose, pose_at
+
+TRACK_LENGTH_M = 16.0
+LEG_Y_M = 0.16  # lateral offset of each drawn leg (estimate: Cheetah 2 body width)
+BODY_WIDTH_M = 0.28  # estimate
+COLORS = {
+    "com": (30, 30, 30),
+    "shoulder_front": (120, 60, 200),
+    "shoulder_hind": (200, 60, 160),
+    "foot_front": (214, 39, 40),
+    "foot_hind": (255, 127, 14),
+    "h_obs": (230, 180, 0),
+    "stride": (31, 119, 180),
+    "grey": (170, 170, 170),
+    "body": (70, 110, 170),
+    "leg": (40, 40, 40),
+    "ray": (255, 80, 80),
+    "hit": (255, 0, 0),
+    "points": (0, 160, 255),
+    "segment": (0, 200, 80),
+    "detected": (0, 120, 0),
+}
+
+
+def polyline(xz: np.ndarray, y: float = 0.0) -> np.ndarray:
+    """Line segments (N−1, 2, 3) joining consecutive (x, z) points in the plane y."""
+    xz = np.asarray(xz, dtype=float)
+    pts = np.column_stack([xz[:, 0], np.full(len(xz), y), xz[:, 1]])
+    return np.stack([pts[:-1], pts[1:]], axis=1)
+
+
+def pitch_quaternion(pitch_rad: float) -> tuple[float, float, float, float]:
+    """Quaternion (wxyz) of a nose-up pitch: a rotation by −θ about the world y axis."""
+    return (float(np.cos(-pitch_rad / 2)), 0.0, float(np.sin(-pitch_rad / 2)), 0.0)
+
+
+class StudioScene:
+    """Owns the scene nodes and redraws them from plans."""
+
+    def __init__(self, scene: viser.SceneApi, robot: RobotParams = RobotParams()):
+        self._scene = scene
+        self._robot = robot
+        self._draw_ground()
+        self._body = scene.add_box(
+            "/robot/body",
+            color=COLORS["body"],
+            dimensions=(robot.body_length_m, BODY_WIDTH_M, robot.body_height_m),
+        )
+        self._legs = None
+        self._pose_label = scene.add_label("/robot/label", "", position=(0.0, 0.0, 0.8))
+        self._plan_nodes: dict[str, object] = {}
+
+    # ------------------------------------------------------------------ ground
+    def _draw_ground(self) -> None:
+        s = self._scene
+        s.set_up_direction("+z")
+        s.add_grid(
+            "/ground/grid",
+            width=TRACK_LENGTH_M + 4.0,
+            height=3.0,
+            plane="xy",
+            cell_size=0.5,
+            section_size=1.0,
+            position=(TRACK_LENGTH_M / 2.0, 0.0, 0.0),
+        )
+        ticks = []
+        for k in range(int(TRACK_LENGTH_M) * 4 + 1):
+            x = k * 0.25
+            half = 0.25 if k % 4 == 0 else 0.08
+            ticks.append([[x, -half, 0.002], [x, half, 0.002]])
+            if k % 4 == 0:
+                s.add_label(f"/ground/mark_{k // 4}", f"{k // 4} m", position=(x, -0.45, 0.0))
+        s.add_line_segments("/ground/ticks", np.array(ticks), colors=(90, 90, 90), thickness=0.01)
+
+    # ------------------------------------------------------------------ robot
+    def draw_pose(self, pose: RobotPose, grey: bool = False, label: str = "") -> None:
+        """Place the robot at a pose (greyed when it belongs to an outdated plan)."""
+        s = self._scene
+        self._body.position = (float(pose.com_xz[0]), 0.0, float(pose.com_xz[1]))
+        self._body.wxyz = pitch_quaternion(pose.pitch_rad)
+        self._body.color = COLORS["grey"] if grey else COLORS["body"]
+        segs = []
+        for y in (-LEG_Y_M, LEG_Y_M):
+            for j in range(2):
+                chain = np.array([pose.shoulders[j], pose.knees[j], pose.feet[j]])
+                segs.append(polyline(chain, y))
+        segs = np.concatenate(segs)
+        color = COLORS["grey"] if grey else COLORS["leg"]
+        self._legs = s.add_line_segments("/robot/legs", segs, colors=color, thickness=0.035)
+        feet = np.array(
+            [[f[0], y, f[1]] for y in (-LEG_Y_M, LEG_Y_M) for f in pose.feet], dtype=np.float32
+        )
+        s.add_point_cloud("/robot/feet", feet, colors=color, point_size=0.05, point_shape="circle")
+        self._pose_label.text = label
+        self._pose_label.position = (float(pose.com_xz[0]), 0.0, float(pose.com_xz[1]) + 0.45)
+
+    # ------------------------------------------------------------------ plans
+    def _line(self, name: str, xz: np.ndarray, color, thickness: float = 0.012, y: float = 0.0):
+        if len(xz) < 2:
+            return
+        self._plan_nodes[name] = self._scene.add_line_segments(
+            name, polyline(xz, y), colors=color, thickness=thickness
+        )
+
+    def clear(self, prefix: str) -> None:
+        """Remove every plan node under ``prefix``."""
+        for name in [n for n in self._plan_nodes if n.startswith(prefix)]:
+            self._plan_nodes.pop(name).remove()
+
+    def draw_plan(self, plan: StudioPlan, prefix: str = "/plan", grey: bool = False) -> None:
+        """Draw a plan's paths, stride markers and lidar (replacing the previous drawing)."""
+        self.clear(prefix)
+        c = (lambda key: COLORS["grey"]) if grey else (lambda key: COLORS[key])
+        traj, x0 = display_trajectory(plan)
+        if traj is not None:
+            t = np.linspace(0.0, float(traj.duration_s), 160)
+            st, sh, ft = traj.state(t), traj.shoulders(t), traj.feet(t)
+            off = np.array([x0, 0.0])
+            self._line(f"{prefix}/com", st[:, :2] + off, c("com"), 0.015)
+            self._line(f"{prefix}/shoulder_front", sh[:, 0:2] + off, c("shoulder_front"))
+            self._line(f"{prefix}/shoulder_hind", sh[:, 2:4] + off, c("shoulder_hind"))
+            self._line(f"{prefix}/foot_front", ft[:, 0:2] + off, c("foot_front"), y=LEG_Y_M)
+            self._line(f"{prefix}/foot_hind", ft[:, 2:4] + off, c("foot_hind"), y=LEG_Y_M)
+        hobs = clearance_curve(plan)
+        if hobs is not None:
+            self._line(f"{prefix}/h_obs", hobs, c("h_obs"), 0.01, y=-0.02)
+        self._draw_strides(plan, prefix, c("stride"))
+        if not grey:
+            self._draw_lidar(plan)
+
+    def _draw_strides(self, plan: StudioPlan, prefix: str, color) -> None:
+        ap, obs = plan.approach, plan.obstacle
+        if ap is None or obs is None or not getattr(ap, "feasible", False):
+            return
+        xs = obs.distance_m - np.asarray(ap.distances_m, dtype=float)
+        speeds = np.asarray(ap.speeds_mps, dtype=float)
+        pts = np.column_stack([xs, np.zeros_like(xs), np.full_like(xs, 0.01)]).astype(np.float32)
+        name = f"{prefix}/strides"
+        self._plan_nodes[name] = self._scene.add_point_cloud(
+            name, pts, colors=color, point_size=0.07, point_shape="diamond"
+        )
+        for i, (x, v) in enumerate(zip(xs, speeds, strict=True)):
+            label = f"{prefix}/stride_label_{i}"
+            self._plan_nodes[label] = self._scene.add_label(
+                label, f"{i}: {v:.2f} m/s", position=(float(x), 0.3, 0.02)
+            )
+
+    def _draw_lidar(self, plan: StudioPlan) -> None:
+        scan = plan.scan
+        if scan is None:
+            return
+        sx, sz = scan.sensor_xz_m
+        world = scan.angles_rad + scan.pitch_rad
+        ok = np.isfinite(scan.ranges_m) & (scan.ranges_m > 0.0) & (scan.ranges_m < 29.0)
+        hits = np.column_stack(
+            [
+                sx + scan.ranges_m * np.cos(world),
+                np.zeros_like(world),
+                sz + scan.ranges_m * np.sin(world),
+            ]
+        )[ok]
+        if len(hits):
+            rays = hits[:: max(1, len(hits) // 60)]
+            origin = np.tile([sx, 0.0, sz], (len(rays), 1))
+            self._plan_nodes["/plan/lidar/rays"] = self._scene.add_line_segments(
+                "/plan/lidar/rays",
+                np.stack([origin, rays], axis=1),
+                colors=COLORS["ray"],
+                thickness=0.003,
+            )
+            self._plan_nodes["/plan/lidar/hits"] = self._scene.add_point_cloud(
+                "/plan/lidar/hits",
+                hits.astype(np.float32),
+                colors=COLORS["hit"],
+                point_size=0.015,
+            )
+        det = scan.detection
+        if det is None:
+            return
+        pts = np.asarray(getattr(det, "points", np.zeros((0, 2))), dtype=float).reshape(-1, 2)
+        if len(pts):
+            cloud = np.column_stack([pts[:, 0], np.full(len(pts), 0.01), pts[:, 1]])
+            self._plan_nodes["/plan/lidar/points"] = self._scene.add_point_cloud(
+                "/plan/lidar/points",
+                cloud.astype(np.float32),
+                colors=COLORS["points"],
+                point_size=0.03,
+            )
+        segs = np.asarray(getattr(det, "segments", np.zeros((0, 2, 2))), dtype=float)
+        if segs.size:
+            segs = segs.reshape(-1, 2, 2)
+            seg3 = np.stack([np.column_stack([s[:, 0], np.full(2, 0.02), s[:, 1]]) for s in segs])
+            self._plan_nodes["/plan/lidar/segments"] = self._scene.add_line_segments(
+                "/plan/lidar/segments", seg3, colors=COLORS["segment"], thickness=0.02
+            )
+        x_face = sx + float(det.distance_m)
+        self._plan_nodes["/plan/lidar/detected"] = self._scene.add_label(
+            "/plan/lidar/detected",
+            f"detected d0 = {det.distance_m:.2f} m, h0 = {det.height_m:.2f} m",
+            position=(x_face, -0.3, float(det.height_m) + 0.1),
+        )
+
+    def draw_time(self, plan: StudioPlan, t_s: float, grey: bool = False) -> None:
+        """Place the robot on the plan's displayed trajectory at ``t_s``."""
+        traj, x0 = display_trajectory(plan)
+        if traj is None:
+            return
+        t = float(np.clip(t_s, 0.0, float(traj.duration_s)))
+        what = "jump" if plan.jump_trajectory is not None else "nominal stride"
+        label = f"{what}, t = {t:.3f} s ({traj.phase_at(t)})"
+        self.draw_pose(pose_at(traj, t, x0, self._robot), grey=grey, label=label)
+
+
+def display_trajectory(plan: StudioPlan):
+    """(trajectory, world x of its origin) the studio shows: the jump, else the nominal stride."""
+    if plan.jump_trajectory is not None and plan.jump_start_x_m is not None:
+        return plan.jump_trajectory, plan.jump_start_x_m
+    if plan.nominal is not None:
+        return plan.nominal, 0.0
+    return None, 0.0
+
+
+def clearance_curve(plan: StudioPlan) -> np.ndarray | None:
+    """The clearance profile h_obs(x) of eq. (34) in world (x, z), if the jump planner has one."""
+    from studio.planning import planner_api
+
+    h_obs = planner_api("jump", "clearance_profile")
+    if h_obs is None or plan.jump_obstacle is None or plan.settings.jump is None:
+        return None
+    obs, x0 = plan.jump_obstacle, plan.jump_start_x_m
+    x = np.linspace(obs.distance_m - 0.6, obs.far_face_m + 0.6, 200)
+    z = np.asarray(h_obs(x, obs, plan.settings.jump), dtype=float)
+    return np.column_stack([x + x0, z])
