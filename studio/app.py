@@ -59,7 +59,9 @@ def _fmt_ms(seconds: float | None) -> str:
 
 def status_html(plan: StudioPlan, seq: int, showing_last: bool) -> str:
     """The status line of a plan: feasibility, N*, solver statuses and times."""
-    if plan.feasible:
+    if plan.feasible and NOT_AVAILABLE in " ".join(plan.notes.values()):
+        head = "<b style='color:#1a7f37'>● FEASIBLE (partial plan)</b>"
+    elif plan.feasible:
         head = "<b style='color:#1a7f37'>● FEASIBLE</b>"
     else:
         head = "<b style='color:#cf222e'>● INFEASIBLE</b>"
@@ -165,8 +167,9 @@ class StudioApp:
         self._time.on_update(lambda _e: self._redraw_pose())
 
         self.server.scene.set_up_direction("+z")
-        self.server.initial_camera.position = (1.5, -5.5, 1.6)
-        self.server.initial_camera.look_at = (2.5, 0.0, 0.3)
+        # A side view of the first 5 m of track (the control panel covers the right).
+        self.server.initial_camera.position = (2.9, -4.6, 1.5)
+        self.server.initial_camera.look_at = (2.9, 0.0, 0.3)
 
         self.worker: LatestValueWorker[StudioSettings, StudioPlan] = LatestValueWorker(
             compute_plan, self._publish, self._on_error, debounce_s, name="replan"
@@ -251,9 +254,12 @@ class StudioApp:
             if plan.feasible:
                 self._last_feasible = plan
                 self.scene.clear("/plan_last")
-            elif self._last_feasible is not None:
-                self.scene.draw_plan(self._last_feasible, "/plan_last", grey=True)
-            self.scene.draw_plan(plan, "/plan")
+                self.scene.draw_plan(plan, "/plan")
+            else:
+                # Only the sensing of an infeasible plan is drawn; its paths are not a plan.
+                self.scene.draw_plan(plan, "/plan", paths=False)
+                if self._last_feasible is not None:
+                    self.scene.draw_plan(self._last_feasible, "/plan_last", grey=True)
             self._status.content = status_html(
                 plan, job.seq, showing_last=not plan.feasible and self._last_feasible is not None
             )
@@ -275,7 +281,7 @@ class StudioApp:
                 return
             plan = last.plan
             grey = False
-            if display_trajectory(plan)[0] is None and self._last_feasible is not None:
+            if not plan.feasible and self._last_feasible is not None:
                 plan, grey = self._last_feasible, True
             self.scene.draw_time(plan, self._time.value, grey=grey)
 
@@ -318,10 +324,10 @@ def serve(host: str = DEFAULT_HOST, port: int = DEFAULT_PORT) -> None:
         port: Port to ask for; when it is busy the next free one is used (and printed).
     """
     app = StudioApp(host=host, port=port)
-    if app.port != port:
-        print(f"port {port} is busy; serving on port {app.port} instead")
-    print(f"Cheetah Jump Studio: {app.url}  (Ctrl-C to stop)", flush=True)
     try:
+        if app.port != port:
+            print(f"port {port} is busy; serving on port {app.port} instead")
+        print(f"Cheetah Jump Studio: {app.url}  (Ctrl-C to stop)", flush=True)
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:

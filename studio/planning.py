@@ -246,6 +246,16 @@ def compute_plan(settings: StudioSettings) -> StudioPlan:
     )
     timings["bound"] = time.perf_counter() - t0
     kw: dict[str, Any] = {"start_state": start, "nominal": nominal}
+    # The bound's force profiles must be within what the legs can push (RobotParams).
+    t = np.linspace(0.0, float(nominal.duration_s), 241)
+    peak = float(np.max(np.abs(nominal.forces(t)[:, [1, 3]])))
+    if peak > robot.max_leg_force_n * (1.0 + 1e-9):
+        return result(
+            False,
+            f"the nominal bound at v0 needs a vertical force of {peak:.0f} N per leg pair, "
+            f"above F_max = {robot.max_leg_force_n:.0f} N: make the z shapes fuller",
+            **kw,
+        )
 
     target = settings.obstacles.first_ahead_of(start_x + 0.5 * robot.body_length_m)
     kw["obstacle"] = target

@@ -93,10 +93,11 @@ class PlotsPanel:
         with force_gui.add_folder("Force profiles (Fig. 7)"):
             self._force_title = force_gui.add_markdown("")
             self._forces = force_gui.add_uplot(
-                data=(np.zeros(2),) * 5,
+                data=(np.zeros(2),) * 6,
                 series=(
                     {"label": "t [s]"},
                     *({"label": name, "stroke": color, "width": 2} for name, color in FORCE_SERIES),
+                    {"label": "F_max", "stroke": "#888888", "width": 1, "dash": [6, 4]},
                 ),
                 scales={"x": {"time": False}},
                 axes=({"label": "time [s]"}, {"label": "force [N]"}),
@@ -143,17 +144,16 @@ class PlotsPanel:
         if traj is not None:
             t = np.linspace(0.0, float(traj.duration_s), 200)
             f = traj.forces(t)
-            self._forces.data = (t, f[:, 0], f[:, 1], f[:, 2], f[:, 3])
-            what = (
-                "planned jump"
-                if plan.jump_trajectory is not None
-                else (
-                    f"nominal stride at v0 (jump NLP {NOT_AVAILABLE})"
-                    if "jump" in plan.notes
-                    else "nominal stride at v0 (no jump: last plan failed)"
-                )
-            )
-            self._force_title.content = f"Ground forces of the **{what}**."
+            f_max = np.full_like(t, traj.robot.max_leg_force_n)
+            self._forces.data = (t, f[:, 0], f[:, 1], f[:, 2], f[:, 3], f_max)
+            if plan.jump_trajectory is not None:
+                what = "planned jump"
+            elif NOT_AVAILABLE in plan.notes.get("jump", ""):
+                what = f"nominal stride at v0 (jump NLP {NOT_AVAILABLE})"
+            else:
+                what = "nominal stride at v0 (no jump planned)"
+            flag = "" if plan.feasible else " — **INFEASIBLE**, shown for diagnosis"
+            self._force_title.content = f"Ground forces per leg pair of the **{what}**{flag}."
         ap = plan.approach
         if ap is not None and getattr(ap, "feasible", False):
             d = np.asarray(ap.distances_m, dtype=float)

@@ -121,11 +121,22 @@ class StudioScene:
         for name in [n for n in self._plan_nodes if n.startswith(prefix)]:
             self._plan_nodes.pop(name).remove()
 
-    def draw_plan(self, plan: StudioPlan, prefix: str = "/plan", grey: bool = False) -> None:
-        """Draw a plan's paths, stride markers and lidar (replacing the previous drawing)."""
+    def draw_plan(
+        self, plan: StudioPlan, prefix: str = "/plan", grey: bool = False, paths: bool = True
+    ) -> None:
+        """Draw a plan's paths, stride markers and lidar (replacing the previous drawing).
+
+        Args:
+            plan: The plan.
+            prefix: Scene-tree prefix of its nodes.
+            grey: Draw it as an outdated plan (grey, without the lidar).
+            paths: Draw the paths and stride markers (False: only the lidar).
+        """
         self.clear(prefix)
         c = (lambda key: COLORS["grey"]) if grey else (lambda key: COLORS[key])
         traj, x0 = display_trajectory(plan)
+        if not paths:
+            traj = None
         if traj is not None:
             t = np.linspace(0.0, float(traj.duration_s), 160)
             st, sh, ft = traj.state(t), traj.shoulders(t), traj.feet(t)
@@ -136,9 +147,10 @@ class StudioScene:
             self._line(f"{prefix}/foot_front", ft[:, 0:2] + off, c("foot_front"), y=LEG_Y_M)
             self._line(f"{prefix}/foot_hind", ft[:, 2:4] + off, c("foot_hind"), y=LEG_Y_M)
         hobs = clearance_curve(plan)
-        if hobs is not None:
+        if hobs is not None and paths:
             self._line(f"{prefix}/h_obs", hobs, c("h_obs"), 0.01, y=-0.02)
-        self._draw_strides(plan, prefix, c("stride"))
+        if paths:
+            self._draw_strides(plan, prefix, c("stride"))
         if not grey:
             self._draw_lidar(plan)
 

@@ -51,7 +51,7 @@ class ObstaclesPanel(Panel[ObstacleSet]):
             self._folder = folder
             self._add = gui.add_button("Add obstacle", icon=viser.Icon.PLUS)
             self._add_message(gui)
-        self._add.on_click(self._on_add)
+        self._add.on_click(lambda _e: self.add_obstacle())
         self._build_rows(params)
 
     # ------------------------------------------------------------------ rows
@@ -108,14 +108,15 @@ class ObstaclesPanel(Panel[ObstacleSet]):
         for widget in (distance, height, depth):
             widget.on_update(self._changed)
         gizmo.on_update(lambda _e, r=row: self._on_drag(r))
-        remove.on_click(lambda _e, r=row: self._on_remove(r))
+        remove.on_click(lambda _e, r=row: self._remove_row(r))
         return row
 
     def _on_drag(self, row: _Row) -> None:
         x = float(np.clip(row.gizmo.position[0], *TRACK_LIMITS_M))
         row.distance.value = round(x, 3)  # fires _changed through the field
 
-    def _on_add(self, _event: object = None) -> None:
+    def add_obstacle(self) -> None:
+        """Add a 30 cm board 2 m beyond the farthest obstacle (the "Add obstacle" button)."""
         current = self._params.obstacles
         far = max((o.far_face_m for o in current), default=2.0)
         if len(current) >= 8:
@@ -125,7 +126,11 @@ class ObstaclesPanel(Panel[ObstacleSet]):
         self.set_params(params)
         self._on_change()
 
-    def _on_remove(self, row: _Row) -> None:
+    def remove_obstacle(self, index: int) -> None:
+        """Remove the obstacle shown in row ``index`` (its "Remove" button)."""
+        self._remove_row(self._rows[index])
+
+    def _remove_row(self, row: _Row) -> None:
         kept = tuple(
             Obstacle(r.distance.value, r.height.value, r.depth.value)
             for r in self._rows

@@ -1,0 +1,231 @@
+"""Server-side studio tests: build the app, change every panel, check the plans follow."""
+
+import dataclasses
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.model import Obstacle
+from planner.params import ApproachParams, GaitParams, RobotParams
+from studio.planning import availability
+from studio.settings import (
+    ApproachSettings,
+    LidarSettings,
+    ObstacleSet,
+    RobotStart,
+    ShapeParams,
+    StudioSettings,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+AVAILABLE = availability()
+
+
+def replan(app, settings=None):
+    if settings is not None:
+        app.apply_settings(settings)
+    assert app.wait_idle(60)
+    return app.last.plan
+
+
+def test_first_plan_is_published(app):
+    plan = app.last.plan
+    assert plan.settings == app.settings
+    assert "cheetah-status" in app.status_text
+    assert plan.start_state is not None
+
+
+def test_obstacle_panel_edits_follow(app):
+    app.apply_settings(StudioSettings())
+    app.obstacles.set_height(0, 0.31)
+    plan = replan(app)
+    assert plan.obstacle.height_m == pytest.approx(0.31)
+    app.obstacles.drag_to(0, 5.25)
+    plan = replan(app)
+    assert plan.obstacle.distance_m == pytest.approx(5.25)
+    assert plan.d0_m == pytest.approx(5.25 - plan.settings.robot.start_x_m, abs=0.05)
+    app.obstacles.add_obstacle()
+    plan = replan(app)
+    assert len(plan.settings.obstacles.obstacles) == 2
+    app.obstacles.remove_obstacle(0)
+    plan = replan(app)
+    (left,) = plan.settings.obstacles.obstacles
+    assert left.distance_m > 5.25  # the added one, beyond the first
+    app.obstacles.remove_obstacle(0)
+    plan = replan(app)
+    assert plan.obstacle is None and plan.feasible
+    assert "no obstacle ahead" in plan.reason
+
+
+def test_robot_state_panel_follows_the_periodic_bound(app):
+    plan = replan(app, dataclasses.replace(StudioSettings(), robot=RobotStart(3.1, 0.6)))
+    traj = plan.nominal
+    x0 = traj.state(0.0)[0]
+    assert x0[0] == pytest.approx(0.6) and x0[3] == pytest.approx(3.1)
+    # The drawn stride is a periodic bound: it returns to its start state (z, θ, ẋ, ż, θ̇).
+    end = traj.state(traj.duration_s)[0]
+    np.testing.assert_allclose(end[1:], x0[1:], atol=1e-7)
+    assert end[0] > x0[0] + 0.5  # and it runs forward
+    assert plan.d0_m == pytest.approx(4.0 - 0.6, abs=0.05)
+
+
+def test_shape_panel_changes_the_forces_by_impulse(app):
+    rise, fall = (0.0, 0.4, 1.0, 1.0), (1.0, 1.0, 0.4, 0.0)
+    shapes = ShapeParams(front_z=(rise, fall), hind_z=(rise, fall))
+    plan = replan(app, dataclasses.replace(StudioSettings(), shapes=shapes))
+    traj = plan.nominal
+    t = np.linspace(0.0, traj.duration_s, 20001)
+    f = traj.forces(t)
+    # Independent check (trapezoid quadrature): the two stances carry the weight, m g T*.
+    robot, gait = RobotParams(), GaitParams()
+    impulse = np.trapezoid(f[:, 1] + f[:, 3], t)
+    assert impulse == pytest.approx(robot.mass_kg * robot.gravity_mps2 * gait.stride_period_s, 1e-4)
+    # The force follows the edited shape: at the quarter of the front stance, s = 1/2 of the rise.
+    quarter = traj.forces(0.25 * gait.stance_duration_s)[0, 1]
+    peak = f[:, 1].max()
+    b = np.array(rise)
+    bern = 0.125 * (b[0] + 3 * b[1] + 3 * b[2] + b[3])  # cubic Bézier at s = 1/2
+    assert quarter / peak == pytest.approx(bern / max(b.max(), np.array(fall).max()), 1e-6)
+
+
+def test_infeasible_shape_is_red_and_keeps_the_last_feasible_plan(app):
+    good = replan(app, StudioSettings())
+    assert good.feasible
+    thin = ShapeParams(front_z=((0.0, 0.0, 0.0, 1.0), (1.0, 0.0, 0.0, 0.0)))
+    plan = replan(app, dataclasses.replace(StudioSettings(), shapes=thin))
+    assert not plan.feasible
+    assert "F_max" in plan.reason
+    assert "INFEASIBLE" in app.status_text and "last feasible plan" in app.status_text
+    assert app.last_feasible is good
+    plan = replan(app, StudioSettings())
+    assert plan.feasible and "INFEASIBLE" not in app.status_text
+
+
+def test_approach_panel(app):
+    params = ApproachParams(beta=0.15, mu=1.2, mu_min=0.5, speed_bounds_mps=(1.2, 3.5))
+    settings = dataclasses.replace(
+        StudioSettings(), approach=ApproachSettings(params, search="full")
+    )
+    plan = replan(app, settings)
+    assert plan.settings.approach.params == params
+    assert app.approach.params == settings.approach
+    if not AVAILABLE["approach"]:
+        assert plan.approach is None
+        assert "approach MPC not available yet" in app.status_text
+        return
+    ap = plan.approach
+    assert ap.feasible
+    v = np.asarray(ap.speeds_mps)
+    dv = np.asarray(ap.speed_changes_mps)
+    assert np.all(np.abs(dv) <= 0.15 * v[: len(dv)] + 1e-6)
+    assert np.all((v >= 1.2 - 1e-6) & (v <= 3.5 + 1e-6))
+    lo, hi = params.goal_distance_m
+    assert lo - 1e-6 <= ap.distances_m[-1] <= hi + 1e-6
+    assert f"N* = {ap.n_steps}" in app.status_text
+
+
+def test_jump_panel(app):
+    plan = replan(app, StudioSettings())
+    if not AVAILABLE["jump"]:
+        assert app.jump.params is None and not app.jump.available
+        assert "jump NLP not available yet" in app.status_text
+        return
+    assert plan.jump is not None
+    assert plan.settings.jump == app.jump.params
+
+
+def test_lidar_panel(app):
+    lidar = LidarSettings(noise_m=0.03, dropout=0.2, resolution_deg=0.5, seed=3)
+    plan = replan(app, dataclasses.replace(StudioSettings(), lidar=lidar))
+    assert plan.settings.lidar == lidar and app.lidar.params.lidar == lidar
+    if not AVAILABLE["perception"]:
+        assert plan.scan is None and plan.d0_source == "ground truth"
+        return
+    assert plan.scan is not None
+
+
+def test_presets_panel_save_load_reset(app, tmp_path):
+    edited = dataclasses.replace(
+        StudioSettings(),
+        robot=RobotStart(2.0, 0.2),
+        obstacles=ObstacleSet((Obstacle(5.0, 0.25, 0.1),)),
+    )
+    replan(app, edited)
+    assert app.presets.save(str(tmp_path / "p.toml")) is not None
+    replan(app, StudioSettings())
+    assert app.settings == StudioSettings()
+    app.presets.load(str(tmp_path / "p.toml"))
+    plan = replan(app)
+    assert app.settings == edited and plan.settings == edited
+    assert plan.obstacle.height_m == pytest.approx(0.25)
+    # A malformed file changes nothing and says why.
+    (tmp_path / "bad.toml").write_text("[robot]\nspeed_mps = 'fast'\n")
+    assert app.presets.load(str(tmp_path / "bad.toml")) is None
+    assert "preset not loaded" in app.presets.message and "speed_mps" in app.presets.message
+    assert app.settings == edited
+    app.presets.reset()
+    plan = replan(app)
+    assert app.settings == StudioSettings() and plan.settings == StudioSettings()
+
+
+def test_invalid_widget_value_is_reported_not_applied(app):
+    replan(app, StudioSettings())
+    before = app.approach.params
+    app.approach._mu_min.value = 5.0  # μ_min must stay below μ = 1.1: as typed in the browser
+    assert "mu_min" in app.approach.error
+    assert app.approach.params == before
+    app.approach._mu_min.value = 0.4
+    assert app.approach.error == ""
+
+
+def test_busy_port_moves_to_the_next_one():
+    from studio.app import StudioApp
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        busy = s.getsockname()[1]
+        studio = StudioApp(port=busy)
+        try:
+            assert studio.port != busy
+            assert studio.url == f"http://127.0.0.1:{studio.port}"
+        finally:
+            studio.stop()
+
+
+def test_python_m_studio_prints_url_and_stops_on_ctrl_c():
+    from studio_testing import free_port
+
+    port = free_port()
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "studio", "--port", str(port)],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    lines = []
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            lines.append(line)
+            if "Cheetah Jump Studio: http://" in line:
+                break
+        assert f"http://127.0.0.1:{port}" in lines[-1], lines
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out
+    assert "stopped." in out
