@@ -297,7 +297,7 @@ class StudioApp:
     def _compute_map(self, approach: ApproachSettings) -> np.ndarray:
         approach_map = planner_api("approach", "approach_map")
         d0, v0 = map_grids()
-        n_star, _ = approach_map(d0, v0, approach.params)
+        n_star, _ = approach_map(d0, v0, approach.params, search=approach.search)
         return np.asarray(n_star, dtype=float)
 
     def _publish_map(self, job: Job[ApproachSettings], n_star: np.ndarray) -> None:

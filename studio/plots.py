@@ -35,8 +35,8 @@ N_COLORS = np.array(
 )
 MAP_D0_M = (1.0, 8.0)
 MAP_V0_MPS = (1.0, 4.0)
-MAP_SHAPE = (36, 56)  # (v0 rows, d0 columns)
-MAP_SCALE = 5  # pixels per cell
+MAP_SHAPE = (25, 36)  # (v0 rows, d0 columns): 0.125 m/s × 0.2 m cells, ~2 s to compute
+MAP_SCALE = 8  # pixels per cell
 
 
 def map_grids() -> tuple[np.ndarray, np.ndarray]:

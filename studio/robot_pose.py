@@ -89,7 +89,7 @@ def pose_at(
     knees = np.array(
         [
             knee_position(sh[0], ft[0], robot.thigh_length_m, robot.shank_length_m, False),
-            knee_position(sh[1], ft[1], robot.thigh_length_m, robot.shank_length_m, True),
+            knee_position(sh[1], ft[1], robot.thigh_length_m, robot.shank_length_m, False),
         ]
     )
     return RobotPose(np.array([state[0] + x_offset_m, state[1]]), float(state[2]), sh, knees, ft)

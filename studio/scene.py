@@ -55,11 +55,17 @@ class StudioScene:
         self._scene = scene
         self._robot = robot
         self._draw_ground()
-        self._body = scene.add_box(
-            "/robot/body",
-            color=COLORS["body"],
-            dimensions=(robot.body_length_m, BODY_WIDTH_M, robot.body_height_m),
-        )
+        try:  # the simulator's MJCF, posed by MuJoCo
+            from studio.robot_model import MjcfRobot
+
+            self._mjcf = MjcfRobot(scene, robot)
+        except ImportError:  # sim not installed: a stick figure from RobotParams
+            self._mjcf = None
+            self._body = scene.add_box(
+                "/robot/body",
+                color=COLORS["body"],
+                dimensions=(robot.body_length_m, BODY_WIDTH_M, robot.body_height_m),
+            )
         self._legs = None
         self._pose_label = scene.add_label("/robot/label", "", position=(0.0, 0.0, 0.8))
         self._plan_nodes: dict[str, object] = {}
@@ -90,6 +96,11 @@ class StudioScene:
     def draw_pose(self, pose: RobotPose, grey: bool = False, label: str = "") -> None:
         """Place the robot at a pose (greyed when it belongs to an outdated plan)."""
         s = self._scene
+        self._pose_label.text = label
+        self._pose_label.position = (float(pose.com_xz[0]), 0.0, float(pose.com_xz[1]) + 0.45)
+        if self._mjcf is not None:
+            self._mjcf.set_pose(pose, grey=grey)
+            return
         self._body.position = (float(pose.com_xz[0]), 0.0, float(pose.com_xz[1]))
         self._body.wxyz = pitch_quaternion(pose.pitch_rad)
         self._body.color = COLORS["grey"] if grey else COLORS["body"]

@@ -32,7 +32,7 @@ except ImportError:  # pragma: no cover - depends on which branches are merged
     PerceptionParams = None  # type: ignore[assignment,misc]
 
 SHAPE_CHANNELS = ("front_x", "front_z", "hind_x", "hind_z")
-APPROACH_SEARCHES = ("estimate", "full")
+APPROACH_SEARCHES = ("estimate", "window", "exhaustive")  # planner.approach.SEARCHES
 
 
 @dataclass(frozen=True)
@@ -87,7 +87,8 @@ class ApproachSettings:
 
     Attributes:
         params: The MPC parameters (Table I).
-        search: "estimate" (N̂ ± 1, eq. 9) or "full" (the whole feasible range, eq. 8).
+        search: "window" (N̂ ± 1, eq. 9), "estimate" (that window, extended until it
+            brackets the optimum) or "exhaustive" (every feasible horizon, eq. 8).
     """
 
     params: ApproachParams = field(default_factory=ApproachParams)

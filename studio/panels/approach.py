@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import viser
 
-from planner.params import ApproachParams
 from studio.panels._base import Panel
 from studio.settings import APPROACH_SEARCHES, ApproachSettings
 
@@ -88,11 +88,20 @@ class ApproachPanel(Panel[ApproachSettings]):
                 step=0.005,
                 hint="Stride period of the approach model (eq. 2).",
             )
+            self._max_steps = gui.add_number(
+                "max N",
+                initial_value=p.max_steps,
+                min=1,
+                max=500,
+                step=1,
+                hint="Longest horizon the MPC considers.",
+            )
             self._search = gui.add_dropdown(
                 "N search",
                 options=APPROACH_SEARCHES,
                 initial_value=params.search,
-                hint="estimate: N̂ ± 1 (eq. 9); full: every feasible horizon (eq. 8).",
+                hint="window: N̂ ± 1 (eq. 9); estimate: the window extended until it brackets the "
+                "optimum; exhaustive: every feasible horizon (eq. 8).",
             )
             self._add_message(gui)
         for widget in (
@@ -111,7 +120,8 @@ class ApproachPanel(Panel[ApproachSettings]):
     def _read(self) -> ApproachSettings:
         off = self._params.params.q_final[0][1]  # the GUI edits the diagonal only
         qd, qv = self._q.value
-        params = ApproachParams(
+        params = dataclasses.replace(
+            self._params.params,
             beta=self._beta.value,
             mu=self._mu.value,
             mu_min=self._mu_min.value,
@@ -120,6 +130,7 @@ class ApproachPanel(Panel[ApproachSettings]):
             goal_speed_mps=tuple(self._goal_v.value),
             speed_bounds_mps=tuple(self._bounds.value),
             step_period_s=self._period.value,
+            max_steps=int(self._max_steps.value),
         )
         return ApproachSettings(params, str(self._search.value))
 
@@ -133,4 +144,5 @@ class ApproachPanel(Panel[ApproachSettings]):
         self._goal_v.value = p.goal_speed_mps
         self._bounds.value = p.speed_bounds_mps
         self._period.value = p.step_period_s
+        self._max_steps.value = p.max_steps
         self._search.value = params.search

@@ -26,6 +26,12 @@ from studio.settings import (
 
 ROOT = Path(__file__).resolve().parents[2]
 AVAILABLE = availability()
+try:
+    import sim.model  # noqa: F401
+
+    AVAILABLE_SIM = True
+except ImportError:
+    AVAILABLE_SIM = False
 
 
 def replan(app, settings=None):
@@ -111,7 +117,7 @@ def test_infeasible_shape_is_red_and_keeps_the_last_feasible_plan(app):
 def test_approach_panel(app):
     params = ApproachParams(beta=0.15, mu=1.2, mu_min=0.5, speed_bounds_mps=(1.2, 3.5))
     settings = dataclasses.replace(
-        StudioSettings(), approach=ApproachSettings(params, search="full")
+        StudioSettings(), approach=ApproachSettings(params, search="exhaustive")
     )
     plan = replan(app, settings)
     assert plan.settings.approach.params == params
@@ -229,3 +235,29 @@ def test_python_m_studio_prints_url_and_stops_on_ctrl_c():
             proc.kill()
     assert proc.returncode == 0, out
     assert "stopped." in out
+
+
+@pytest.mark.skipif(not AVAILABLE_SIM, reason="sim (MJCF) not merged yet")
+def test_mjcf_robot_follows_the_planned_feet():
+    import viser
+    from studio_testing import free_port
+
+    from planner.model import build_stride, periodic_bound
+    from studio.robot_model import MjcfRobot
+    from studio.robot_pose import pose_at
+
+    server = viser.ViserServer(port=free_port(), verbose=False)
+    try:
+        robot = MjcfRobot(server.scene)
+        bound = periodic_bound(2.4)
+        traj = build_stride(bound.state, bound.scalings, bound.flight_time_s)
+        for t in np.linspace(0.0, traj.duration_s, 7):
+            pose = pose_at(traj, t)
+            robot.set_pose(pose)
+            # MuJoCo's forward kinematics puts the feet where the plan has them
+            # (they are within reach along this stride) and the knees where the
+            # independent two-link solution of robot_pose has them.
+            np.testing.assert_allclose(robot.foot_positions(), pose.feet, atol=1e-6)
+            np.testing.assert_allclose(robot.knee_positions(), pose.knees, atol=1e-6)
+    finally:
+        server.stop()

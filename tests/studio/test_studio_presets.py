@@ -21,7 +21,7 @@ def edited_settings() -> StudioSettings:
         obstacles=ObstacleSet((Obstacle(6.0, 0.2, 0.3), Obstacle(3.5, 0.35))),
         robot=RobotStart(2.9, 0.4),
         approach=ApproachSettings(
-            ApproachParams(beta=0.25, mu=1.3, goal_distance_m=(0.4, 1.0)), search="full"
+            ApproachParams(beta=0.25, mu=1.3, goal_distance_m=(0.4, 1.0)), search="exhaustive"
         ),
         shapes=ShapeParams(front_x=(rise, fall), hind_z=(fall[::-1], rise[::-1])),
         lidar=LidarSettings(0.02, 0.1, 0.5, 7),
