@@ -18,8 +18,8 @@ import statistics
 import time
 
 from planner.params import ApproachParams
-from studio.app import StudioApp
 from studio import planning
+from studio.app import StudioApp
 from studio.settings import ApproachSettings, LidarSettings, RobotStart, ShapeParams
 
 
