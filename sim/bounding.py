@@ -33,7 +33,7 @@ an optional :class:`StrideOverride` for the next stride (jump or landing).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import mujoco
@@ -87,6 +87,8 @@ class BoundingParams:
         speed_integral_gain: Share of each stride's mean-speed error added to the speed bias
             (integral action against unmodelled losses: leg swing, impacts).
         speed_bias_limit_mps: Bound of that bias.
+        override_leg_compensation: In an overridden stride, still return the touchdown
+            impact momentum of the legs (the planner's model has massless legs).
     """
 
     control_period_s: float = 0.001  # 1 kHz (issue: ≥ 1 kHz)
@@ -94,7 +96,7 @@ class BoundingParams:
     swing_kd_nspm: tuple[float, float] = (60.0, 60.0)  # estimate, tuned in MuJoCo
     pitch_kp_per_s2: float = 100.0  # estimate, tuned in MuJoCo
     pitch_kd_per_s: float = 10.0  # estimate, tuned in MuJoCo
-    speed_gain: float = 0.6  # estimate, tuned in MuJoCo
+    speed_gain: float = 1.0  # tuned in MuJoCo (speed steps 2.4→1.8→3.0)
     vertical_gain: float = 0.5  # estimate, tuned in MuJoCo
     friction_coefficient: float = 0.8  # below the MJCF's 1.0 for margin
     min_swing_fraction: float = 0.5  # estimate
@@ -103,10 +105,11 @@ class BoundingParams:
     speed_grid_mps: float = 0.1  # estimate: orbits change smoothly with speed
     impact_compensation: float = 0.8  # measured: a touchdown takes ~0.8 m_pair·v_foot
     weight_vertical: float = 0.3  # (m/s)⁻²: lift-off ż error in the stance plan, tuned
-    weight_pitch_rate: float = 0.2  # (rad/s)⁻²: lift-off θ̇ error in the stance plan, tuned
-    weight_speed: float = 2.0  # (m/s)⁻²: lift-off ẋ error in the stance plan, tuned
-    speed_integral_gain: float = 0.5  # per stride, tuned
+    weight_pitch_rate: float = 0.1  # (rad/s)⁻²: lift-off θ̇ error in the stance plan, tuned
+    weight_speed: float = 10.0  # (m/s)⁻²: lift-off ẋ error in the stance plan, tuned
+    speed_integral_gain: float = 0.15  # per stride, tuned
     speed_bias_limit_mps: float = 1.0  # anti-windup
+    override_leg_compensation: bool = True  # emulate massless legs in overridden strides
 
     def __post_init__(self) -> None:
         check_range("control_period_s", self.control_period_s, 1e-4, 1e-3)
@@ -286,8 +289,29 @@ class NominalStride:
     pitch_rate_ref: np.ndarray
 
 
+def gait_for_speed(gait: GaitParams, speed_mps: float) -> GaitParams:
+    """The gait with its swing curves' touchdown x moved to the neutral point v·T_stance/2.
+
+    ``GaitParams.foot_touchdown_offset_m`` (0.12 m) is the neutral point at
+    2.4 m/s, where this returns the curves unchanged (the planner model's
+    placement rule holds exactly). At other speeds a fixed placement would
+    need large opposing horizontal forces (the periodic orbit at 1.8 m/s has
+    α_x = ±566 N and a ±0.3 rad pitch swing), so the last control point moves
+    by (v − 2.4)·T_stance/2, as in Raibert-style bounding.
+    """
+    shift = speed_mps * gait.stance_duration_s / 2.0 - gait.foot_touchdown_offset_m
+    if abs(shift) < 1e-12:
+        return gait
+
+    def moved(curve: SwingCurve) -> SwingCurve:
+        return SwingCurve(x_m=(*curve.x_m[:-1], curve.x_m[-1] + shift), z_m=curve.z_m)
+
+    return replace(gait, swing_front=moved(gait.swing_front), swing_hind=moved(gait.swing_hind))
+
+
 @lru_cache(maxsize=128)
 def _nominal_on_grid(speed_mps: float, robot: RobotParams, gait: GaitParams) -> NominalStride:
+    gait = gait_for_speed(gait, speed_mps)
     pb = periodic_bound(speed_mps, robot, gait)
     traj = build_stride(pb.state, pb.scalings, pb.flight_time_s, robot, gait)
     t = np.arange(0.0, float(traj.duration_s) + 1e-9, 1e-3)
@@ -384,6 +408,7 @@ class _Leg:
     pitch_ref: np.ndarray = field(default_factory=lambda: np.zeros(1))
     pitch_rate_ref: np.ndarray = field(default_factory=lambda: np.zeros(1))
     phase_start_s: float = 0.0
+    force_start_s: float = 0.0  # start of the force profile (≥ the stance start)
     # Stance.
     foot_x_m: float = 0.0
     alpha_x: float = 0.0
@@ -610,6 +635,16 @@ class BoundingController:
             leg_fb = True
         else:
             ax, az, leg_fb = ax_given, az_given, ov.feedback
+            if self.params.override_leg_compensation:
+                # The model's legs are massless: return the touchdown impact momentum.
+                mean_x = _shape_mean(shp_x)
+                ax += (
+                    self.params.impact_compensation
+                    * 2.0
+                    * self.robot.leg_mass_kg
+                    * leg.foot_vx
+                    / (mean_x * self.gait.stance_duration_s)
+                )
         # Reference for the in-stance pitch PD: the model's own prediction of this stance.
         pieces, _ = self._stance_pieces(state, ax, az, foot_x, shp_x, shp_z)
         n_half = max(int(round(0.5 * self.gait.stance_duration_s / self.params.control_period_s)), 1)
@@ -619,6 +654,10 @@ class BoundingController:
             [bezier.evaluate(pc[5], s) for pc in pieces] + [[pieces[1][5][-1]]]
         )
         leg.phase, leg.phase_start_s = STANCE, t
+        leg.force_start_s = t
+        if ov is not None and not front and self.hind_scheduled_s is not None:
+            # Time-switched like the model: an early hind foot waits, limp, for t2.
+            leg.force_start_s = max(t, self.hind_scheduled_s)
         leg.foot_x_m = foot_x
         leg.alpha_x, leg.alpha_z = ax, az
         leg.shapes = (tuple(shp_x[0]), tuple(shp_x[1])), (tuple(shp_z[0]), tuple(shp_z[1]))
@@ -626,29 +665,30 @@ class BoundingController:
         if self.current is not None:
             self.current.scalings[f"alpha_x_{leg.name}"] = ax
             self.current.scalings[f"alpha_z_{leg.name}"] = az
-            if not front:
+            if not front and self.current.hind_touchdown_s is None:
                 self.current.hind_touchdown_s = t
 
-    def _begin_swing(self, leg: _Leg, t: float, state, foot) -> None:
-        x, z, th, vx, vz, w = state
-        xs, zs, _, _ = self._shoulder(leg, *state)
+    def _begin_swing(self, leg: _Leg, t: float, state, torso, foot) -> None:
+        xs, zs, _, _ = self._shoulder(leg, *torso)
         leg.phase, leg.phase_start_s = SWING, t
         leg.lift_dx, leg.lift_dz = foot[0] - xs, foot[1] - self.foot_r - zs
         ts, ta, t2 = self.gait.stance_duration_s, self.gait.aerial_duration_s, self._flight_time()
         ov = self.override
+        gait = gait_for_speed(self.gait, self.speed_command)
         if leg.name == FRONT:
             leg.expected_flight_s = ta + ts + t2
-            curve = ov.swing_front if ov is not None and ov.swing_front else self.gait.swing_front
+            curve = ov.swing_front if ov is not None and ov.swing_front else gait.swing_front
         else:
             leg.expected_flight_s = t2 + ts + ta
-            curve = ov.swing_hind if ov is not None and ov.swing_hind else self.gait.swing_hind
+            curve = ov.swing_hind if ov is not None and ov.swing_hind else gait.swing_hind
         leg.curve_x, leg.curve_z = curve.x_m, curve.z_m
-        if self.current is not None:
-            if leg.name == FRONT:
-                self.current.front_liftoff_s = t
-            else:
-                self.current.hind_liftoff_s = t
-                self.current.hind_liftoff_state = BodyState(*state)
+        rec = self.current
+        if rec is not None:
+            if leg.name == FRONT and rec.front_liftoff_s is None:
+                rec.front_liftoff_s = t
+            elif leg.name == HIND and rec.hind_touchdown_s is not None and rec.hind_liftoff_s is None:
+                rec.hind_liftoff_s = t
+                rec.hind_liftoff_state = BodyState(*state)
 
     # ------------------------------------------------------------------ control law
     def compute(self, data: mujoco.MjData) -> None:
@@ -677,9 +717,9 @@ class BoundingController:
         for leg in (front, hind):
             in_contact = data.sensordata[leg.touch_adr] > 1.0
             if leg.phase == STANCE:
-                if t - leg.phase_start_s >= ts - 1e-9:
+                if t - leg.force_start_s >= ts - 1e-9:
                     com_state = com_state or robot_state(m, data)
-                    self._begin_swing(leg, t, com_state, feet[leg.name])
+                    self._begin_swing(leg, t, com_state, state, feet[leg.name])
                 continue
             flown = t - leg.phase_start_s
             if not in_contact or flown < p.min_swing_fraction * leg.expected_flight_s:
@@ -693,16 +733,18 @@ class BoundingController:
 
         # ---- forces and torques
         tau = [0.0, 0.0, 0.0, 0.0]
+        bias = data.qfrc_bias  # gravity + Coriolis (from the last physics step)
         nom = self.nominal
         for i, leg in enumerate((front, hind)):
             mujoco.mj_jacSite(m, data, self._jac, None, leg.site_id)
             jx_h, jx_k = self._jac[0, leg.hip_dof], self._jac[0, leg.knee_dof]
             jz_h, jz_k = self._jac[2, leg.hip_dof], self._jac[2, leg.knee_dof]
             if leg.phase == STANCE:
-                s = (t - leg.phase_start_s) / ts
+                s = max((t - leg.force_start_s) / ts, 0.0)
                 (shx, shz) = leg.shapes
-                fz = leg.alpha_z * _shape_value(shz, s)
-                fx = leg.alpha_x * _shape_value(shx, s)
+                waiting = t < leg.force_start_s
+                fz = 0.0 if waiting else leg.alpha_z * _shape_value(shz, s)
+                fx = 0.0 if waiting else leg.alpha_x * _shape_value(shx, s)
                 if leg.feedback:
                     k = min(int(round(s * (leg.pitch_ref.size - 1))), leg.pitch_ref.size - 1)
                     th_ref, w_ref = leg.pitch_ref[k], leg.pitch_rate_ref[k]
@@ -718,6 +760,10 @@ class BoundingController:
                 th_k = -(jx_k * fx + jz_k * fz)
                 th_h -= p.stance_damping_nms * qd[leg.hip_dof]
                 th_k -= p.stance_damping_nms * qd[leg.knee_dof]
+                # Cancel the legs' own gravity and velocity terms: the ground then sees
+                # the commanded force, as if the legs were massless (the model's assumption).
+                th_h += bias[leg.hip_dof]
+                th_k += bias[leg.knee_dof]
                 if self.current is not None:
                     dt = p.control_period_s
                     if leg.name == FRONT:
@@ -751,9 +797,8 @@ class BoundingController:
                 leg.foot_vx = float(jv[0])
                 fx = p.swing_kp_npm[0] * (px_d - fx_pos) + p.swing_kd_nspm[0] * (vx_d - jv[0])
                 fz = p.swing_kp_npm[1] * (pz_d - fz_pos) + p.swing_kd_nspm[1] * (vz_d - jv[2])
-                fz += 2.0 * self.robot.leg_mass_kg * self.g  # carry the pair's own weight
-                th_h = jx_h * fx + jz_h * fz
-                th_k = jx_k * fx + jz_k * fz
+                th_h = jx_h * fx + jz_h * fz + bias[leg.hip_dof]
+                th_k = jx_k * fx + jz_k * fz + bias[leg.knee_dof]
             tau[2 * i], tau[2 * i + 1] = th_h, th_k
 
         sat = False
@@ -766,11 +811,7 @@ class BoundingController:
             data.ctrl[leg.knee_act] = min(max(k, -lk), lk)
         if sat and self.current is not None:
             self.current.torque_saturated = True
-        if self.current is not None:
-            if (
-                self.current.hind_liftoff_s is not None
-                and hind.phase == SWING
-                and front.phase == SWING
-            ):
-                a = self.current.apex_height_m
-                self.current.apex_height_m = z if a is None else max(a, z)
+        rec = self.current
+        if rec is not None and rec.hind_liftoff_s is not None and front.phase == SWING:
+            zc = float(data.subtree_com[1, 2])  # whole-robot CoM height, aerial II
+            rec.apex_height_m = zc if rec.apex_height_m is None else max(rec.apex_height_m, zc)
