@@ -14,8 +14,10 @@ stride 0; the approach distance d is from the CoM to the obstacle's near face.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import importlib
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -65,6 +67,7 @@ class ScanResult:
         angles_rad: Beam angles in the sensor frame.
         detection: The perception result (None when nothing was detected).
         solve_time_s: Scan plus detection time.
+        analysis: Every intermediate result of the detection (``ScanAnalysis``).
     """
 
     sensor_xz_m: tuple[float, float]
@@ -73,6 +76,7 @@ class ScanResult:
     angles_rad: np.ndarray
     detection: Any
     solve_time_s: float
+    analysis: Any = None
 
 
 @dataclass(frozen=True)
@@ -143,38 +147,46 @@ def _jump_planner(params: Any, shapes: ShapeParams) -> Any:
     return cls(robot=RobotParams(), gait=shapes.gait(), params=params)
 
 
-def sensor_pose(state: BodyState, start_x_m: float, robot: RobotParams) -> tuple[float, float]:
-    """Lidar position in the world: on the front of the body at the start pose."""
-    forward = 0.5 * robot.body_length_m
-    c, s = np.cos(state.pitch_rad), np.sin(state.pitch_rad)
-    return float(start_x_m + forward * c), float(state.z_m + forward * s)
+def perception_params(settings: StudioSettings) -> Any:
+    """The perception parameters with the lidar panel's beam resolution applied."""
+    params = settings.perception
+    if params is None:
+        return None
+    resolution = math.radians(settings.lidar.resolution_deg)
+    if getattr(params, "resolution_rad", resolution) != resolution:
+        params = dataclasses.replace(params, resolution_rad=resolution)
+    return params
 
 
 def _scan(settings: StudioSettings, state: BodyState, obstacles: tuple[Obstacle, ...]):
     synthetic_scan = planner_api("perception", "synthetic_scan")
-    detect_obstacle = planner_api("perception", "detect_obstacle")
+    analyse_scan = planner_api("perception", "analyse_scan")
+    sensor_in_world = planner_api("perception", "sensor_in_world")
+    params = perception_params(settings)
     t0 = time.perf_counter()
-    sx, sz = sensor_pose(state, settings.robot.start_x_m, RobotParams())
+    sx, sz = sensor_in_world(state.x_m, state.z_m, state.pitch_rad, params)
     lidar = settings.lidar
-    # Boxes in world coordinates: the perception API takes the obstacles themselves.
+    # World boxes (x_near, x_far, height): Obstacle distances here are from the track origin.
+    boxes = [(o.distance_m, o.far_face_m, o.height_m) for o in obstacles]
     ranges, angles = synthetic_scan(
         sx,
         sz,
         state.pitch_rad,
-        list(obstacles),
-        settings.perception,
+        boxes,
+        params,
         noise_m=lidar.noise_m,
         dropout=lidar.dropout,
         seed=lidar.seed,
     )
-    detection = detect_obstacle(ranges, angles, state.pitch_rad, settings.perception)
+    analysis = analyse_scan(ranges, angles, state.pitch_rad, params)
     return ScanResult(
-        (sx, sz),
+        (float(sx), float(sz)),
         state.pitch_rad,
         np.asarray(ranges, dtype=float),
         np.asarray(angles, dtype=float),
-        detection,
+        analysis.detection,
         time.perf_counter() - t0,
+        analysis,
     )
 
 
@@ -276,10 +288,10 @@ def compute_plan(settings: StudioSettings) -> StudioPlan:
             timings["perception"] = scan.solve_time_s
             det = scan.detection
             if det is None:
-                notes["perception"] = "lidar sees no obstacle: using ground truth"
+                why = getattr(scan.analysis, "reason", "") or "no obstacle in the scan"
+                notes["perception"] = f"lidar: {why}; using the true obstacle"
             else:
-                # Detection distance is from the lidar origin; the approach wants the CoM.
-                d0 = float(det.distance_m) + (scan.sensor_xz_m[0] - start_x)
+                d0 = float(det.com_distance_m)  # the approach measures from the CoM
                 h0 = float(det.height_m)
                 source = "lidar"
     else:

@@ -183,59 +183,83 @@ class StudioScene:
             )
 
     def _draw_lidar(self, plan: StudioPlan) -> None:
+        """Rays and hits, the pre-processed points, the IEPF segments and the detection."""
         scan = plan.scan
         if scan is None:
             return
         sx, sz = scan.sensor_xz_m
         world = scan.angles_rad + scan.pitch_rad
-        ok = np.isfinite(scan.ranges_m) & (scan.ranges_m > 0.0) & (scan.ranges_m < 29.0)
+        ok = np.isfinite(scan.ranges_m)
+        r = np.where(ok, scan.ranges_m, 0.0)
         hits = np.column_stack(
-            [
-                sx + scan.ranges_m * np.cos(world),
-                np.zeros_like(world),
-                sz + scan.ranges_m * np.sin(world),
-            ]
+            [sx + r * np.cos(world), np.zeros_like(world), sz + r * np.sin(world)]
         )[ok]
         if len(hits):
-            rays = hits[:: max(1, len(hits) // 60)]
+            rays = hits[:: max(1, len(hits) // 60)]  # a readable fan, not all 541 beams
             origin = np.tile([sx, 0.0, sz], (len(rays), 1))
-            self._plan_nodes["/plan/lidar/rays"] = self._scene.add_line_segments(
+            self._add(
                 "/plan/lidar/rays",
+                "line_segments",
                 np.stack([origin, rays], axis=1),
                 colors=COLORS["ray"],
                 thickness=0.003,
             )
-            self._plan_nodes["/plan/lidar/hits"] = self._scene.add_point_cloud(
+            self._add(
                 "/plan/lidar/hits",
+                "point_cloud",
                 hits.astype(np.float32),
                 colors=COLORS["hit"],
                 point_size=0.015,
             )
-        det = scan.detection
-        if det is None:
+        analysis = scan.analysis
+        if analysis is None:
             return
-        pts = np.asarray(getattr(det, "points", np.zeros((0, 2))), dtype=float).reshape(-1, 2)
+        offset = np.array([sx, sz])
+        pts = np.asarray(analysis.points, dtype=float).reshape(-1, 2) + offset
         if len(pts):
-            cloud = np.column_stack([pts[:, 0], np.full(len(pts), 0.01), pts[:, 1]])
-            self._plan_nodes["/plan/lidar/points"] = self._scene.add_point_cloud(
+            cloud = np.column_stack([pts[:, 0], np.full(len(pts), -0.03), pts[:, 1]])
+            self._add(
                 "/plan/lidar/points",
+                "point_cloud",
                 cloud.astype(np.float32),
                 colors=COLORS["points"],
                 point_size=0.03,
             )
-        segs = np.asarray(getattr(det, "segments", np.zeros((0, 2, 2))), dtype=float)
-        if segs.size:
-            segs = segs.reshape(-1, 2, 2)
-            seg3 = np.stack([np.column_stack([s[:, 0], np.full(2, 0.02), s[:, 1]]) for s in segs])
-            self._plan_nodes["/plan/lidar/segments"] = self._scene.add_line_segments(
-                "/plan/lidar/segments", seg3, colors=COLORS["segment"], thickness=0.02
-            )
-        x_face = sx + float(det.distance_m)
-        self._plan_nodes["/plan/lidar/detected"] = self._scene.add_label(
-            "/plan/lidar/detected",
-            f"detected d0 = {det.distance_m:.2f} m, h0 = {det.height_m:.2f} m",
-            position=(x_face, -0.3, float(det.height_m) + 0.1),
+        segs = np.asarray(analysis.segments, dtype=float).reshape(-1, 2, 2) + offset
+        if len(segs):
+            face = set(analysis.face_segments)
+            colors = np.array(
+                [
+                    COLORS["detected"] if k in face else COLORS["segment"]
+                    for k in range(len(segs))
+                    for _ in range(2)
+                ],
+                dtype=np.uint8,
+            ).reshape(-1, 2, 3)
+            seg3 = np.stack([np.column_stack([s[:, 0], np.full(2, -0.05), s[:, 1]]) for s in segs])
+            self._add("/plan/lidar/segments", "line_segments", seg3, colors=colors, thickness=0.02)
+        det = scan.detection
+        if det is None:
+            return
+        fx, fz = np.asarray(det.face_top_m, dtype=float) + offset
+        self._add(
+            "/plan/lidar/detected_mark",
+            "point_cloud",
+            np.array([[fx, -0.05, fz]], dtype=np.float32),
+            colors=COLORS["detected"],
+            point_size=0.08,
+            point_shape="diamond",
         )
+        self._add(
+            "/plan/lidar/detected",
+            "label",
+            f"detected d0 = {det.com_distance_m:.2f} m (CoM), h0 = {det.height_m:.2f} m",
+            position=(float(fx), -0.3, float(fz) + 0.12),
+        )
+
+    def _add(self, name: str, kind: str, *args, **kwargs) -> None:
+        add = getattr(self._scene, f"add_{kind}")
+        self._plan_nodes[name] = add(name, *args, **kwargs)
 
     def draw_time(self, plan: StudioPlan, t_s: float, grey: bool = False) -> None:
         """Place the robot on the plan's displayed trajectory at ``t_s``."""

@@ -52,6 +52,7 @@ class DataclassForm:
         on_update: Called after any widget changes.
         labels: Optional display labels per field name.
         choices: Optional dropdown options per (string) field name.
+        exclude: Fields without a widget (they keep their value).
     """
 
     def __init__(
@@ -61,6 +62,7 @@ class DataclassForm:
         on_update: Callable[[Any], None],
         labels: dict[str, str] | None = None,
         choices: dict[str, tuple[str, ...]] | None = None,
+        exclude: tuple[str, ...] = (),
     ):
         self._cls = type(instance)
         self._widgets: dict[str, Any] = {}
@@ -69,6 +71,8 @@ class DataclassForm:
         choices = choices or {}
         docs = attribute_docs(self._cls)
         for f in dataclasses.fields(instance):
+            if f.name in exclude:
+                continue
             value = getattr(instance, f.name)
             label = labels.get(f.name, f.name)
             hint = docs.get(f.name) or None

@@ -75,7 +75,10 @@ class LidarPanel(Panel[LidarPanelParams]):
                 )
             else:
                 with gui.add_folder("Detection", expand_by_default=False):
-                    self._form = DataclassForm(gui, params.perception, self._changed)
+                    # The beam resolution is the "resolution" field above.
+                    self._form = DataclassForm(
+                        gui, params.perception, self._changed, exclude=("resolution_rad",)
+                    )
             self._add_message(gui)
         for widget in (self._noise, self._dropout, self._resolution, self._seed):
             widget.on_update(self._changed)

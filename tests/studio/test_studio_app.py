@@ -154,7 +154,20 @@ def test_lidar_panel(app):
     if not AVAILABLE["perception"]:
         assert plan.scan is None and plan.d0_source == "ground truth"
         return
-    assert plan.scan is not None
+    scan = plan.scan
+    assert len(scan.angles_rad) == round(135 / 0.5) + 1  # the resolution field
+    # Drop-outs: about 20 % of the beams that hit something in a clean scan.
+    clean = replan(app, dataclasses.replace(StudioSettings(), lidar=LidarSettings(0.0, 0.0, 0.5)))
+    hit = np.isfinite(clean.scan.ranges_m)
+    lost = ~np.isfinite(scan.ranges_m[hit])
+    assert 0.12 < lost.mean() < 0.28
+    # Noise: the noisy ranges scatter around the clean ones with σ ≈ 3 cm.
+    both = hit & np.isfinite(scan.ranges_m)
+    assert np.std(scan.ranges_m[both] - clean.scan.ranges_m[both]) == pytest.approx(0.03, rel=0.2)
+    # The clean scan's detection matches the geometry: CoM to face 4.0 m, 40 cm high.
+    assert clean.d0_source == "lidar"
+    assert clean.d0_m == pytest.approx(4.0, abs=0.02)
+    assert clean.scan.detection.height_m == pytest.approx(0.40, abs=0.02)
 
 
 def test_presets_panel_save_load_reset(app, tmp_path):
