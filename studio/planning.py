@@ -32,7 +32,7 @@ from planner.model import (
     build_stride,
     periodic_bound,
 )
-from planner.params import RobotParams
+from planner.params import GaitParams, RobotParams
 from studio.settings import ShapeParams, StudioSettings
 
 NOT_AVAILABLE = "not available yet"
@@ -141,10 +141,13 @@ def _bound(speed_mps: float, shapes: ShapeParams) -> PeriodicBound:
 
 
 @functools.lru_cache(maxsize=4)
-def _jump_planner(params: Any, shapes: ShapeParams) -> Any:
-    """One JumpPlanner per parameter set (its NLP is built once, then warm-started)."""
+def _jump_planner(params: Any) -> Any:
+    """One JumpPlanner per parameter set (its NLP is built once, then warm-started).
+
+    The force shapes are NLP parameters, passed to each solve.
+    """
     cls = planner_api("jump", "JumpPlanner")
-    return cls(robot=RobotParams(), gait=shapes.gait(), params=params)
+    return cls(robot=RobotParams(), gait=GaitParams(), params=params)
 
 
 def perception_params(settings: StudioSettings) -> Any:
@@ -332,8 +335,8 @@ def compute_plan(settings: StudioSettings) -> StudioPlan:
     jump_obstacle = Obstacle(jump_d, h0, target.depth_m)
     kw.update(jump_start_x_m=target.distance_m - jump_d, jump_obstacle=jump_obstacle)
     try:
-        planner = _jump_planner(settings.jump, settings.shapes)
-        jump = planner.solve(jump_bound.state, jump_obstacle)
+        planner = _jump_planner(settings.jump)
+        jump = planner.solve(jump_bound.state, jump_obstacle, settings.shapes.force_shapes())
     except ValueError as err:
         timings["jump"] = time.perf_counter() - t0
         return result(False, f"jump NLP rejected the input: {err}", **kw)

@@ -282,13 +282,27 @@ def display_trajectory(plan: StudioPlan):
 
 
 def clearance_curve(plan: StudioPlan) -> np.ndarray | None:
-    """The clearance profile h_obs(x) of eq. (34) in world (x, z), if the jump planner has one."""
+    """The clearance profile h_obs(x) of eq. (34) in world (x, z), if the jump planner has one.
+
+    h_obs = (h0 + margin) σ(x − d1) σ(d2 − x), d1 = near face − w0/2, d2 = far face + w0/2.
+    """
     from studio.planning import planner_api
 
-    h_obs = planner_api("jump", "clearance_profile")
-    if h_obs is None or plan.jump_obstacle is None or plan.settings.jump is None:
+    profile = planner_api("jump", "clearance_profile")
+    params = plan.settings.jump
+    if profile is None or plan.jump_obstacle is None or params is None:
         return None
     obs, x0 = plan.jump_obstacle, plan.jump_start_x_m
-    x = np.linspace(obs.distance_m - 0.6, obs.far_face_m + 0.6, 200)
-    z = np.asarray(h_obs(x, obs, plan.settings.jump), dtype=float)
+    half = 0.5 * params.window_m
+    x = np.linspace(obs.distance_m - half - 0.3, obs.far_face_m + half + 0.3, 240)
+    z = np.asarray(
+        profile(
+            x,
+            obs.height_m + params.safety_margin_m,
+            obs.distance_m - half,
+            obs.far_face_m + half,
+            params.sigmoid_sharpness_per_m,
+        ),
+        dtype=float,
+    )
     return np.column_stack([x + x0, z])

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import typing
 from collections.abc import Callable
 from typing import Any
 
@@ -35,6 +36,12 @@ def attribute_docs(cls: type) -> dict[str, str]:
         elif not line.strip() and current:
             current = None
     return out
+
+
+def _optional_float(annotation: Any) -> bool:
+    """Whether a type hint is ``float | None`` (or Optional[float])."""
+    args = typing.get_args(annotation)
+    return type(None) in args and float in args
 
 
 def _step(value: float) -> float:
@@ -70,12 +77,24 @@ class DataclassForm:
         labels = labels or {}
         choices = choices or {}
         docs = attribute_docs(self._cls)
+        try:
+            hints = typing.get_type_hints(self._cls)
+        except Exception:  # unresolvable annotations: fall back to the values' types
+            hints = {}
         for f in dataclasses.fields(instance):
             if f.name in exclude:
                 continue
             value = getattr(instance, f.name)
             label = labels.get(f.name, f.name)
             hint = docs.get(f.name) or None
+            if value is None and _optional_float(hints.get(f.name)):
+                # An optional number: empty means "None" (the documented automatic value).
+                widget = gui.add_text(
+                    label, initial_value="", hint=(hint or "") + " (empty: automatic)"
+                )
+                self._widgets[f.name], self._kinds[f.name] = widget, "optfloat"
+                widget.on_update(on_update)
+                continue
             widget, kind = self._make(gui, f.name, label, value, hint, on_update, labels, choices)
             if widget is None:
                 continue
@@ -123,7 +142,8 @@ class DataclassForm:
         for name, widget in self._widgets.items():
             kind = self._kinds[name]
             if kind == "form":
-                kwargs[name] = widget.read(getattr(current, name))
+                if getattr(current, name) is not None:
+                    kwargs[name] = widget.read(getattr(current, name))
             elif kind == "list":
                 try:
                     kwargs[name] = tuple(
@@ -135,6 +155,14 @@ class DataclassForm:
                     raise ValueError(f"{name} must be numbers separated by commas") from None
             elif kind == "vec":
                 kwargs[name] = tuple(float(v) for v in widget.value)
+            elif kind == "optfloat":
+                text = str(widget.value).strip()
+                try:
+                    kwargs[name] = None if text in ("", "auto", "None") else float(text)
+                except ValueError:
+                    raise ValueError(f"{name} must be a number or empty, got {text!r}") from None
+            elif kind == "int":
+                kwargs[name] = round(float(widget.value))
             else:
                 kwargs[name] = widget.value
         return dataclasses.replace(current, **kwargs)
@@ -145,8 +173,13 @@ class DataclassForm:
             value = getattr(instance, name)
             kind = self._kinds[name]
             if kind == "form":
-                widget.write(value)
+                if value is not None:
+                    widget.write(value)
             elif kind == "list":
                 widget.value = ", ".join(f"{float(v):g}" for v in value)
+            elif kind == "optfloat":
+                widget.value = "" if value is None else f"{float(value):g}"
+            elif kind == "form" and value is None:
+                continue
             else:
                 widget.value = value

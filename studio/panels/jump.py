@@ -19,16 +19,34 @@ from studio.settings import JumpParams
 # Display labels for the fields DESIGN.md names (others show their field name).
 LABELS = {
     "max_pitch_rad": "Θ max |pitch| [rad]",
-    "obstacle_width_m": "w0 [m]",
+    "window_m": "w0 window [m]",
+    "sigmoid_sharpness_per_m": "h_obs sharpness [1/m]",
     "safety_margin_m": "margin [m]",
+    "body_safety_margin_m": "body margin [m]",
+    "shoulder_height_bounds_m": "shoulder z at lift-off [m]",
+    "hind_touchdown_shoulder_bounds_m": "hind shoulder z at touchdown [m]",
+    "landing_pitch_bounds_rad": "landing pitch [rad]",
+    "landing_foot_offset_m": "z̃_f landing foot [m]",
     "max_force_n": "F_max [N]",
     "friction_coefficient": "friction μ",
+    "flight_time_bounds_s": "T_air2 bounds [s]",
+    "samples_per_phase": "samples / phase",
+    "swing_front": "front swing curve",
+    "swing_hind": "hind swing curve",
     "objective": "objective",
     "solver": "solver",
 }
-CHOICES = {
-    "objective": ("feasibility", "min_peak_force", "max_clearance"),
-}
+
+
+def _choices() -> dict[str, tuple[str, ...]]:
+    import planner.params as pp
+
+    out = {"hessian_approximation": ("exact", "limited-memory")}
+    if hasattr(pp, "JUMP_SOLVERS"):
+        out["solver"] = tuple(pp.JUMP_SOLVERS)
+    if hasattr(pp, "JUMP_OBJECTIVES"):
+        out["objective"] = tuple(pp.JUMP_OBJECTIVES)
+    return out
 
 
 class JumpPanel(Panel[Any]):
@@ -47,7 +65,7 @@ class JumpPanel(Panel[Any]):
                     "branch). The plan shows the nominal stride instead."
                 )
             else:
-                self._form = DataclassForm(gui, params, self._changed, LABELS, CHOICES)
+                self._form = DataclassForm(gui, params, self._changed, LABELS, _choices())
             self._add_message(gui)
 
     @property
