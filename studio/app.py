@@ -168,8 +168,9 @@ class StudioApp:
 
         self.server.scene.set_up_direction("+z")
         # A side view of the first 5 m of track (the control panel covers the right).
-        self.server.initial_camera.position = (2.6, -4.3, 2.3)
-        self.server.initial_camera.look_at = (2.6, 0.0, 0.15)
+        self.server.initial_camera.fov = float(np.radians(45.0))
+        self.server.initial_camera.position = (3.0, -6.5, 2.2)
+        self.server.initial_camera.look_at = (3.0, 0.0, 0.3)
 
         self.worker: LatestValueWorker[StudioSettings, StudioPlan] = LatestValueWorker(
             compute_plan, self._publish, self._on_error, debounce_s, name="replan"

@@ -77,7 +77,7 @@ class StudioScene:
         s.add_grid(
             "/ground/grid",
             width=TRACK_LENGTH_M + 4.0,
-            height=3.0,
+            height=10.0,
             plane="xy",
             cell_size=0.5,
             section_size=1.0,
@@ -179,7 +179,7 @@ class StudioScene:
         for i, (x, v) in enumerate(zip(xs, speeds, strict=True)):
             label = f"{prefix}/stride_label_{i}"
             self._plan_nodes[label] = self._scene.add_label(
-                label, f"{i}: {v:.2f} m/s", position=(float(x), 0.3, 0.02)
+                label, f"{i}: {v:.2f} m/s", position=(float(x), -0.35, 0.0)
             )
 
     def _draw_lidar(self, plan: StudioPlan) -> None:
