@@ -473,6 +473,7 @@ class PerceptionParams:
         """Beam angles in the sensor frame, from the lowest (−90°) up."""
         return np.linspace(self.fov_min_rad, self.fov_max_rad, self.n_beams)
 
+
 # --------------------------------------------------------------------------- jump
 
 JUMP_SOLVERS = ("sqpmethod", "ipopt")
