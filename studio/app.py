@@ -85,8 +85,15 @@ def status_html(plan: StudioPlan, seq: int, showing_last: bool) -> str:
     if plan.jump is not None:
         its = getattr(plan.jump, "iterations", None)
         its = f", {its} it" if its is not None else ""
+        name = getattr(plan.settings.jump, "solver", "NLP")
+        clearance = getattr(plan.jump, "clearance_m", None)
+        gap = (
+            f", clearance {100 * clearance:.1f} cm"
+            if plan.jump.success and clearance is not None and np.isfinite(clearance)
+            else ""
+        )
         solver.append(
-            f"jump IPOPT: {html.escape(str(plan.jump.status))}, {_fmt_ms(t.get('jump'))}{its}"
+            f"jump {name}: {html.escape(str(plan.jump.status))}, {_fmt_ms(t.get('jump'))}{its}{gap}"
         )
     if plan.scan is not None:
         solver.append(f"perception {_fmt_ms(t.get('perception'))}")

@@ -2,14 +2,14 @@ import os
 import shutil
 
 import pytest
-from studio_testing import CHROMIUM, free_port
+from studio_testing import CHROMIUM, free_port, relaxed_defaults
 
 
 @pytest.fixture(scope="module")
 def app():
     from studio.app import StudioApp
 
-    studio = StudioApp(port=free_port(), debounce_s=0.005)
+    studio = StudioApp(port=free_port(), debounce_s=0.005, settings=relaxed_defaults())
     assert studio.wait_idle(60)
     yield studio
     studio.stop()

@@ -19,3 +19,21 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def relaxed_defaults():
+    """The paper's defaults with a generous wall-clock budget for the jump NLP.
+
+    The jump planner gives up after ``JumpParams.max_solve_time_s`` (1 s), which a
+    loaded test machine can exceed on a cold start; the tests check the plans,
+    not the solver's speed (that is measured in bench/).
+    """
+    import dataclasses
+
+    from studio.settings import StudioSettings
+
+    settings = StudioSettings()
+    if settings.jump is not None:
+        jump = dataclasses.replace(settings.jump, max_solve_time_s=30.0)
+        settings = dataclasses.replace(settings, jump=jump)
+    return settings

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from studio_testing import relaxed_defaults
 
 from planner.model import Obstacle
 from planner.params import ApproachParams, GaitParams, RobotParams
@@ -26,6 +27,7 @@ from studio.settings import (
 
 ROOT = Path(__file__).resolve().parents[2]
 AVAILABLE = availability()
+DEFAULTS = relaxed_defaults()  # paper defaults, generous jump time budget
 try:
     import sim.model  # noqa: F401
 
@@ -49,7 +51,7 @@ def test_first_plan_is_published(app):
 
 
 def test_obstacle_panel_edits_follow(app):
-    app.apply_settings(StudioSettings())
+    app.apply_settings(DEFAULTS)
     app.obstacles.set_height(0, 0.31)
     plan = replan(app)
     assert plan.obstacle.height_m == pytest.approx(0.31)
@@ -71,7 +73,7 @@ def test_obstacle_panel_edits_follow(app):
 
 
 def test_robot_state_panel_follows_the_periodic_bound(app):
-    plan = replan(app, dataclasses.replace(StudioSettings(), robot=RobotStart(3.1, 0.6)))
+    plan = replan(app, dataclasses.replace(DEFAULTS, robot=RobotStart(3.1, 0.6)))
     traj = plan.nominal
     x0 = traj.state(0.0)[0]
     assert x0[0] == pytest.approx(0.6) and x0[3] == pytest.approx(3.1)
@@ -85,7 +87,7 @@ def test_robot_state_panel_follows_the_periodic_bound(app):
 def test_shape_panel_changes_the_forces_by_impulse(app):
     rise, fall = (0.0, 0.4, 1.0, 1.0), (1.0, 1.0, 0.4, 0.0)
     shapes = ShapeParams(front_z=(rise, fall), hind_z=(rise, fall))
-    plan = replan(app, dataclasses.replace(StudioSettings(), shapes=shapes))
+    plan = replan(app, dataclasses.replace(DEFAULTS, shapes=shapes))
     traj = plan.nominal
     t = np.linspace(0.0, traj.duration_s, 20001)
     f = traj.forces(t)
@@ -102,23 +104,21 @@ def test_shape_panel_changes_the_forces_by_impulse(app):
 
 
 def test_infeasible_shape_is_red_and_keeps_the_last_feasible_plan(app):
-    good = replan(app, StudioSettings())
+    good = replan(app, DEFAULTS)
     assert good.feasible
     thin = ShapeParams(front_z=((0.0, 0.0, 0.0, 1.0), (1.0, 0.0, 0.0, 0.0)))
-    plan = replan(app, dataclasses.replace(StudioSettings(), shapes=thin))
+    plan = replan(app, dataclasses.replace(DEFAULTS, shapes=thin))
     assert not plan.feasible
     assert "F_max" in plan.reason
     assert "INFEASIBLE" in app.status_text and "last feasible plan" in app.status_text
     assert app.last_feasible is good
-    plan = replan(app, StudioSettings())
+    plan = replan(app, DEFAULTS)
     assert plan.feasible and "INFEASIBLE" not in app.status_text
 
 
 def test_approach_panel(app):
     params = ApproachParams(beta=0.15, mu=1.2, mu_min=0.5, speed_bounds_mps=(1.2, 3.5))
-    settings = dataclasses.replace(
-        StudioSettings(), approach=ApproachSettings(params, search="exhaustive")
-    )
+    settings = dataclasses.replace(DEFAULTS, approach=ApproachSettings(params, search="exhaustive"))
     plan = replan(app, settings)
     assert plan.settings.approach.params == params
     assert app.approach.params == settings.approach
@@ -138,18 +138,45 @@ def test_approach_panel(app):
 
 
 def test_jump_panel(app):
-    plan = replan(app, StudioSettings())
+    plan = replan(app, DEFAULTS)
     if not AVAILABLE["jump"]:
         assert app.jump.params is None and not app.jump.available
         assert "jump NLP not available yet" in app.status_text
         return
-    assert plan.jump is not None
+    jump = plan.jump
+    assert jump is not None and jump.success, plan.reason
     assert plan.settings.jump == app.jump.params
+    assert "jump planned" in plan.reason and "FEASIBLE" in app.status_text
+    # Independent re-check on a fine grid: while over the box, both feet are above it.
+    traj, obs = jump.trajectory, plan.jump_obstacle
+    t = np.linspace(0.0, traj.duration_s, 4001)
+    feet = traj.feet(t)
+    for x, z in ((feet[:, 0], feet[:, 1]), (feet[:, 2], feet[:, 3])):
+        over = (x >= obs.distance_m) & (x <= obs.far_face_m)
+        assert np.all(z[over] > obs.height_m)
+    # Vertical forces stay within F_max of (32).
+    assert traj.forces(t)[:, [1, 3]].max() <= RobotParams().max_leg_force_n * (1 + 1e-6)
+    # The jump starts where the approach ends: the last stride marker.
+    assert plan.jump_start_x_m == pytest.approx(
+        plan.obstacle.distance_m - plan.approach.distances_m[-1]
+    )
+    # A change of a jump parameter reaches the planner: a larger safety margin.
+    params = dataclasses.replace(plan.settings.jump, safety_margin_m=0.06)
+    plan2 = replan(app, dataclasses.replace(DEFAULTS, jump=params))
+    assert plan2.settings.jump.safety_margin_m == 0.06 and app.jump.params == params
+    if plan2.jump.success:
+        assert plan2.jump.clearance_m >= 0.06 - 1e-3
+    # Too high to jump: infeasible, shown red, the last feasible plan kept.
+    high = dataclasses.replace(DEFAULTS, obstacles=ObstacleSet((Obstacle(4.0, 0.8),)))
+    plan3 = replan(app, high)
+    assert not plan3.feasible and "jump infeasible" in plan3.reason
+    assert "INFEASIBLE" in app.status_text and app.last_feasible is not plan3
+    replan(app, DEFAULTS)
 
 
 def test_lidar_panel(app):
     lidar = LidarSettings(noise_m=0.03, dropout=0.2, resolution_deg=0.5, seed=3)
-    plan = replan(app, dataclasses.replace(StudioSettings(), lidar=lidar))
+    plan = replan(app, dataclasses.replace(DEFAULTS, lidar=lidar))
     assert plan.settings.lidar == lidar and app.lidar.params.lidar == lidar
     if not AVAILABLE["perception"]:
         assert plan.scan is None and plan.d0_source == "ground truth"
@@ -157,7 +184,7 @@ def test_lidar_panel(app):
     scan = plan.scan
     assert len(scan.angles_rad) == round(135 / 0.5) + 1  # the resolution field
     # Drop-outs: about 20 % of the beams that hit something in a clean scan.
-    clean = replan(app, dataclasses.replace(StudioSettings(), lidar=LidarSettings(0.0, 0.0, 0.5)))
+    clean = replan(app, dataclasses.replace(DEFAULTS, lidar=LidarSettings(0.0, 0.0, 0.5)))
     hit = np.isfinite(clean.scan.ranges_m)
     lost = ~np.isfinite(scan.ranges_m[hit])
     assert 0.12 < lost.mean() < 0.28
@@ -172,14 +199,14 @@ def test_lidar_panel(app):
 
 def test_presets_panel_save_load_reset(app, tmp_path):
     edited = dataclasses.replace(
-        StudioSettings(),
+        DEFAULTS,
         robot=RobotStart(2.0, 0.2),
         obstacles=ObstacleSet((Obstacle(5.0, 0.25, 0.1),)),
     )
     replan(app, edited)
     assert app.presets.save(str(tmp_path / "p.toml")) is not None
-    replan(app, StudioSettings())
-    assert app.settings == StudioSettings()
+    replan(app, DEFAULTS)
+    assert app.settings == DEFAULTS
     app.presets.load(str(tmp_path / "p.toml"))
     plan = replan(app)
     assert app.settings == edited and plan.settings == edited
@@ -195,7 +222,7 @@ def test_presets_panel_save_load_reset(app, tmp_path):
 
 
 def test_invalid_widget_value_is_reported_not_applied(app):
-    replan(app, StudioSettings())
+    replan(app, DEFAULTS)
     before = app.approach.params
     app.approach._mu_min.value = 5.0  # μ_min must stay below μ = 1.1: as typed in the browser
     assert "mu_min" in app.approach.error

@@ -4,9 +4,9 @@ import dataclasses
 import time
 
 import pytest
-from studio_testing import ARTIFACTS, CHROMIUM_ARGS
+from studio_testing import ARTIFACTS, CHROMIUM_ARGS, relaxed_defaults
 
-from studio.settings import ShapeParams, StudioSettings
+from studio.settings import ShapeParams
 
 pytestmark = pytest.mark.browser
 
@@ -34,7 +34,7 @@ def page(app, chromium):
 
 def test_height_slider_replans(app, page):
     ARTIFACTS.mkdir(exist_ok=True)
-    app.apply_settings(StudioSettings())
+    app.apply_settings(relaxed_defaults())
     assert app.wait_idle(30)
     page.wait_for_function(
         "s => document.querySelector('#cheetah-status').innerText.includes(s)",
@@ -82,7 +82,7 @@ def test_height_slider_replans(app, page):
 
 def test_infeasible_setting_shows_red(app, page):
     thin = ShapeParams(front_z=((0.0, 0.0, 0.0, 1.0), (1.0, 0.0, 0.0, 0.0)))
-    app.apply_settings(dataclasses.replace(StudioSettings(), shapes=thin))
+    app.apply_settings(dataclasses.replace(relaxed_defaults(), shapes=thin))
     assert app.wait_idle(30)
     page.wait_for_function(
         "() => document.querySelector('#cheetah-status').innerText.includes('INFEASIBLE')",
@@ -94,5 +94,5 @@ def test_infeasible_setting_shows_red(app, page):
     assert color == "rgb(207, 34, 46)"  # red
     page.wait_for_timeout(800)
     page.screenshot(path=str(ARTIFACTS / "studio_infeasible.png"))
-    app.apply_settings(StudioSettings())
+    app.apply_settings(relaxed_defaults())
     assert app.wait_idle(30)
