@@ -174,10 +174,10 @@ class StudioApp:
         self._time.on_update(lambda _e: self._redraw_pose())
 
         self.server.scene.set_up_direction("+z")
-        # A side view of the first 5 m of track (the control panel covers the right).
+        # A side view of the first ~5.5 m of track (the control panel covers the right).
         self.server.initial_camera.fov = float(np.radians(45.0))
-        self.server.initial_camera.position = (3.0, -6.5, 2.2)
-        self.server.initial_camera.look_at = (3.0, 0.0, 0.3)
+        self.server.initial_camera.position = (3.6, -6.5, 2.0)
+        self.server.initial_camera.look_at = (3.6, 0.0, 0.3)
 
         self.worker: LatestValueWorker[StudioSettings, StudioPlan] = LatestValueWorker(
             compute_plan, self._publish, self._on_error, debounce_s, name="replan"

@@ -159,11 +159,33 @@ class StudioScene:
             self._line(f"{prefix}/foot_hind", ft[:, 2:4] + off, c("foot_hind"), y=LEG_Y_M)
         hobs = clearance_curve(plan)
         if hobs is not None and paths:
-            self._line(f"{prefix}/h_obs", hobs, c("h_obs"), 0.01, y=-0.02)
+            # In front of the (1 m wide) box so that it is not hidden inside it.
+            self._line(f"{prefix}/h_obs", hobs, c("h_obs"), 0.015, y=-0.52)
         if paths:
             self._draw_strides(plan, prefix, c("stride"))
+        if not grey and plan.start_state is not None and plan.jump_trajectory is not None:
+            self._draw_start(plan)
         if not grey:
             self._draw_lidar(plan)
+
+    def _draw_start(self, plan: StudioPlan) -> None:
+        """A ghost of the torso where the robot starts (where the lidar scan is taken)."""
+        st = plan.start_state
+        self._add(
+            "/plan/start/ghost",
+            "box",
+            color=COLORS["grey"],
+            dimensions=(self._robot.body_length_m, BODY_WIDTH_M, self._robot.body_height_m),
+            opacity=0.35,
+            position=(st.x_m, 0.0, st.z_m),
+            wxyz=pitch_quaternion(st.pitch_rad),
+        )
+        self._add(
+            "/plan/start/label",
+            "label",
+            "start (scan taken here)",
+            position=(st.x_m, 0.0, st.z_m + 0.3),
+        )
 
     def _draw_strides(self, plan: StudioPlan, prefix: str, color) -> None:
         ap, obs = plan.approach, plan.obstacle

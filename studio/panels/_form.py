@@ -90,7 +90,9 @@ class DataclassForm:
             if value is None and _optional_float(hints.get(f.name)):
                 # An optional number: empty means "None" (the documented automatic value).
                 widget = gui.add_text(
-                    label, initial_value="", hint=(hint or "") + " (empty: automatic)"
+                    label,
+                    initial_value="auto",
+                    hint=(hint or "") + " (auto: the documented default)",
                 )
                 self._widgets[f.name], self._kinds[f.name] = widget, "optfloat"
                 widget.on_update(on_update)
@@ -158,9 +160,9 @@ class DataclassForm:
             elif kind == "optfloat":
                 text = str(widget.value).strip()
                 try:
-                    kwargs[name] = None if text in ("", "auto", "None") else float(text)
+                    kwargs[name] = None if text.lower() in ("", "auto", "none") else float(text)
                 except ValueError:
-                    raise ValueError(f"{name} must be a number or empty, got {text!r}") from None
+                    raise ValueError(f"{name} must be a number or 'auto', got {text!r}") from None
             elif kind == "int":
                 kwargs[name] = round(float(widget.value))
             else:
@@ -178,7 +180,7 @@ class DataclassForm:
             elif kind == "list":
                 widget.value = ", ".join(f"{float(v):g}" for v in value)
             elif kind == "optfloat":
-                widget.value = "" if value is None else f"{float(value):g}"
+                widget.value = "auto" if value is None else f"{float(value):g}"
             elif kind == "form" and value is None:
                 continue
             else:
