@@ -272,7 +272,8 @@ class StudioApp:
                 plan, job.seq, showing_last=not plan.feasible and self._last_feasible is not None
             )
             self.plots.show_plan(plan)
-            traj, _ = display_trajectory(plan)
+            shown = plan if plan.feasible or self._last_feasible is None else self._last_feasible
+            traj, _ = display_trajectory(shown)
             if traj is not None:
                 self._time.max = round(float(traj.duration_s), 3)
                 if self._time.value > self._time.max:

@@ -141,7 +141,7 @@ class StudioScene:
             plan: The plan.
             prefix: Scene-tree prefix of its nodes.
             grey: Draw it as an outdated plan (grey, without the lidar).
-            paths: Draw the paths and stride markers (False: only the lidar).
+            paths: Draw the jump paths and h_obs (False: only strides and lidar).
         """
         self.clear(prefix)
         c = (lambda key: COLORS["grey"]) if grey else (lambda key: COLORS[key])
@@ -161,8 +161,8 @@ class StudioScene:
         if hobs is not None and paths:
             # In front of the (1 m wide) box so that it is not hidden inside it.
             self._line(f"{prefix}/h_obs", hobs, c("h_obs"), 0.015, y=-0.52)
-        if paths:
-            self._draw_strides(plan, prefix, c("stride"))
+        # The approach is drawn even when the jump after it failed: it is still the plan.
+        self._draw_strides(plan, prefix, c("stride"))
         if not grey and plan.start_state is not None and plan.jump_trajectory is not None:
             self._draw_start(plan)
         if not grey:
@@ -291,6 +291,8 @@ class StudioScene:
         t = float(np.clip(t_s, 0.0, float(traj.duration_s)))
         what = "jump" if plan.jump_trajectory is not None else "nominal stride"
         label = f"{what}, t = {t:.3f} s ({traj.phase_at(t)})"
+        if grey:
+            label = f"last feasible {label}"
         self.draw_pose(pose_at(traj, t, x0, self._robot), grey=grey, label=label)
 
 

@@ -76,6 +76,7 @@ def test_height_slider_replans(app, page):
         timeout=30_000,
     )
     assert f"plan #{app.last.seq}" in status_text(page) or app.worker.latest_seq > app.last.seq
+    page.mouse.move(5, 5)  # no tooltip in the screenshot
     page.wait_for_timeout(500)
     page.screenshot(path=str(ARTIFACTS / "studio_after_slider.png"))
 
