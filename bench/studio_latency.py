@@ -18,7 +18,6 @@ import statistics
 import time
 
 from planner.params import ApproachParams
-from studio import planning
 from studio.app import StudioApp
 from studio.settings import ApproachSettings, LidarSettings, RobotStart, ShapeParams
 
@@ -70,10 +69,9 @@ def main() -> None:
 
     app = StudioApp(port=free_port())
     try:
-        app.wait_idle(60)
-        app.map_worker.wait_idle(60)
-        latency: dict[str, list[float]] = {}
-        compute: dict[str, list[float]] = {}
+        app.wait_idle(120)
+        app.map_worker.wait_idle(120)
+        rows: dict[str, list[tuple[float, float, float]]] = {}
         for k in range(args.repeats):
             for name, edit in edits(app, k):
                 n_before = len(app.latencies_s)
@@ -83,36 +81,38 @@ def main() -> None:
                 # finish so the next edit is timed on an idle machine, as a user pauses.
                 app.map_worker.wait_idle(60)
                 if len(app.latencies_s) > n_before:
-                    latency.setdefault(name, []).append(app.latencies_s[-1])
-                settings = app.settings
-                # Baseline: the pipeline alone, from cold caches as the edit saw them
-                # (the periodic bound is cached per speed and shape).
-                planning._bound.cache_clear()
-                t0 = time.perf_counter()
-                planning.compute_plan(settings)
-                compute.setdefault(name, []).append(time.perf_counter() - t0)
+                    plan = app.last.plan
+                    rows.setdefault(name, []).append(
+                        (app.last.latency_s, plan.total_time_s, plan.timings_s.get("jump", 0.0))
+                    )
                 time.sleep(0.05)
         print(
-            f"{'edit':<16} {'n':>3} {'median ms':>10} {'p90 ms':>8} {'plan-only ms':>13} "
-            f"{'ratio':>6}"
+            f"{'edit':<16} {'n':>3} {'latency ms':>11} {'p90 ms':>7} {'pipeline ms':>12} "
+            f"{'of it jump ms':>14} {'draw+debounce ms':>17}"
         )
-        all_lat = []
-        for name, values in latency.items():
-            values = sorted(values)
-            all_lat += values
-            med = statistics.median(values)
-            p90 = values[min(len(values) - 1, int(0.9 * len(values)))]
-            base = statistics.median(compute[name])
+        every = []
+        for name, values in rows.items():
+            every += values
+            lat = sorted(v[0] for v in values)
+            pipe = statistics.median(v[1] for v in values)
+            jump = statistics.median(v[2] for v in values)
             print(
-                f"{name:<16} {len(values):>3} {1e3 * med:>10.1f} {1e3 * p90:>8.1f} "
-                f"{1e3 * base:>13.1f} {med / base:>6.1f}"
+                f"{name:<16} {len(values):>3} {1e3 * statistics.median(lat):>11.1f} "
+                f"{1e3 * lat[min(len(lat) - 1, int(0.9 * len(lat)))]:>7.1f} {1e3 * pipe:>12.1f} "
+                f"{1e3 * jump:>14.1f} {1e3 * (statistics.median(lat) - pipe):>17.1f}"
             )
-        all_lat.sort()
+        lat = sorted(v[0] for v in every)
+        pipe = statistics.median(v[1] for v in every)
+        jump = statistics.median(v[2] for v in every)
         print(
-            f"{'all':<16} {len(all_lat):>3} {1e3 * statistics.median(all_lat):>10.1f} "
-            f"{1e3 * all_lat[min(len(all_lat) - 1, int(0.9 * len(all_lat)))]:>8.1f}"
+            f"{'all':<16} {len(lat):>3} {1e3 * statistics.median(lat):>11.1f} "
+            f"{1e3 * lat[min(len(lat) - 1, int(0.9 * len(lat)))]:>7.1f} {1e3 * pipe:>12.1f} "
+            f"{1e3 * jump:>14.1f} {1e3 * (statistics.median(lat) - pipe):>17.1f}"
         )
-        print("(latency = change → plan drawn and queued to the browser, incl. 20 ms debounce)")
+        print(
+            "latency = change → plan drawn and queued to the browser (incl. the 20 ms debounce);\n"
+            "pipeline = compute_plan in the worker (perception, approach, jump), the baseline."
+        )
     finally:
         app.stop()
 

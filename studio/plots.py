@@ -142,7 +142,7 @@ class PlotsPanel:
         """Update the force and approach charts and the start mark of the map."""
         traj, _ = display_trajectory(plan)
         if traj is not None:
-            t = np.linspace(0.0, float(traj.duration_s), 200)
+            t = np.linspace(0.0, float(traj.duration_s), 120)
             f = traj.forces(t)
             f_max = np.full_like(t, traj.robot.max_leg_force_n)
             self._forces.data = (t, f[:, 0], f[:, 1], f[:, 2], f[:, 3], f_max)

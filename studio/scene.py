@@ -149,7 +149,7 @@ class StudioScene:
         if not paths:
             traj = None
         if traj is not None:
-            t = np.linspace(0.0, float(traj.duration_s), 160)
+            t = np.linspace(0.0, float(traj.duration_s), 90)
             st, sh, ft = traj.state(t), traj.shoulders(t), traj.feet(t)
             off = np.array([x0, 0.0])
             self._line(f"{prefix}/com", st[:, :2] + off, c("com"), 0.015)
