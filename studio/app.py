@@ -253,6 +253,10 @@ class StudioApp:
         """The status line's HTML."""
         return self._status.content
 
+    def set_plan_time(self, t_s: float) -> None:
+        """Move the plan-time slider (the robot pose along the shown plan), as a user would."""
+        self._time.value = float(np.clip(t_s, 0.0, self._time.max))
+
     def wait_idle(self, timeout_s: float = 30.0) -> bool:
         """Block until the newest parameter change has been planned and sent."""
         return self.worker.wait_idle(timeout_s)

@@ -53,7 +53,7 @@ def test_height_slider_replans(app, page):
     x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
     page.mouse.move(x, y)
     page.mouse.down()
-    page.mouse.move(x + 25, y, steps=5)
+    page.mouse.move(x + 8, y, steps=4)  # a few cm higher: still jumpable
     page.mouse.up()
     page.wait_for_function(
         "e => e.getAttribute('aria-valuenow') !== '0.4'", arg=slider.element_handle()
