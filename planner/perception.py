@@ -10,24 +10,28 @@ height of the obstacle ahead come out. The pipeline is the paper's:
    range jump between successive valid returns (the beam that passes over the
    obstacle's top lands far behind it, or in the sky), and at the far-distance
    cut that ignores distant static clutter.
-3. **Clustering.** Points within a small arc length along the scan are
-   averaged, which shrinks the input of the segmentation and its noise.
+3. **Clustering.** Consecutive points spanning a small tolerance across the
+   beams (range × angle step, which range noise cannot inflate) are averaged,
+   which shrinks the input of the segmentation and its noise.
 4. **IEPF** (iterative end-point fit): split the polyline at the point
    farthest from the chord until every point is within a threshold.
-5. **Ground and face.** The ground is the first long near-horizontal segment
-   (collinear continuations merged); the face is the next steep one. The
-   paper then reads d0 off the face segment and h0 as its length.
+5. **Ground and face.** The face is the first steep rising segment (with the
+   short rising "bridge" from the last ground sample before it, and further
+   steep pieces after it); everything before it must be one long flat ground
+   line. The paper then reads d0 off the face segment and h0 as its length.
 
 Step 5 is refined here beyond the paper, because segment endpoints are
-averages of clusters and so cut the corners: the raw points are assigned to
-the nearest of the ground, face and following line; the ground is refitted by
-least squares, the face position is the mean (or the fitted line's nearest
-end, for a face that leans), and the face top is bracketed between the
-highest beam that hit the face and the next beam, which passed over it — or
-read off the box's top surface when beams hit it. The bracket halves the
-quantisation error of taking the highest hit, and is the resolution limit of
-the sensor: at distance d the beams are d · 0.25° apart on the face (2.6 cm
-at 6 m).
+cluster averages and so cut the corners: the ground line is refitted by
+weighted least squares to the clusters before the face (outliers beyond 3 σ
+dropped); the face is the run of raw returns above the ground that stay near
+a line fitted to them (vertical unless enough points show a significant
+lean); d0 is the face's mean position (or, for a leaning face, its nearest
+end); the face top is bracketed between the highest beam that hit the face
+and the next beam, which passed over it, or read off the top surface when
+beams hit it. The bracket halves the quantisation error of taking the
+highest hit and is the resolution limit of the sensor: at distance d the
+beams are about d · 0.25° apart on the face (2.6 cm at 6 m), so the height
+error is at most half that when no beam hits the top surface.
 
 Frames: :class:`Detection` points and segments are in world-aligned axes with
 their origin at the lidar (x forward, z up); add the lidar's world position
@@ -43,6 +47,7 @@ obstacle over successive scans, Sec. VI).
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from collections import deque
@@ -61,6 +66,7 @@ FLAG_TOP_SURFACE_SEEN = "top surface seen"  # height read off beams that hit the
 _MAX_PITCH_RAD = math.pi / 2.0
 _CLUSTER_BREAK = 3.0  # a step this many cluster tolerances long starts a new cluster
 _MIN_LEAN_POINTS = 5  # face points needed to call a face leaning (3 dof for its test)
+_MIN_GROUND_TOL = 1e-3  # floor of the ground inlier band, for noise-free scans
 _MAX_GAP = 2  # outliers tolerated inside a face run (3σ noise at the threshold)
 
 
@@ -195,32 +201,63 @@ def iepf(x: np.ndarray, z: np.ndarray, threshold_m: float) -> list[int]:
         return []
     breaks = [0]
     if n > 1:
-        _iepf_split(x, z, 0, n - 1, threshold_m, breaks)
+        x = np.asarray(x, dtype=float)
+        z = np.asarray(z, dtype=float)
+        _iepf_split(x, z, x.tolist(), z.tolist(), 0, n - 1, threshold_m, breaks)
     return breaks
 
 
-def _iepf_split(x: np.ndarray, z: np.ndarray, i: int, j: int, thr: float, out: list[int]) -> None:
+def _iepf_split(
+    x: np.ndarray,
+    z: np.ndarray,
+    xl: list[float],
+    zl: list[float],
+    i: int,
+    j: int,
+    thr: float,
+    out: list[int],
+) -> None:
     if j - i >= 2:
-        x0, z0 = float(x[i]), float(z[i])
-        dx, dz = float(x[j]) - x0, float(z[j]) - z0
+        x0, z0 = xl[i], zl[i]
+        dx, dz = xl[j] - x0, zl[j] - z0
         length = math.hypot(dx, dz)
         xs, zs = x[i + 1 : j], z[i + 1 : j]
         if length > 0.0:
             # |cross product| / length is the distance to the chord's line.
-            dist = np.abs(dx * zs - dz * xs + (dz * x0 - dx * z0))
+            dist = dx * zs
+            dist -= dz * xs
+            dist += dz * x0 - dx * z0
+            np.abs(dist, out=dist)
             limit = thr * length
         else:
             dist = np.hypot(xs - x0, zs - z0)
             limit = thr
-        k = int(np.argmax(dist))
+        k = int(dist.argmax())
         if dist[k] > limit:
-            _iepf_split(x, z, i, i + 1 + k, thr, out)
-            _iepf_split(x, z, i + 1 + k, j, thr, out)
+            _iepf_split(x, z, xl, zl, i, i + 1 + k, thr, out)
+            _iepf_split(x, z, xl, zl, i + 1 + k, j, thr, out)
             return
     out.append(j)
 
 
 # --------------------------------------------------------------------------- detection
+
+
+def _fit_line(u: np.ndarray, v: np.ndarray, w: np.ndarray | None = None) -> tuple[float, float]:
+    """Least-squares line v = slope · u + intercept, optionally weighted by w.
+
+    The slope is 0 if u does not vary.
+    """
+    if w is None:
+        n, su, sv = float(u.size), float(u.sum()), float(v.sum())
+        suu, suv = float(u @ u), float(u @ v)
+    else:
+        wu = w * u
+        n, su, sv = float(w.sum()), float(wu.sum()), float(w @ v)
+        suu, suv = float(wu @ u), float(wu @ v)
+    suu -= su * su / n
+    slope = (suv - su * sv / n) / suu if suu > 1e-12 * n else 0.0
+    return slope, (sv - slope * su) / n
 
 
 def _as_scan(
@@ -243,17 +280,31 @@ def _as_scan(
         raise ValueError(
             f"ranges_m and angles_rad must have the same length, got {r.size} and {a.size}"
         )
-    if not np.isfinite(a).all() or np.abs(a).max() > math.pi:
+    if not (-math.pi <= a.min() and a.max() <= math.pi):  # NaN fails both
         raise ValueError(f"angles_rad must be finite and in [-pi, pi], got {a!r}")
     if r.size > 1:
-        step = np.diff(a)
-        if not (step > 0.0).all():
-            if (step < 0.0).all():
+        step = a[1:] - a[:-1]
+        if not step.min() > 0.0:
+            if step.max() < 0.0:
                 r, a = r[::-1], a[::-1]
             else:
                 order = np.argsort(a, kind="stable")
                 r, a = r[order], a[order]
     return r, a
+
+
+_BEAM_CACHE: list[tuple[np.ndarray, np.ndarray]] = []
+
+
+def _beam_directions(a: np.ndarray) -> np.ndarray:
+    """Unit beam directions cos + i·sin of the angles, cached for the usual fixed array."""
+    if _BEAM_CACHE:
+        angles, unit = _BEAM_CACHE[0]
+        if angles.size == a.size and (angles == a).all():
+            return unit
+    unit = np.exp(1j * a)
+    _BEAM_CACHE[:] = [(a.copy(), unit)]
+    return unit
 
 
 def detect_obstacle(
@@ -308,20 +359,20 @@ def analyse_scan(
         )  # fmt: skip
 
     # 1. Pitch correction of the valid returns (NaN compares False, so it drops out).
-    with np.errstate(invalid="ignore"):
-        valid = (r >= p.min_range_m) & (r <= p.max_range_m)
+    valid = (r >= p.min_range_m) & (r <= p.max_range_m)
     beam = np.flatnonzero(valid)
     n = beam.size
     if n < 3:
         return empty(f"only {n} valid returns")
     rv = r[beam]
-    phi = a[beam] + pitch
-    x = rv * np.cos(phi)
-    z = rv * np.sin(phi)
-    raw = np.column_stack((x, z))
+    # Points as complex numbers x + i·z: the pitch rotation is one multiplication.
+    hit = rv * _beam_directions(a)[beam] * complex(math.cos(pitch), math.sin(pitch))
+    raw = hit.view(float).reshape(-1, 2)  # (n, 2) view of the same memory
+    x, z = raw[:, 0], raw[:, 1]
 
     # 2. Contiguous subset: first range jump (per beam skipped) or the far cut.
-    jump = np.abs(np.diff(rv)) > p.range_jump_m * np.diff(beam)
+    range_step = np.abs(rv[1:] - rv[:-1])
+    jump = range_step > p.range_jump_m * (beam[1:] - beam[:-1])
     k = int(np.argmax(jump))
     m = k + 1 if jump[k] else n
     far = x[:m] > p.max_distance_m
@@ -330,28 +381,25 @@ def analyse_scan(
         m = k
     if m < 3:
         return empty(f"only {m} points before the first range jump", raw, m)
-    xs, zs = x[:m], z[:m]
 
     # 3. Clustering: average runs of points spanning cluster_tolerance_m across the
     # beams (r · Δangle, which range noise cannot inflate, unlike the path length
-    # between noisy points), and break runs at steps of a few tolerances (sparse
-    # ground far away, gaps); a shorter break would isolate noise outliers.
-    step_angle = np.diff(a[beam[:m]])
+    # between noisy points), and break runs at range steps of a few tolerances
+    # (sparse ground far away, gaps); a shorter break would isolate noise outliers.
+    beam_angle = a[beam[:m]]
     across = np.empty(m)
     across[0] = 0.0
-    np.cumsum(rv[1:m] * step_angle, out=across[1:])
+    np.cumsum(rv[1:m] * (beam_angle[1:] - beam_angle[:-1]), out=across[1:])
     cell = (across * (1.0 / p.cluster_tolerance_m)).astype(np.int64)
-    step = np.hypot(np.diff(xs), np.diff(zs))
     first = np.empty(m, dtype=bool)
     first[0] = True
     np.not_equal(cell[1:], cell[:-1], out=first[1:])
-    first[1:] |= step > _CLUSTER_BREAK * p.cluster_tolerance_m
+    first[1:] |= range_step[: m - 1] > _CLUSTER_BREAK * p.cluster_tolerance_m
     starts = np.flatnonzero(first)
     bounds = np.append(starts, m)  # cluster c holds raw points bounds[c] : bounds[c + 1]
-    counts = np.diff(bounds)
-    xc = np.add.reduceat(xs, starts) / counts
-    zc = np.add.reduceat(zs, starts) / counts
-    points = np.column_stack((xc, zc))
+    counts = (bounds[1:] - bounds[:-1]).astype(float)
+    points = (np.add.reduceat(hit[:m], starts) / counts).view(float).reshape(-1, 2)
+    xc, zc = points[:, 0], points[:, 1]
 
     # 4. IEPF.
     brk = iepf(xc, zc, p.split_threshold_m)
@@ -367,7 +415,8 @@ def analyse_scan(
     # segments just before it, and the steep ones after it). Ground: every segment
     # before the face, checked to be one long flat line in _refine.
     n_seg = len(brk) - 1
-    vec = np.diff(seg_pts, axis=0)
+    vec = seg_pts[1:] - seg_pts[:-1]
+    ex = seg_pts[:, 0].tolist()
     seg_dz = vec[:, 1].tolist()
     seg_len = np.hypot(vec[:, 0], vec[:, 1]).tolist()
     seg_angle = np.arctan2(vec[:, 1], vec[:, 0]).tolist()
@@ -376,23 +425,37 @@ def analyse_scan(
     def steep(t: int) -> bool:
         return seg_len[t] >= p.min_segment_length_m and lo_angle <= seg_angle[t] <= hi_angle
 
-    first = next((t for t in range(n_seg) if steep(t)), -1)
-    if first < 0:
-        return partial("no obstacle face: ground up to the cut", tuple(range(n_seg)))
-    face0 = first
-    while face0 > max(0, first - 2) and seg_dz[face0 - 1] > 0.0:
-        if seg_angle[face0 - 1] <= p.ground_max_slope_rad:
+    # A steep structure with no long ground before it (a leg of the robot in the
+    # lowest beams, say) is skipped: the ground then starts at the next
+    # near-horizontal segment after it.
+    g_start, face0, face1 = 0, -1, -1
+    t = 0
+    while t < n_seg:
+        if not steep(t):
+            t += 1
+            continue
+        face0 = t
+        while face0 > max(g_start, t - 2) and seg_dz[face0 - 1] > 0.0:
+            if seg_angle[face0 - 1] <= p.ground_max_slope_rad:
+                break
+            face0 -= 1
+        face1 = t
+        while face1 + 1 < n_seg and steep(face1 + 1):
+            face1 += 1
+        if face0 > g_start and ex[face0] - ex[g_start] >= p.min_ground_length_m:
             break
-        face0 -= 1
-    face1 = first
-    while face1 + 1 < n_seg and steep(face1 + 1):
-        face1 += 1
-    if face0 == 0:
-        return partial("no ground in view before the face")
-    ground_ids = tuple(range(face0))
+        g_start = face1 + 1
+        while g_start < n_seg and abs(seg_angle[g_start]) > p.ground_max_slope_rad:
+            g_start += 1
+        face0 = -1
+        t = g_start
+    if face0 < 0:
+        return partial("no obstacle face: ground up to the cut", tuple(range(g_start, n_seg)))
+    ground_ids = tuple(range(g_start, face0))
     detection, reason = _refine(
-        x, z, m, a, beam, bounds, brk, ground_ids, (face0, face1), pitch, p, points, segments
-    )
+        x, z, m, a, beam, bounds, counts, brk, ground_ids, (face0, face1), pitch, p, points,
+        segments,
+    )  # fmt: skip
     face_ids = () if detection is None else detection.face_segments
     return ScanAnalysis(
         detection,
@@ -414,6 +477,7 @@ def _refine(
     angles: np.ndarray,
     beam: np.ndarray,
     bounds: np.ndarray,
+    counts: np.ndarray,
     brk: list[int],
     ground_ids: tuple[int, ...],
     face_span: tuple[int, int],
@@ -425,28 +489,29 @@ def _refine(
     """Fit ground and face to the raw points of their segments; bracket the face top."""
     thr = p.split_threshold_m
     f0, f_init = face_span
-    # Ground: least squares z = a x + c over the raw points before the face's first
-    # cluster (it holds the face's foot), refitted without the points farther than
-    # the threshold (noise near the robot, the foot of a bridge).
-    hi = int(bounds[brk[f0]])
-    gx, gz = x[:hi], z[:hi]
-    keep = slice(None)
-    for _ in range(2):
-        kx, kz = gx[keep], gz[keep]
-        if kx.size < 2:
-            return None, "too few ground points"
-        gxm, gzm = float(kx.mean()), float(kz.mean())
-        gdx = kx - gxm
-        sxx = float(gdx @ gdx)
-        g_slope = float(gdx @ (kz - gzm)) / sxx if sxx > 0.0 else 0.0
-        g_icpt = gzm - g_slope * gxm
-        keep = np.abs(gz - (g_slope * gx + g_icpt)) <= thr
-    kx = gx[keep]
+    # Ground: least squares z = a x + c over the clusters before the face's first
+    # (it holds the face's foot), weighted by their sizes (as if over the raw
+    # points, at a tenth of the cost), then refitted without the clusters beyond
+    # 3 σ of the residuals (noise near the robot, the lowest face hits that a
+    # corner cluster may hold).
+    lo, hi = brk[ground_ids[0]], brk[f0]
+    if hi - lo < 2:
+        return None, "too few ground points"
+    gx, gz, weight = points[lo:hi, 0], points[lo:hi, 1], counts[lo:hi]
+    g_slope, g_icpt = _fit_line(gx, gz, weight)
+    res = np.abs(gz - (g_slope * gx + g_icpt))
+    sigma = 1.25 * float(res @ weight) / float(weight.sum())  # mean |residual| → σ
+    inlier = res <= min(max(3.0 * sigma, _MIN_GROUND_TOL), thr)
+    weight = weight * inlier
+    if float(weight.sum()) < 2.0:
+        return None, "too few ground points"
+    g_slope, g_icpt = _fit_line(gx, gz, weight)
+    kx = gx[inlier]
     if kx.size < 2 or float(kx.max() - kx.min()) < p.min_ground_length_m:
         return None, "no long ground plane before the face"
     if abs(g_slope) > math.tan(p.ground_max_slope_rad):
         return None, f"ground slope {math.degrees(math.atan(g_slope)):.1f} deg is too steep"
-    ends = points[brk[: f0 + 1]]
+    ends = points[brk[ground_ids[0] : f0 + 1]]
     bump = float(np.abs(ends[:, 1] - (g_slope * ends[:, 0] + g_icpt)).max())
     if bump > p.min_segment_length_m:
         return None, f"ground before the face is not flat ({bump:.3f} m off its line)"
@@ -454,45 +519,51 @@ def _refine(
     # Face: the raw points from the face segment's start to the cut that stand above
     # the ground and near a line x = f_slope · z + f_icpt, fitted first to the
     # segments classified as the face, then to its own selection: a run in beam
-    # order (gaps of _MAX_GAP outliers allowed) that ends where the beams leave the face. The fit leaves
-    # out the top corner, where top-surface points may still be within tolerance.
+    # order (gaps of _MAX_GAP outliers allowed) that ends where the beams leave the
+    # face. The fit leaves out the top corner, where top-surface points may still be
+    # within tolerance.
     lo = int(bounds[brk[f0]])
     fx, fz = x[lo:m], z[lo:m]
-    up = fz - (g_slope * fx + g_icpt) > 0.5 * thr
-    fit = up.copy()
-    fit[int(bounds[brk[f_init + 1] + 1]) - lo :] = False
+    up = fz - g_slope * fx > g_icpt + 0.5 * thr
+    fit = np.flatnonzero(up[: int(bounds[brk[f_init + 1] + 1]) - lo])
     tol = 2.0 * thr
-    for _ in range(3):
-        if np.count_nonzero(fit) < 2:
+    for _ in range(2):
+        if fit.size < 2:
             return None, "too few face points"
         px, pz = fx[fit], fz[fit]
-        fxm, fzm = float(px.mean()), float(pz.mean())
-        dzs = pz - fzm
-        szz = float(dzs @ dzs)
-        # Too few points to fit a lean: take the face as vertical (x = mean).
-        f_slope = float(dzs @ (px - fxm)) / szz if px.size >= _MIN_LEAN_POINTS else 0.0
-        f_icpt = fxm - f_slope * fzm
-        run = np.flatnonzero(up & (np.abs(fx - (f_slope * fz + f_icpt)) <= tol))
+        if px.size >= _MIN_LEAN_POINTS:
+            f_slope, f_icpt = _fit_line(pz, px)
+            off = fx - f_slope * fz
+        else:  # too few points to fit a lean: take the face as vertical
+            f_slope, f_icpt = 0.0, float(px.sum()) / px.size
+            off = fx
+        run = np.flatnonzero(up & (np.abs(off - f_icpt) <= tol))
         if run.size < 2:
             return None, "too few face points"
-        gap = np.flatnonzero(np.diff(run) > _MAX_GAP + 1)
-        if gap.size:
-            run = run[: gap[0] + 1]
-        rz = fz[run]
-        lower = run[rz <= rz.max() - thr]
-        fit = np.zeros(fx.size, dtype=bool)
-        fit[lower if lower.size >= 2 else run] = True
+        if int(run[-1]) - int(run[0]) + 1 - run.size > _MAX_GAP:  # holes: maybe a gap
+            gap = np.flatnonzero(run[1:] - run[:-1] > _MAX_GAP + 1)
+            if gap.size:
+                run = run[: gap[0] + 1]
+        # Beams climb the face, so the run's last point is (about) its highest.
+        lower = run[fz[run] <= float(fz[run[-1]]) - thr]
+        fit = lower if lower.size >= 2 else run
         tol = thr
+    px, pz = fx[fit], fz[fit]
+    fxm = float(px.sum()) / px.size
     last = lo + int(run[-1])  # raw index of the highest face hit (beams go up the face)
-    seg_starts = bounds[np.asarray(brk[:-1])]
-    f1 = max(f0, int(np.searchsorted(seg_starts, last, side="right")) - 1)
+    seg_starts = bounds[brk[:-1]].tolist()
+    f1 = max(f0, bisect.bisect_right(seg_starts, last) - 1)
     face_ids = tuple(range(f0, min(f1, len(brk) - 2) + 1))
     n_fit = px.size
     # A lean is reported only when the fit has the points to tell it from noise.
-    leaning = n_fit >= _MIN_LEAN_POINTS and abs(f_slope) > math.tan(p.vertical_tolerance_rad)
+    leaning = n_fit >= _MIN_LEAN_POINTS
+    if leaning:
+        f_slope, f_icpt = _fit_line(pz, px)
+        leaning = abs(f_slope) > math.tan(p.vertical_tolerance_rad)
     if leaning:
         resid = px - (f_slope * pz + f_icpt)
-        std_err = math.sqrt(float(resid @ resid) / (n_fit - 2) / szz)
+        dz = pz - float(pz.sum()) / n_fit
+        std_err = math.sqrt(float(resid @ resid) / (n_fit - 2) / float(dz @ dz))
         leaning = abs(f_slope) > 3.0 * std_err
     flags: list[str] = []
 
@@ -514,7 +585,7 @@ def _refine(
             on_top = (tz >= z_last - 0.5 * thr) & (tz <= z_up + 0.5 * thr) & (tx >= x_top - thr)
             run = int(np.argmin(on_top)) if not on_top.all() else on_top.size
             if run > 0:
-                z_top = min(max(float(tz[:run].mean()), z_last), z_up)
+                z_top = min(max(float(tz[:run].sum()) / run, z_last), z_up)
                 flags.append(FLAG_TOP_SURFACE_SEEN)
     else:
         flags.append(FLAG_TOP_NOT_SEEN)
@@ -626,7 +697,7 @@ def synthetic_scan(
     angles = params.beam_angles_rad
     phi = angles + pitch
     c, s = np.cos(phi), np.sin(phi)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t = np.where(s < 0.0, -sz / s, np.inf)  # ground plane
         if world.shape[0]:
             # Slab method, beams × boxes. A direction component of exactly 0 gives
@@ -728,8 +799,9 @@ class ObstacleEstimator:
                     faces = [q[0] for q in pend]
                     heights = [q[1] for q in pend]
                     if all(self._agrees(q, faces, heights) for q in pend):
+                        switch = pend[-self._params.track_window :]
                         self.reset()
-                        for q in pend[-self._params.track_window :]:
+                        for q in switch:
                             self._append(q)
                     else:
                         del pend[0]
