@@ -38,7 +38,7 @@ from sim.bounding import (
     robot_state,
 )
 from sim.lidar import Lidar, LidarParams, LidarScan
-from sim.model import PARKED_OBSTACLE_POS, ModelParams, leg_ik, load_model
+from sim.model import PARKED_OBSTACLE_POS, ModelParams, knee_sign, leg_ik, load_model
 
 OBSTACLE_WIDTH_M = 1.0  # lateral extent of the boxes (the model is planar)
 
@@ -99,9 +99,12 @@ class Simulator:
                 f"time step {self.model.opt.timestep:g}"
             )
         m = self.model
-        self._obstacle_geoms = [m.geom(C.obstacle_geom(i)).id for i in range(model_params.n_obstacles)]
+        self._obstacle_geoms = [
+            m.geom(C.obstacle_geom(i)).id for i in range(model_params.n_obstacles)
+        ]
         self._obstacle_mocap = [
-            int(m.body_mocapid[m.body(C.obstacle_body(i)).id]) for i in range(model_params.n_obstacles)
+            int(m.body_mocapid[m.body(C.obstacle_body(i)).id])
+            for i in range(model_params.n_obstacles)
         ]
         self._floor = m.geom(C.FLOOR_GEOM).id
         robot_body_ids = set()
@@ -114,7 +117,13 @@ class Simulator:
                 robot_body_ids.add(b)
         self._robot_geom = np.array([m.geom_bodyid[g] in robot_body_ids for g in range(m.ngeom)])
         self._foot_geoms = {m.geom(C.foot_geom(leg)).id for leg in C.LEGS}
+        self._robot_collision_geoms = [
+            g for g in range(m.ngeom) if self._robot_geom[g] and m.geom_contype[g]
+        ]
         self._names = [m.geom(g).name for g in range(m.ngeom)]
+        self._touch_adr = [
+            int(m.sensor_adr[m.sensor(C.foot_touch_sensor(leg)).id]) for leg in C.LEGS
+        ]
         self.obstacles: list[Obstacle] = []
         self.reset(seed=seed)
 
@@ -132,8 +141,8 @@ class Simulator:
             speed_mps: Initial speed command. Unless ``standing``, the robot starts on the
                 periodic bound at this speed, just before a front touchdown.
             seed: New seed (keeps the previous one when None).
-            standing: Start standing still on all four feet instead (the speed command
-                is then ramped up by the caller, see :meth:`run_bound`).
+            standing: Start standing still on all four feet instead: the controller hops
+                into the bound and ramps the speed command up to ``speed_mps``.
             x_m: Initial torso x.
         """
         if seed is not None:
@@ -142,7 +151,7 @@ class Simulator:
         m, d = self.model, self.data
         mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
         d.qpos[0] = x_m
-        self.controller.reset(speed_mps if not standing else 0.0)
+        self.controller.reset(max(speed_mps, 0.1))
         if not standing:
             s = nominal_touchdown_state(
                 max(speed_mps, 0.1), self.robot, gait_for_speed(self.gait, speed_mps)
@@ -159,10 +168,14 @@ class Simulator:
                 xs, zs = shoulder_position(s.x_m, s.z_m, s.pitch_rad, leg, self.robot)
                 # World-aligned offset → body frame; the foot site is the sphere centre.
                 ox, oz = fx - xs, fz - zs + self.mp.foot_radius_m
-                hip, knee = leg_ik((c * ox + sn * oz, -sn * ox + c * oz), self.robot)
+                hip, knee = leg_ik(
+                    (c * ox + sn * oz, -sn * ox + c * oz), self.robot, knee_sign(leg, self.mp)
+                )
                 d.qpos[m.jnt_qposadr[m.joint(C.hip_joint(leg)).id]] = hip
                 d.qpos[m.jnt_qposadr[m.joint(C.knee_joint(leg)).id]] = knee
             self.controller.start_on_orbit(0.0, traj)
+        if standing:
+            self.controller.launch_from_standing(float(d.time), speed_mps)
         mujoco.mj_forward(m, d)
         self.contact_events: list[ContactEvent] = []
         self._active_contacts: set[tuple[int, int]] = set()
@@ -192,18 +205,21 @@ class Simulator:
             self.obstacle_x0 = 0.0
         m, d = self.model, self.data
         self.obstacles = list(obstacles)
-        for i, (g, mocap) in enumerate(zip(self._obstacle_geoms, self._obstacle_mocap, strict=True)):
+        self._obstacle_spans = [
+            (self.obstacle_x0 + ob.distance_m, self.obstacle_x0 + ob.far_face_m) for ob in obstacles
+        ]
+        for i, (g, mocap) in enumerate(
+            zip(self._obstacle_geoms, self._obstacle_mocap, strict=True)
+        ):
             if i < len(obstacles):
                 ob = obstacles[i]
                 half = np.array([ob.depth_m / 2, OBSTACLE_WIDTH_M / 2, ob.height_m / 2])
                 d.mocap_pos[mocap] = (self.obstacle_x0 + ob.distance_m + half[0], 0.0, half[2])
                 m.geom_rgba[g, 3] = 1.0
-                m.geom_contype[g], m.geom_conaffinity[g] = C.OBSTACLE_CONTYPE, C.OBSTACLE_CONAFFINITY
             else:
                 half = np.array([0.025, 0.5, 0.15])
                 d.mocap_pos[mocap] = PARKED_OBSTACLE_POS
                 m.geom_rgba[g, 3] = 0.0
-                m.geom_contype[g], m.geom_conaffinity[g] = 0, 0
             m.geom_size[g] = half
             # Broad- and mid-phase bounds must follow the new size.
             m.geom_rbound[g] = float(np.linalg.norm(half))
@@ -224,16 +240,52 @@ class Simulator:
         """One control period: controller tick, then the physics sub-steps."""
         self.controller.compute(self.data)
         mujoco.mj_step(self.model, self.data, nstep=self._substeps)
-        self._scan_contacts()
+        if self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            # MuJoCo reset the state after a divergence: count it as a fall, never NaN.
+            self.fell = True
+        # Scan contacts only when something besides the feet on the floor may touch:
+        # more contacts than touching feet, or an obstacle within reach.
+        d = self.data
+        sd = d.sensordata
+        a0, a1 = self._touch_adr
+        feet_down = (sd[a0] > 0.0) + (sd[a1] > 0.0)
+        if d.ncon > feet_down or self._active_contacts or self._near_obstacle():
+            self._scan_contacts()
 
     def run(self, duration_s: float, stop_on_fall: bool = True) -> None:
         """Step for a duration (stops early when the robot falls, if asked)."""
         check_range("duration_s", duration_s, 0.0, 1e5)
-        n = int(round(duration_s / self.control_period_s))
+        n = round(duration_s / self.control_period_s)
         for _ in range(n):
             self.step()
             if stop_on_fall and self.fell:
                 break
+
+    def run_until_touchdown(self, timeout_s: float = 2.0) -> StrideRecord | None:
+        """Step until the next front touchdown (a new stride starts); return the stride just done.
+
+        This is the once-per-stride hook of the planner: at its return,
+        ``controller.current.state`` is the touchdown state of the new stride and a
+        speed command or an override set now applies from the *next* touchdown.
+
+        Returns:
+            The completed stride's record, or None on a fall or after ``timeout_s``.
+        """
+        check_range("timeout_s", timeout_s, 0.0, 60.0, low_open=True)
+        n0 = len(self.strides)
+        for _ in range(round(timeout_s / self.control_period_s)):
+            self.step()
+            if self.fell:
+                return None
+            if len(self.strides) > n0:
+                return self.strides[-1]
+        return None
+
+    def _near_obstacle(self) -> bool:
+        if not self.obstacles:
+            return False
+        x = float(self.data.qpos[0])
+        return any(lo - 1.0 <= x <= hi + 1.0 for lo, hi in self._obstacle_spans)
 
     def _scan_contacts(self) -> None:
         d = self.data
@@ -291,6 +343,23 @@ class Simulator:
     def strides(self) -> list[StrideRecord]:
         """Completed strides, oldest first."""
         return self.controller.records
+
+    def obstacle_clearance_m(self, max_distance_m: float = 2.0) -> list[float]:
+        """Smallest signed distance from any robot collision geom to each placed obstacle.
+
+        Uses ``mujoco.mj_geomDistance`` on the current poses (negative = penetration;
+        ``max_distance_m`` when farther than that). One value per obstacle, in the
+        order of :meth:`place_obstacles`.
+        """
+        check_range("max_distance_m", max_distance_m, 0.0, 100.0, low_open=True)
+        m, d = self.model, self.data
+        out = []
+        for g in self._obstacle_geoms[: len(self.obstacles)]:
+            best = max_distance_m
+            for r in self._robot_collision_geoms:
+                best = min(best, mujoco.mj_geomDistance(m, d, r, g, max_distance_m, None))
+            out.append(float(best))
+        return out
 
     def obstacle_contacts(self) -> list[ContactEvent]:
         """Robot–obstacle contact events so far."""
