@@ -6,7 +6,7 @@ middle of the jump, and writes a 1400×900 screenshot (default
 ``docs/studio.png``, the one in the README). Needs Debian's Chromium at
 /usr/bin/chromium and Playwright for Python (never ``playwright install``).
 
-Run: ``python examples/01_studio_screenshot.py [--out docs/studio.png] [--time 0.4]``
+Run: ``python examples/02_studio_screenshot.py [--out docs/studio.png] [--time 0.4]``
 """
 
 from __future__ import annotations
