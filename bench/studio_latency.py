@@ -4,7 +4,7 @@ Builds the studio on a free port (no browser needed: the latency ends when the
 drawing messages are queued on the server), makes a series of edits through
 the panels' own entry points, and prints the median and 90th percentile per
 panel, next to the planning pipeline alone (``compute_plan``) timed in the
-same process as the baseline. The latency includes the 20 ms debounce.
+same process as the baseline. The latency includes the 10 ms debounce.
 
 Run: ``python bench/studio_latency.py [--repeats 8]``
 """
@@ -110,7 +110,7 @@ def main() -> None:
             f"{1e3 * jump:>14.1f} {1e3 * (statistics.median(lat) - pipe):>17.1f}"
         )
         print(
-            "latency = change → plan drawn and queued to the browser (incl. the 20 ms debounce);\n"
+            "latency = change → plan drawn and queued to the browser (incl. the 10 ms debounce);\n"
             "pipeline = compute_plan in the worker (perception, approach, jump), the baseline."
         )
     finally:

@@ -28,7 +28,14 @@ from studio.panels import (
     ShapesPanel,
 )
 from studio.panels.lidar import LidarPanelParams
-from studio.planning import NOT_AVAILABLE, StudioPlan, availability, compute_plan, planner_api
+from studio.planning import (
+    NOT_AVAILABLE,
+    StudioPlan,
+    availability,
+    compute_plan,
+    jump_planner_ready,
+    planner_api,
+)
 from studio.plots import PlotsPanel, map_grids
 from studio.replan import Job, LatestValueWorker, describe
 from studio.scene import StudioScene, display_trajectory
@@ -123,7 +130,7 @@ class StudioApp:
         self,
         host: str = DEFAULT_HOST,
         port: int = DEFAULT_PORT,
-        debounce_s: float = 0.02,
+        debounce_s: float = 0.01,
         settings: StudioSettings | None = None,
     ):
         self.requested_port = port
@@ -180,7 +187,7 @@ class StudioApp:
         self.server.initial_camera.look_at = (3.6, 0.0, 0.3)
 
         self.worker: LatestValueWorker[StudioSettings, StudioPlan] = LatestValueWorker(
-            compute_plan, self._publish, self._on_error, debounce_s, name="replan"
+            self._compute, self._publish, self._on_error, debounce_s, name="replan"
         )
         self.map_worker: LatestValueWorker[ApproachSettings, np.ndarray] = LatestValueWorker(
             self._compute_map, self._publish_map, self._on_map_error, 0.3, name="n-star-map"
@@ -260,6 +267,16 @@ class StudioApp:
     def wait_idle(self, timeout_s: float = 30.0) -> bool:
         """Block until the newest parameter change has been planned and sent."""
         return self.worker.wait_idle(timeout_s)
+
+    def _compute(self, settings: StudioSettings) -> StudioPlan:
+        if not jump_planner_ready(settings.jump):
+            # Building the CasADi NLP takes seconds: say so instead of looking frozen.
+            self._status.content = (
+                "<div id='cheetah-status'><b style='color:#9a6700'>● BUILDING</b> the jump NLP "
+                "for these jump parameters (a few seconds, once per parameter set)…<br>"
+                "<small style='color:#777'>the previous plan stays drawn meanwhile</small></div>"
+            )
+        return compute_plan(settings)
 
     def _publish(self, job: Job[StudioSettings], plan: StudioPlan) -> None:
         with self._lock:

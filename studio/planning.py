@@ -14,10 +14,12 @@ stride 0; the approach distance d is from the CoM to the obstacle's near face.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import functools
 import importlib
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -140,14 +142,36 @@ def _bound(speed_mps: float, shapes: ShapeParams) -> PeriodicBound:
     return periodic_bound(speed_mps, RobotParams(), shapes.gait())
 
 
-@functools.lru_cache(maxsize=4)
+_JUMP_PLANNERS: collections.OrderedDict[Any, Any] = collections.OrderedDict()
+_JUMP_PLANNERS_KEPT = 4
+_JUMP_LOCK = threading.Lock()
+
+
 def _jump_planner(params: Any) -> Any:
     """One JumpPlanner per parameter set (its NLP is built once, then warm-started).
 
-    The force shapes are NLP parameters, passed to each solve.
+    The force shapes are NLP parameters, passed to each solve. The last few
+    planners are kept, so going back to earlier parameters is fast.
     """
+    with _JUMP_LOCK:
+        if params in _JUMP_PLANNERS:
+            _JUMP_PLANNERS.move_to_end(params)
+            return _JUMP_PLANNERS[params]
     cls = planner_api("jump", "JumpPlanner")
-    return cls(robot=RobotParams(), gait=GaitParams(), params=params)
+    planner = cls(robot=RobotParams(), gait=GaitParams(), params=params)
+    with _JUMP_LOCK:
+        _JUMP_PLANNERS[params] = planner
+        while len(_JUMP_PLANNERS) > _JUMP_PLANNERS_KEPT:
+            _JUMP_PLANNERS.popitem(last=False)
+    return planner
+
+
+def jump_planner_ready(params: Any) -> bool:
+    """Whether the jump NLP for these parameters is built already (else the next plan builds it)."""
+    if params is None or not availability()["jump"]:
+        return True
+    with _JUMP_LOCK:
+        return params in _JUMP_PLANNERS
 
 
 def perception_params(settings: StudioSettings) -> Any:
