@@ -6,7 +6,7 @@ the panels' own entry points, and prints the median and 90th percentile per
 panel, next to the planning pipeline alone (``compute_plan``) timed in the
 same process as the baseline. The latency includes the 10 ms debounce.
 
-Run: ``python bench/studio_latency.py [--repeats 8]``
+Run: ``python bench/studio_latency.py [--repeats 8] [--no-jump]``
 """
 
 from __future__ import annotations
@@ -18,8 +18,14 @@ import statistics
 import time
 
 from planner.params import ApproachParams
+from studio import planning
 from studio.app import StudioApp
-from studio.settings import ApproachSettings, LidarSettings, RobotStart, ShapeParams
+from studio.settings import (
+    ApproachSettings,
+    LidarSettings,
+    RobotStart,
+    ShapeParams,
+)
 
 
 def free_port() -> int:
@@ -65,8 +71,15 @@ def edits(app: StudioApp, k: int):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=8)
+    parser.add_argument(
+        "--no-jump", action="store_true", help="leave the jump NLP out (its share of the latency)"
+    )
     args = parser.parse_args()
 
+    if args.no_jump:
+        # The pipeline without its jump stage: what the studio itself adds.
+        full = planning.availability
+        planning.availability = lambda: {**full(), "jump": False}
     app = StudioApp(port=free_port())
     try:
         app.wait_idle(120)
