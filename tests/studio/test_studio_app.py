@@ -301,3 +301,62 @@ def test_mjcf_robot_follows_the_planned_feet():
             np.testing.assert_allclose(robot.knee_positions(), pose.knees, atol=1e-6)
     finally:
         server.stop()
+
+
+def test_jump_form_rejects_garbage_and_accepts_auto(app):
+    if not AVAILABLE["jump"]:
+        pytest.skip("planner.jump not merged yet")
+    replan(app, DEFAULTS)
+    form = app.jump._form
+    before = app.jump.params
+    widget = form._widgets["max_force_n"]  # an optional number: "auto" or a value
+    widget.value = "lots"
+    assert "max_force_n" in app.jump.error and app.jump.params == before
+    widget.value = "900"
+    assert app.jump.error == "" and app.jump.params.max_force_n == 900.0
+    widget.value = "auto"
+    assert app.jump.params.max_force_n is None and app.jump.params == before
+
+
+def test_compute_plan_survives_random_valid_settings(monkeypatch):
+    """Every parameter set the panels can produce gives a plan (maybe infeasible), never raises."""
+    from studio import planning
+
+    full = planning.availability
+    monkeypatch.setattr(planning, "availability", lambda: {**full(), "jump": False})
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        lo_v = rng.uniform(0.3, 2.0)
+        try:
+            params = ApproachParams(
+                beta=rng.uniform(0.02, 0.95),
+                mu=rng.uniform(0.5, 3.0),
+                mu_min=rng.uniform(0.01, 0.5),
+                goal_distance_m=tuple(sorted(rng.uniform(0.0, 3.0, 2))),
+                goal_speed_mps=tuple(sorted(rng.uniform(0.0, 5.0, 2))),
+                speed_bounds_mps=(lo_v, lo_v + rng.uniform(0.0, 4.0)),
+                step_period_s=rng.uniform(0.1, 1.0),
+            )
+        except ValueError:
+            continue  # the panel would show this and keep the last valid set
+        rise = tuple(rng.uniform(-1.0, 1.5, 4))
+        fall = tuple(rng.uniform(-1.0, 1.5, 4))
+        try:
+            shapes = ShapeParams(front_z=(rise, fall), hind_x=(fall, rise))
+        except ValueError:
+            shapes = ShapeParams()
+        obstacles = tuple(
+            Obstacle(rng.uniform(0.0, 12.0), rng.uniform(0.05, 0.8), rng.uniform(0.01, 2.0))
+            for _ in range(rng.integers(0, 4))
+        )
+        settings = dataclasses.replace(
+            DEFAULTS,
+            obstacles=ObstacleSet(obstacles),
+            robot=RobotStart(rng.uniform(1.0, 4.0), rng.uniform(-1.0, 6.0)),
+            approach=ApproachSettings(params, search=str(rng.choice(["estimate", "window"]))),
+            shapes=shapes,
+            lidar=LidarSettings(rng.uniform(0, 0.1), rng.uniform(0, 0.9), rng.uniform(0.1, 2.0)),
+        )
+        plan = planning.compute_plan(settings)
+        assert isinstance(plan.feasible, bool)
+        assert plan.feasible or plan.reason
