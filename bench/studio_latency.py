@@ -88,6 +88,7 @@ def main() -> None:
         for k in range(args.repeats):
             for name, edit in edits(app, k):
                 n_before = len(app.latencies_s)
+                n_first = len(app.first_response_s)
                 edit()
                 assert app.wait_idle(60)
                 # The N* map recomputes in its own worker after approach edits; let it
@@ -95,13 +96,23 @@ def main() -> None:
                 app.map_worker.wait_idle(60)
                 if len(app.latencies_s) > n_before:
                     plan = app.last.plan
+                    first = (
+                        app.first_response_s[-1]
+                        if len(app.first_response_s) > n_first
+                        else app.last.latency_s
+                    )
                     rows.setdefault(name, []).append(
-                        (app.last.latency_s, plan.total_time_s, plan.timings_s.get("jump", 0.0))
+                        (
+                            app.last.latency_s,
+                            plan.total_time_s,
+                            plan.timings_s.get("jump", 0.0),
+                            first,
+                        )
                     )
                 time.sleep(0.05)
         print(
             f"{'edit':<16} {'n':>3} {'latency ms':>11} {'p90 ms':>7} {'pipeline ms':>12} "
-            f"{'of it jump ms':>14} {'draw+debounce ms':>17}"
+            f"{'of it jump ms':>14} {'draw+debounce ms':>17} {'first status ms':>16}"
         )
         every = []
         for name, values in rows.items():
@@ -109,22 +120,27 @@ def main() -> None:
             lat = sorted(v[0] for v in values)
             pipe = statistics.median(v[1] for v in values)
             jump = statistics.median(v[2] for v in values)
+            first = statistics.median(v[3] for v in values)
             print(
                 f"{name:<16} {len(values):>3} {1e3 * statistics.median(lat):>11.1f} "
                 f"{1e3 * lat[min(len(lat) - 1, int(0.9 * len(lat)))]:>7.1f} {1e3 * pipe:>12.1f} "
-                f"{1e3 * jump:>14.1f} {1e3 * (statistics.median(lat) - pipe):>17.1f}"
+                f"{1e3 * jump:>14.1f} {1e3 * (statistics.median(lat) - pipe):>17.1f} "
+                f"{1e3 * first:>16.1f}"
             )
         lat = sorted(v[0] for v in every)
         pipe = statistics.median(v[1] for v in every)
         jump = statistics.median(v[2] for v in every)
+        first = statistics.median(v[3] for v in every)
         print(
             f"{'all':<16} {len(lat):>3} {1e3 * statistics.median(lat):>11.1f} "
             f"{1e3 * lat[min(len(lat) - 1, int(0.9 * len(lat)))]:>7.1f} {1e3 * pipe:>12.1f} "
-            f"{1e3 * jump:>14.1f} {1e3 * (statistics.median(lat) - pipe):>17.1f}"
+            f"{1e3 * jump:>14.1f} {1e3 * (statistics.median(lat) - pipe):>17.1f} "
+            f"{1e3 * first:>16.1f}"
         )
         print(
             "latency = change → plan drawn and queued to the browser (incl. the 10 ms debounce);\n"
-            "pipeline = compute_plan in the worker (perception, approach, jump), the baseline."
+            "pipeline = compute_plan in the worker (perception, approach, jump), the baseline;\n"
+            "first status = change → status line with perception and approach (jump solving)."
         )
     finally:
         app.stop()

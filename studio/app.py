@@ -66,7 +66,9 @@ def _fmt_ms(seconds: float | None) -> str:
 
 def status_html(plan: StudioPlan, seq: int, showing_last: bool) -> str:
     """The status line of a plan: feasibility, N*, solver statuses and times."""
-    if plan.feasible and NOT_AVAILABLE in " ".join(plan.notes.values()):
+    if plan.jump_pending:
+        head = "<b style='color:#9a6700'>● PLANNING THE JUMP…</b>"
+    elif plan.feasible and NOT_AVAILABLE in " ".join(plan.notes.values()):
         head = "<b style='color:#1a7f37'>● FEASIBLE (partial plan)</b>"
     elif plan.feasible:
         head = "<b style='color:#1a7f37'>● FEASIBLE</b>"
@@ -139,6 +141,7 @@ class StudioApp:
         )
         self._lock = threading.RLock()
         self._published: list[PublishedPlan] = []
+        self._first_response_s: list[float] = []
         self._last: PublishedPlan | None = None
         self._last_feasible: StudioPlan | None = None
         self._map_params: object = None
@@ -276,7 +279,21 @@ class StudioApp:
                 "for these jump parameters (a few seconds, once per parameter set)…<br>"
                 "<small style='color:#777'>the previous plan stays drawn meanwhile</small></div>"
             )
-        return compute_plan(settings)
+        job = self.worker.current_job
+        return compute_plan(settings, on_stage=lambda plan: self._publish_stage(job, plan))
+
+    def _publish_stage(self, job: Job[StudioSettings] | None, plan: StudioPlan) -> None:
+        """Show the fast stages (perception, approach) while the jump NLP is solved."""
+        with self._lock:
+            self._status.content = status_html(plan, job.seq if job else 0, showing_last=False)
+            self.plots.show_plan(plan, forces=False)
+            if job is not None:
+                self._first_response_s.append(time.perf_counter() - job.submitted_s)
+
+    @property
+    def first_response_s(self) -> list[float]:
+        """Change → first status update (approach shown, jump still solving), per change."""
+        return list(self._first_response_s)
 
     def _publish(self, job: Job[StudioSettings], plan: StudioPlan) -> None:
         with self._lock:

@@ -21,6 +21,7 @@ import importlib
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -102,6 +103,7 @@ class StudioPlan:
         notes: Per stage: a message when a stage is unavailable or skipped.
         timings_s: Per stage wall time.
         total_time_s: Time of the whole pipeline.
+        jump_pending: True for the intermediate plan handed to ``on_stage``.
     """
 
     settings: StudioSettings
@@ -120,6 +122,7 @@ class StudioPlan:
     notes: dict[str, str] = field(default_factory=dict)
     timings_s: dict[str, float] = field(default_factory=dict)
     total_time_s: float = 0.0
+    jump_pending: bool = False
 
     @property
     def n_star(self) -> int | None:
@@ -217,7 +220,9 @@ def _scan(settings: StudioSettings, state: BodyState, obstacles: tuple[Obstacle,
     )
 
 
-def compute_plan(settings: StudioSettings) -> StudioPlan:
+def compute_plan(
+    settings: StudioSettings, on_stage: Callable[[StudioPlan], None] | None = None
+) -> StudioPlan:
     """Run the whole planning pipeline on one parameter set.
 
     Never raises for a parameter set that validated: an infeasible or failed
@@ -225,6 +230,9 @@ def compute_plan(settings: StudioSettings) -> StudioPlan:
 
     Args:
         settings: The studio's parameters.
+        on_stage: Called with the plan so far (perception and approach, the
+            jump still to come, ``jump_pending`` set) just before the jump NLP
+            is solved, so a GUI can show the fast stages at once.
 
     Returns:
         The plan.
@@ -236,7 +244,7 @@ def compute_plan(settings: StudioSettings) -> StudioPlan:
     robot = RobotParams()
     v0, start_x = settings.robot.speed_mps, settings.robot.start_x_m
 
-    def result(feasible: bool, reason: str, **kw: Any) -> StudioPlan:
+    def result(feasible: bool, reason: str, jump_pending: bool = False, **kw: Any) -> StudioPlan:
         base = dict(
             start_state=None,
             nominal=None,
@@ -254,9 +262,10 @@ def compute_plan(settings: StudioSettings) -> StudioPlan:
             settings,
             feasible,
             reason,
-            notes=notes,
-            timings_s=timings,
+            notes=dict(notes),
+            timings_s=dict(timings),
             total_time_s=time.perf_counter() - t_start,
+            jump_pending=jump_pending,
             **base,
         )
 
@@ -351,6 +360,8 @@ def compute_plan(settings: StudioSettings) -> StudioPlan:
         notes["jump"] = f"jump NLP {NOT_AVAILABLE}"
         summary = "nominal stride only" if not avail["approach"] else "approach planned"
         return result(True, f"{summary}; jump NLP {NOT_AVAILABLE}", **kw)
+    if on_stage is not None:
+        on_stage(result(True, "approach planned; solving the jump NLP…", jump_pending=True, **kw))
     t0 = time.perf_counter()
     try:
         jump_bound = _bound(jump_speed, settings.shapes)

@@ -138,10 +138,10 @@ class PlotsPanel:
                 f"N*: {legend}</small>"
             )
 
-    def show_plan(self, plan: StudioPlan) -> None:
+    def show_plan(self, plan: StudioPlan, forces: bool = True) -> None:
         """Update the force and approach charts and the start mark of the map."""
         traj, _ = display_trajectory(plan)
-        if traj is not None:
+        if traj is not None and forces:
             t = np.linspace(0.0, float(traj.duration_s), 120)
             f = traj.forces(t)
             f_max = np.full_like(t, traj.robot.max_leg_force_n)

@@ -60,6 +60,7 @@ class LatestValueWorker(Generic[T, R]):
         self._stopped = False
         self._done_seq = 0
         self.computed = 0  # number of computations run (for tests: no stale queue)
+        self._current: Job[T] | None = None
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
@@ -70,6 +71,11 @@ class LatestValueWorker(Generic[T, R]):
             self._pending = Job(self._seq, value, time.perf_counter())
             self._cond.notify_all()
             return self._seq
+
+    @property
+    def current_job(self) -> Job[T] | None:
+        """The job being computed (read from inside ``compute``)."""
+        return self._current
 
     @property
     def latest_seq(self) -> int:
@@ -111,6 +117,7 @@ class LatestValueWorker(Generic[T, R]):
                 if self._stopped:
                     return
                 job, self._pending, self._busy = self._pending, None, True
+                self._current = job
             try:
                 result = self._compute(job.value)
                 self.computed += 1

@@ -360,3 +360,16 @@ def test_compute_plan_survives_random_valid_settings(monkeypatch):
         plan = planning.compute_plan(settings)
         assert isinstance(plan.feasible, bool)
         assert plan.feasible or plan.reason
+
+
+def test_fast_stages_are_shown_before_the_jump(app):
+    if not AVAILABLE["jump"]:
+        pytest.skip("planner.jump not merged yet")
+    replan(app, DEFAULTS)
+    n = len(app.first_response_s)
+    app.obstacles.set_height(0, 0.33)
+    plan = replan(app)
+    assert len(app.first_response_s) == n + 1
+    assert app.first_response_s[-1] < app.last.latency_s
+    assert plan.jump is not None and not plan.jump_pending
+    assert "PLANNING THE JUMP" not in app.status_text
