@@ -7,7 +7,7 @@ from studio.app import serve
 
 def main() -> None:
     """Parse ``--host``/``--port`` and serve the studio until Ctrl-C."""
-    tyro.cli(serve)
+    tyro.cli(serve, prog="python -m studio")
 
 
 if __name__ == "__main__":
