@@ -1,0 +1,150 @@
+"""Replanning latency of the studio: parameter change → new plan sent to the browser.
+
+Builds the studio on a free port (no browser needed: the latency ends when the
+drawing messages are queued on the server), makes a series of edits through
+the panels' own entry points, and prints the median and 90th percentile per
+panel, next to the planning pipeline alone (``compute_plan``) timed in the
+same process as the baseline. The latency includes the 10 ms debounce.
+
+Run: ``python bench/studio_latency.py [--repeats 8] [--no-jump]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import socket
+import statistics
+import time
+
+from planner.params import ApproachParams
+from studio import planning
+from studio.app import StudioApp
+from studio.settings import (
+    ApproachSettings,
+    LidarSettings,
+    RobotStart,
+    ShapeParams,
+)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def edits(app: StudioApp, k: int):
+    """One edit per panel (value varies with k so every edit is a real change)."""
+    base = app.settings
+    yield "obstacle height", lambda: app.obstacles.set_height(0, 0.30 + 0.01 * (k % 10))
+    yield "obstacle drag", lambda: app.obstacles.drag_to(0, 3.5 + 0.05 * (k % 10))
+    yield (
+        "robot v0",
+        lambda: app.apply_settings(
+            dataclasses.replace(base, robot=RobotStart(2.2 + 0.05 * (k % 8), 0.0))
+        ),
+    )
+    yield (
+        "approach β",
+        lambda: app.apply_settings(
+            dataclasses.replace(
+                base, approach=ApproachSettings(ApproachParams(beta=0.2 + 0.01 * (k % 10)))
+            )
+        ),
+    )
+    rise = (0.0, 0.7 + 0.02 * (k % 5), 1.0, 1.0)
+    yield (
+        "Bézier shape",
+        lambda: app.apply_settings(
+            dataclasses.replace(base, shapes=ShapeParams(*(((rise, rise[::-1]),) * 4)))
+        ),
+    )
+    yield (
+        "lidar noise",
+        lambda: app.apply_settings(
+            dataclasses.replace(base, lidar=LidarSettings(noise_m=0.005 + 0.001 * (k % 10)))
+        ),
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=8)
+    parser.add_argument(
+        "--no-jump", action="store_true", help="leave the jump NLP out (its share of the latency)"
+    )
+    args = parser.parse_args()
+
+    if args.no_jump:
+        # The pipeline without its jump stage: what the studio itself adds.
+        full = planning.availability
+        planning.availability = lambda: {**full(), "jump": False}
+    app = StudioApp(port=free_port())
+    try:
+        app.wait_idle(120)
+        app.map_worker.wait_idle(120)
+        rows: dict[str, list[tuple[float, float, float]]] = {}
+        for k in range(args.repeats):
+            for name, edit in edits(app, k):
+                n_before = len(app.latencies_s)
+                n_first = len(app.first_response_s)
+                edit()
+                assert app.wait_idle(60)
+                # The N* map recomputes in its own worker after approach edits; let it
+                # finish so the next edit is timed on an idle machine, as a user pauses.
+                app.map_worker.wait_idle(60)
+                if len(app.latencies_s) > n_before:
+                    plan = app.last.plan
+                    first = (
+                        app.first_response_s[-1]
+                        if len(app.first_response_s) > n_first
+                        else app.last.latency_s
+                    )
+                    rows.setdefault(name, []).append(
+                        (
+                            app.last.latency_s,
+                            plan.total_time_s,
+                            plan.timings_s.get("jump", 0.0),
+                            first,
+                        )
+                    )
+                time.sleep(0.05)
+        print(
+            f"{'edit':<16} {'n':>3} {'latency ms':>11} {'p90 ms':>7} {'pipeline ms':>12} "
+            f"{'of it jump ms':>14} {'draw+debounce ms':>17} {'first status ms':>16}"
+        )
+        every = []
+        for name, values in rows.items():
+            every += values
+            lat = sorted(v[0] for v in values)
+            pipe = statistics.median(v[1] for v in values)
+            jump = statistics.median(v[2] for v in values)
+            first = statistics.median(v[3] for v in values)
+            print(
+                f"{name:<16} {len(values):>3} {1e3 * statistics.median(lat):>11.1f} "
+                f"{1e3 * lat[min(len(lat) - 1, int(0.9 * len(lat)))]:>7.1f} {1e3 * pipe:>12.1f} "
+                f"{1e3 * jump:>14.1f} {1e3 * (statistics.median(lat) - pipe):>17.1f} "
+                f"{1e3 * first:>16.1f}"
+            )
+        lat = sorted(v[0] for v in every)
+        pipe = statistics.median(v[1] for v in every)
+        jump = statistics.median(v[2] for v in every)
+        first = statistics.median(v[3] for v in every)
+        print(
+            f"{'all':<16} {len(lat):>3} {1e3 * statistics.median(lat):>11.1f} "
+            f"{1e3 * lat[min(len(lat) - 1, int(0.9 * len(lat)))]:>7.1f} {1e3 * pipe:>12.1f} "
+            f"{1e3 * jump:>14.1f} {1e3 * (statistics.median(lat) - pipe):>17.1f} "
+            f"{1e3 * first:>16.1f}"
+        )
+        print(
+            "latency = change → plan drawn and queued to the browser (incl. the 10 ms debounce);\n"
+            "pipeline = compute_plan in the worker (perception, approach, jump), the baseline;\n"
+            "first status = change → status line with perception and approach (jump solving)."
+        )
+    finally:
+        app.stop()
+
+
+if __name__ == "__main__":
+    main()
