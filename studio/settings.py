@@ -9,6 +9,7 @@ building these objects from it.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -174,16 +175,7 @@ class ShapeParams:
         """A gait whose common shape is the vertical front shape (used by the periodic bound)."""
         base = base or GaitParams()
         rise, fall = self.front_z
-        return GaitParams(
-            stance_duration_s=base.stance_duration_s,
-            aerial_duration_s=base.aerial_duration_s,
-            shape_rise=rise,
-            shape_fall=fall,
-            foot_touchdown_offset_m=base.foot_touchdown_offset_m,
-            swing_front=base.swing_front,
-            swing_hind=base.swing_hind,
-            swing_fraction=base.swing_fraction,
-        )
+        return dataclasses.replace(base, shape_rise=rise, shape_fall=fall)
 
 
 @dataclass(frozen=True)
