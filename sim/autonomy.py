@@ -41,7 +41,7 @@ import numpy as np
 from planner.approach import plan_approach
 from planner.jump import JumpPlanner, JumpSolution
 from planner.landing import impact_angular_momentum, plan_landing
-from planner.model import BodyState, Obstacle, nominal_touchdown_state
+from planner.model import BodyState, ForceShapes, Obstacle, nominal_touchdown_state
 from planner.params import (
     ApproachParams,
     GaitParams,
@@ -60,8 +60,8 @@ class Mode(StrEnum):
 
     RUNNING = "running"  # nominal bound, no obstacle in view
     APPROACHING = "approaching"  # obstacle tracked, approach MPC adjusting the speed
-    JUMPING = "jumping"  # the jump stride is armed or executing
-    LANDING = "landing"  # the landing stride is armed or executing
+    JUMPING = "jumping"  # the jump stride is executing (planned in the stride before)
+    LANDING = "landing"  # the landing stride is executing
     RECOVERING = "recovering"  # back to nominal speed after the landing
     STOPPED = "stopped"  # no feasible jump: the episode is stopped before impact
 
@@ -171,6 +171,11 @@ class JumpRecord:
     obstacle_index: int | None = None
 
 
+# Landing front-stance force shape (rise, fall): full force 30 % into the first half,
+# mean 0.9 instead of the running shape's 0.7 (estimate, tuned in MuJoCo).
+LANDING_SHAPE = ((0.6, 1.0, 1.0, 1.0), (1.0, 1.0, 1.0, 0.6))
+
+
 def landing_override(
     solution: JumpSolution, robot: RobotParams, gait: GaitParams, speed_mps: float
 ) -> tuple[StrideOverride, Any]:
@@ -197,10 +202,46 @@ def landing_override(
         speed_mps=speed_mps,
         impact_angular_momentum_nms=impact_angular_momentum(landing_state, robot, solution.gait),
     )
+    # The legs cannot push harder than F_max, and the running shape [0 .8 1 1] delivers
+    # only 0.7 F_max·T per stance. The landing stance therefore uses a fuller shape
+    # (LANDING_SHAPE: the same impulse at a lower peak, and force from the first instant
+    # of the impact), scaled to the impulses of eq. 35; what it still cannot supply of
+    # the stride's vertical balance m(ż_nom − ż(t4) + g T*) goes to the hind stance.
+    f_max = robot.max_leg_force_n
+    t_st = gait.stance_duration_s
+    land_factor = 0.5 * (float(np.mean(LANDING_SHAPE[0])) + float(np.mean(LANDING_SHAPE[1])))
+    rescale = gait.stance_impulse_factor / land_factor  # same impulse with the fuller shape
+    alpha_z = min(profile.alpha_z_front * rescale, f_max)
+    alpha_x = float(np.clip(profile.alpha_x_front * rescale, -0.8 * alpha_z, 0.8 * alpha_z))
+    bound = nominal_touchdown_state(speed_mps, robot, gait)
+    needed = robot.mass_kg * (
+        bound.vz_mps - landing_state.vz_mps + robot.gravity_mps2 * gait.stride_period_s
+    )
+    per_newton_hind = t_st * gait.stance_impulse_factor
+    alpha_z_hind = (needed - alpha_z * t_st * land_factor) / per_newton_hind
+    nominal_hind = gait.nominal_vertical_scaling_n(robot)
+    hind = min(f_max, alpha_z_hind) if alpha_z_hind > nominal_hind else None
+    running = (tuple(gait.shape_rise), tuple(gait.shape_fall))
+    shapes = ForceShapes(LANDING_SHAPE, LANDING_SHAPE, running, running)
     override = StrideOverride(
-        alpha_x_front=profile.alpha_x_front, alpha_z_front=profile.alpha_z_front
+        alpha_x_front=alpha_x, alpha_z_front=alpha_z, alpha_z_hind=hind, shapes=shapes
     )
     return override, profile
+
+
+def make_jump_planner(
+    robot: RobotParams = RobotParams(),
+    gait: GaitParams = GaitParams(),
+    params: JumpParams = JumpParams(),
+) -> JumpPlanner:
+    """Build the jump NLP once and warm it up on a nominal jump.
+
+    Building takes ~1 s and a cold SQP solve can take as long again; a robot
+    would do both before it starts running, so the loop never pays them mid-run.
+    """
+    planner = JumpPlanner(robot, gait, params)
+    planner.solve(nominal_touchdown_state(2.4, robot, gait), Obstacle(0.8, 0.3))
+    return planner
 
 
 class Autonomy:
@@ -234,7 +275,7 @@ class Autonomy:
         self.jump_params = jump
         self.perception = perception
         self.params = params
-        self.planner = jump_planner or JumpPlanner(robot, gait, jump)
+        self.planner = jump_planner or make_jump_planner(robot, gait, jump)
         self.estimator = ObstacleEstimator(perception)
         self.mode = Mode.RUNNING
         self.log: list[StrideLog] = []
@@ -297,15 +338,22 @@ class Autonomy:
         self.log.append(entry)
         command = sim.controller.speed_command if record is None else record.speed_command_mps
 
-        if self.mode == Mode.JUMPING:
+        if self._armed_jump is not None:  # this touchdown starts the jump stride
+            self.mode = Mode.JUMPING
+            entry.mode = str(self.mode)
             self._arm_landing(entry)
+            return
+        if self.mode == Mode.JUMPING:  # the landing touchdown: the landing stride starts
+            self.mode = Mode.LANDING
+            entry.mode = str(self.mode)
+            entry.note = "landed; landing stance profiles applied"
             return
         if self.mode == Mode.LANDING:
             self.mode = Mode.RECOVERING
+            entry.mode = str(self.mode)
             self._recover_left = self.params.recover_strides
-            sim.set_speed(self.params.nominal_speed_mps)
             entry.speed_command_mps = self.params.nominal_speed_mps
-            entry.note = "landed; recovering at nominal speed"
+            entry.note = "recovering at nominal speed"
             return
         if self.mode == Mode.RECOVERING:
             self._recover_left -= 1
@@ -415,7 +463,6 @@ class Autonomy:
                 swing_hind=sol.swing_hind,
             )
         )
-        self.mode = Mode.JUMPING
         self._precaution = None
         entry.n_star = 1
         entry.note = (entry.note + "; " if entry.note else "") + "jump armed for the next stride"
@@ -432,12 +479,11 @@ class Autonomy:
             )
             self.sim.override_next_stride(override)
             entry.note = (
-                f"jump stride; landing armed (α_x^f = {profile.alpha_x_front:.0f} N, "
-                f"α_z^f = {profile.alpha_z_front:.0f} N)"
+                f"jump stride; landing armed (α_x^f = {override.alpha_x_front:.0f} N, "
+                f"α_z^f = {override.alpha_z_front:.0f} N of {profile.alpha_z_front:.0f} N asked)"
             )
         self._armed_jump = None
-        self.mode = Mode.LANDING
-        self.sim.set_speed(self.params.nominal_speed_mps)
+        self.sim.set_speed(self.params.nominal_speed_mps)  # from the landing stride on
 
     def _stop(self, entry: StrideLog, reason: str) -> None:
         self.mode = Mode.STOPPED

@@ -22,6 +22,7 @@ import numpy as np
 
 from planner.model import Obstacle
 from planner.params import check_range
+from sim.autonomy import make_jump_planner
 from sim.episode import EpisodeResult, Scenario, run_episode
 
 _PLANNER = None  # one jump planner per worker process
@@ -88,10 +89,8 @@ class Sweep:
 
 def _worker_episode(scenario: Scenario) -> dict:
     global _PLANNER
-    from planner.jump import JumpPlanner  # built lazily, once per process
-
-    if _PLANNER is None:
-        _PLANNER = JumpPlanner()
+    if _PLANNER is None:  # built once per worker process
+        _PLANNER = make_jump_planner()
     try:
         result = run_episode(scenario, jump_planner=_PLANNER)
     except Exception as err:  # a crash is a result too: it must show in the table

@@ -10,17 +10,14 @@ import time
 
 import pytest
 
-from planner.jump import JumpPlanner
-from planner.model import Obstacle, nominal_touchdown_state
-from sim.autonomy import AutonomyParams, Mode
+from planner.model import Obstacle
+from sim.autonomy import AutonomyParams, Mode, make_jump_planner
 from sim.episode import Scenario, run_episode
 
 
 @pytest.fixture(scope="module")
 def planner():
-    jp = JumpPlanner()
-    jp.solve(nominal_touchdown_state(2.4), Obstacle(0.8, 0.3))  # warm start, as the studio does
-    return jp
+    return make_jump_planner()  # built and warmed up once for the module
 
 
 def _speeds_recover(outcome, target=2.4, tol=0.2, strides=3):
