@@ -69,6 +69,7 @@ class StudioScene:
         self._legs = None
         self._pose_label = scene.add_label("/robot/label", "", position=(0.0, 0.0, 0.8))
         self._plan_nodes: dict[str, object] = {}
+        self._used: set[str] = set()  # nodes (re)drawn by the current draw_plan
 
     # ------------------------------------------------------------------ ground
     def _draw_ground(self) -> None:
@@ -123,14 +124,27 @@ class StudioScene:
     def _line(self, name: str, xz: np.ndarray, color, thickness: float = 0.012, y: float = 0.0):
         if len(xz) < 2:
             return
+        segs = polyline(xz, y).astype(np.float32)
+        self._used.add(name)
+        node = self._plan_nodes.get(name)
+        if isinstance(node, viser.LineSegmentsHandle) and node.points.shape == segs.shape:
+            # Update in place: re-creating a node costs several times more (viser overhead).
+            node.points = segs
+            if not np.array_equal(node.colors, np.asarray(color, dtype=np.uint8)):
+                node.colors = np.asarray(color, dtype=np.uint8)
+            return
+        if node is not None:
+            node.remove()
         self._plan_nodes[name] = self._scene.add_line_segments(
-            name, polyline(xz, y), colors=color, thickness=thickness
+            name, segs, colors=color, thickness=thickness
         )
 
-    def clear(self, prefix: str) -> None:
-        """Remove every plan node under ``prefix``."""
-        for name in [n for n in self._plan_nodes if n.startswith(prefix)]:
-            self._plan_nodes.pop(name).remove()
+    def clear(self, prefix: str, keep: set[str] | None = None) -> None:
+        """Remove every plan node under ``prefix`` (except the names in ``keep``)."""
+        keep = keep or set()
+        for name in [n for n in self._plan_nodes if n.startswith(prefix + "/")]:
+            if name not in keep:
+                self._plan_nodes.pop(name).remove()
 
     def draw_plan(
         self, plan: StudioPlan, prefix: str = "/plan", grey: bool = False, paths: bool = True
@@ -143,7 +157,7 @@ class StudioScene:
             grey: Draw it as an outdated plan (grey, without the lidar).
             paths: Draw the jump paths and h_obs (False: only strides and lidar).
         """
-        self.clear(prefix)
+        self._used = set()
         c = (lambda key: COLORS["grey"]) if grey else (lambda key: COLORS[key])
         traj, x0 = display_trajectory(plan)
         if not paths:
@@ -167,6 +181,7 @@ class StudioScene:
             self._draw_start(plan)
         if not grey:
             self._draw_lidar(plan)
+        self.clear(prefix, keep=self._used)
 
     def _draw_start(self, plan: StudioPlan) -> None:
         """A ghost of the torso where the robot starts (where the lidar scan is taken)."""
@@ -194,15 +209,24 @@ class StudioScene:
         xs = obs.distance_m - np.asarray(ap.distances_m, dtype=float)
         speeds = np.asarray(ap.speeds_mps, dtype=float)
         pts = np.column_stack([xs, np.zeros_like(xs), np.full_like(xs, 0.01)]).astype(np.float32)
-        name = f"{prefix}/strides"
-        self._plan_nodes[name] = self._scene.add_point_cloud(
-            name, pts, colors=color, point_size=0.07, point_shape="diamond"
+        self._add(
+            f"{prefix}/strides",
+            "point_cloud",
+            pts,
+            colors=color,
+            point_size=0.07,
+            point_shape="diamond",
         )
         for i, (x, v) in enumerate(zip(xs, speeds, strict=True)):
-            label = f"{prefix}/stride_label_{i}"
-            self._plan_nodes[label] = self._scene.add_label(
-                label, f"{i}: {v:.2f} m/s", position=(float(x), -0.35, 0.0)
-            )
+            name, text, where = f"{prefix}/stride_label_{i}", f"{i}: {v:.2f} m/s", (x, -0.35, 0.0)
+            node = self._plan_nodes.get(name)
+            self._used.add(name)
+            if isinstance(node, viser.LabelHandle):
+                if node.text != text:
+                    node.text = text
+                node.position = tuple(float(u) for u in where)
+            else:
+                self._add(name, "label", text, position=tuple(float(u) for u in where))
 
     def _draw_lidar(self, plan: StudioPlan) -> None:
         """Rays and hits, the pre-processed points, the IEPF segments and the detection."""
@@ -280,8 +304,12 @@ class StudioScene:
         )
 
     def _add(self, name: str, kind: str, *args, **kwargs) -> None:
+        old = self._plan_nodes.pop(name, None)
+        if old is not None:
+            old.remove()
         add = getattr(self._scene, f"add_{kind}")
         self._plan_nodes[name] = add(name, *args, **kwargs)
+        self._used.add(name)
 
     def draw_time(self, plan: StudioPlan, t_s: float, grey: bool = False) -> None:
         """Place the robot on the plan's displayed trajectory at ``t_s``."""
