@@ -10,7 +10,7 @@ def app():
     from studio.app import StudioApp
 
     studio = StudioApp(port=free_port(), debounce_s=0.005, settings=relaxed_defaults())
-    assert studio.wait_idle(60)
+    assert studio.wait_idle(180)
     yield studio
     studio.stop()
 

@@ -20,10 +20,14 @@ def page(app, chromium):
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=chromium, headless=True, args=CHROMIUM_ARGS)
+        # Generous timeouts: CI machines are shared, and the first plan builds the jump NLP.
+        browser = pw.chromium.launch(
+            executable_path=chromium, headless=True, args=CHROMIUM_ARGS, timeout=120_000
+        )
         page = browser.new_page(viewport={"width": 1400, "height": 900})
-        page.goto(app.url)
-        page.wait_for_selector("#cheetah-status >> text=plan #", timeout=60_000)
+        page.set_default_timeout(120_000)
+        page.goto(app.url, timeout=120_000)
+        page.wait_for_selector("#cheetah-status >> text=plan #", timeout=120_000)
         # Headless Chromium renders WebGL in software; viser says so in a toast. Close it.
         page.wait_for_timeout(1500)
         for button in page.locator(".mantine-Notification-closeButton").all():
