@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from assets import asset_path
-from planner.params import RobotParams
+from planner.params import PerceptionParams, RobotParams
 from sim import constants as C
 from sim.bounding import BoundingController
 from sim.model import ModelParams, leg_fk, leg_ik, load_model, robot_xml, scene_xml
@@ -90,6 +90,11 @@ def test_mass_inertia_and_geometry_match_robot_params():
         assert foot[2] == pytest.approx(ModelParams().foot_radius_m, abs=1e-5)  # 6-digit MJCF
     lidar = data.site_xpos[model.site(C.LIDAR_SITE).id] - data.xpos[torso]
     assert lidar == pytest.approx([robot.body_length_m / 2, 0.0, 0.0])
+    # The detector converts lidar distances to the CoM with the same mounting pose.
+    perception = PerceptionParams()
+    assert lidar == pytest.approx(
+        [perception.sensor_x_in_body_m, 0.0, perception.sensor_z_in_body_m], abs=1e-9
+    )
 
 
 def test_pitch_hinge_axis_makes_qpos_the_nose_up_angle():
