@@ -372,6 +372,36 @@ class JumpNLP:
         """The dict ``ca.nlpsol`` takes."""
         return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
 
+    def elastic_problem(
+        self, weight: float = 1e3
+    ) -> tuple[dict[str, ca.SX], tuple[np.ndarray, ...]]:
+        """The same NLP with one elastic slack σ ≥ 0 on every constraint, and weight·σ added.
+
+        lower − σ ≤ g ≤ upper + σ keeps every SQP subproblem feasible (a linearisation
+        of the plain problem far from a solution often is not, and qpOASES then returns
+        a useless step). For a feasible obstacle the minimum has σ = 0 and is a solution
+        of the plain NLP; ``JumpPlanner`` checks the plain constraints afterwards.
+
+        Returns:
+            The nlpsol dict and (lbx, ubx, lbg, ubg) of the augmented problem.
+        """
+        sigma = ca.SX.sym("elastic_slack")
+        g, lb, ub = self.g, self.lbg, self.ubg
+        lo = np.flatnonzero(np.isfinite(lb)).tolist()
+        hi = np.flatnonzero(np.isfinite(ub)).tolist()
+        g_aug = ca.vertcat(g[lo] + sigma, g[hi] - sigma)
+        lbg = np.concatenate([lb[lo], np.full(len(hi), -np.inf)])
+        ubg = np.concatenate([np.full(len(lo), np.inf), ub[hi]])
+        problem = {
+            "x": ca.vertcat(self.x, sigma),
+            "p": self.p,
+            "f": self.f + weight * sigma,
+            "g": g_aug,
+        }
+        lbx = np.concatenate([self.lbx, [0.0]])
+        ubx = np.concatenate([self.ubx, [10.0]])
+        return problem, (lbx, ubx, lbg, ubg)
+
 
 def pack_parameters(state: BodyState, obstacle: Obstacle, shapes: ForceShapes) -> np.ndarray:
     """NLP parameter vector: state, world near/far faces, sensed height, shape coefficients."""
@@ -451,7 +481,7 @@ def build_jump_nlp(
         constraint_22_pitch(traj, grid, params),
         constraint_23_front_foot_clearance(traj, grid, obs, params),
         constraint_24_hind_foot_clearance(traj, grid, obs, params),
-        constraint_body_clearance(traj, grid, obs, params),
+        *([constraint_body_clearance(traj, grid, obs, params)] if params.check_body else []),
         constraint_25_front_foot_past(traj, grid, obs),
         constraint_26_hind_foot_past(traj, grid, obs),
         constraint_27_front_liftoff_shoulder(traj, params),
@@ -652,7 +682,8 @@ class JumpPlanner:
         self.jump_gait = params.jump_gait(gait)
         self.nlp = build_jump_nlp(robot, gait, params)
         plugin, options = _solver_options(params)
-        self._solver = ca.nlpsol("jump", plugin, self.nlp.problem(), options)
+        problem, self._bounds = self.nlp.elastic_problem()
+        self._solver = ca.nlpsol("jump", plugin, problem, options)
         # SQP is fast but stalls when a linearisation is infeasible far from the solution;
         # IPOPT (limited-memory, time-limited) is its last resort. (SQP's elastic mode adds a
         # slack per constraint to the dense QP and took tens of seconds on a failure.)
@@ -660,9 +691,10 @@ class JumpPlanner:
         if plugin == "sqpmethod":
             plugin, options = _solver_options(params, "ipopt")
             options["ipopt.hessian_approximation"] = "limited-memory"
-            self._robust = ca.nlpsol("jump_fallback", plugin, self.nlp.problem(), options)
+            self._robust = ca.nlpsol("jump_fallback", plugin, problem, options)
         self._g = ca.Function("g", [self.nlp.x, self.nlp.p], [self.nlp.g])
         self._lbg, self._ubg = self.nlp.lbg, self.nlp.ubg
+        self._n = int(self.nlp.x.shape[0])
         self._last: dict[str, np.ndarray] | None = None
 
     def reset(self) -> None:
@@ -671,6 +703,8 @@ class JumpPlanner:
 
     # ------------------------------------------------------------------ helpers
     def _violation(self, w: np.ndarray, p: np.ndarray) -> float:
+        """Largest violation of the plain (non-elastic) constraints and bounds."""
+        w = w[: self._n]
         g = np.asarray(self._g(w, p)).ravel()
         viol = np.maximum(self._lbg - g, 0.0) + np.maximum(g - self._ubg, 0.0)
         viol = np.concatenate(
@@ -759,15 +793,12 @@ class JumpPlanner:
                 if starts and time.perf_counter() - t0 > self.params.max_solve_time_s:
                     break
                 starts += 1
+                lbx, ubx, lbg, ubg = self._bounds
+                if guess["x0"].size == self._n:  # a cold guess: start σ at its violation
+                    sigma0 = min(self._violation(guess["x0"], p), 9.0) + 1e-3
+                    guess = {"x0": np.r_[guess["x0"], sigma0]}
                 try:
-                    res = solver(
-                        p=p,
-                        lbx=self.nlp.lbx,
-                        ubx=self.nlp.ubx,
-                        lbg=self._lbg,
-                        ubg=self._ubg,
-                        **guess,
-                    )
+                    res = solver(p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **guess)
                 except RuntimeError as err:  # a backend failure on one start is not fatal
                     status = f"solver_error: {err}"
                     continue
@@ -816,7 +847,7 @@ class JumpPlanner:
                 self.jump_gait,
             )
         viol, w, status = best
-        w = np.clip(w, self.nlp.lbx, self.nlp.ubx)  # SQP iterates may leave the bounds
+        w = np.clip(w[: self._n], self.nlp.lbx, self.nlp.ubx)  # drop σ; stay in the bounds
         a = self.nlp.force_scale_n * w[:4]
         flight = float(w[4])
         traj = build_stride(

@@ -389,6 +389,10 @@ class JumpParams:
             d1 = d_near − w0/2 and falls at d2 = d_far + w0/2.
         sigmoid_sharpness_per_m: σ of the logistic functions in h_obs (34).
         safety_margin_m: Added to the sensed obstacle height (Sec. VI).
+        body_safety_margin_m: Margin of the body-clearance constraint; None takes
+            ``safety_margin_m``.
+        check_body: Add the body-clearance constraint (ours; False gives the
+            paper's feet-only constraint set).
         shoulder_height_bounds_m: (z_min, z_max) of (27) and (29): shoulder
             height of the stance leg at lift-off.
         hind_touchdown_shoulder_bounds_m: (z_min^h, z_max^h) of (28): hind
@@ -422,6 +426,7 @@ class JumpParams:
     sigmoid_sharpness_per_m: float = 200.0  # Sec. V-C, eq. 34: σ = 200
     safety_margin_m: float = 0.03  # Sec. VI: 3 cm added to the sensed height
     body_safety_margin_m: float | None = None  # None: the feet's safety_margin_m
+    check_body: bool = True  # ours: the paper (Table II) checks only the feet
     shoulder_height_bounds_m: tuple[float, float] = (0.25, 0.48)  # estimate: 0.5 m leg, (27), (29)
     hind_touchdown_shoulder_bounds_m: tuple[float, float] = (0.30, 0.46)  # estimate, (28)
     landing_pitch_bounds_rad: tuple[float, float] = (-0.35, 0.35)  # estimate, (30): ±20°
@@ -434,7 +439,7 @@ class JumpParams:
     swing_hind: SwingCurve | None = JUMP_SWING_HIND  # estimate, "similar pattern"
     solver: str = "sqpmethod"  # measured faster and as reliable, see bench/bench_jump.py
     objective: str = "none"  # Sec. V-C: zero objective
-    hessian_approximation: str = "exact"  # "exact" or "limited-memory", see bench/bench_jump.py
+    hessian_approximation: str = "limited-memory"  # or "exact"; measured, see bench_jump.py
     tolerance: float = 1e-6  # estimate
     max_iterations: int = 40  # estimate: SQP converges in < 20 when it converges
     max_solve_time_s: float = 1.0  # estimate: well inside the 330 ms stride plus retries
@@ -445,6 +450,8 @@ class JumpParams:
         check_range("window_m", self.window_m, 0.0, 2.0)
         check_positive("sigmoid_sharpness_per_m", self.sigmoid_sharpness_per_m)
         check_range("safety_margin_m", self.safety_margin_m, 0.0, 0.5)
+        if not isinstance(self.check_body, bool):
+            raise ValueError(f"check_body must be a bool, got {self.check_body!r}")
         if self.body_safety_margin_m is not None:
             check_range("body_safety_margin_m", self.body_safety_margin_m, 0.0, 0.5)
         for name, low, high in (
