@@ -1,0 +1,811 @@
+"""The studio's simulation thread: runs the autonomy loop in MuJoCo and records frames.
+
+:class:`LiveRunner` builds a :class:`~sim.episode.Scenario` from the panels'
+current parameters, runs :func:`sim.episode.run_episode` in its own thread
+and, from its ``on_step`` hook, records a :class:`Frame` every few control
+periods (and at every front touchdown). It paces the simulation to a
+playback rate (0.1×–4× real time, or as fast as possible), pauses, steps one
+stride, and stops on reset. Nothing here touches viser: the GUI reads
+:attr:`LiveRunner.frames` and :meth:`LiveRunner.latest` whenever it likes,
+so a slow browser can never slow the simulation, and the simulation never
+waits for a GUI callback.
+
+Parameter changes made while a run is going are applied at the next stride
+(approach MPC and perception at once, a new jump NLP as soon as it is built
+in the background) and logged in :attr:`LiveRunner.changes`. Obstacles,
+speed and lidar noise shape the MuJoCo world and apply from the next run.
+
+A finished run can be saved to, and loaded from, an ``.npz`` file with the
+frames, the stride log, the outcome and the parameters (TOML).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planner.model import Obstacle
+from planner.params import GaitParams, RobotParams, check_range
+from sim import constants as C
+from sim.autonomy import Autonomy, AutonomyParams, JumpRecord
+from sim.bounding import STANCE
+from sim.episode import EpisodeResult, Scenario, run_episode
+from studio.presets import from_toml, to_toml
+from studio.settings import StudioSettings
+
+RATES = (0.1, 0.25, 0.5, 1.0, 2.0, 4.0)  # playback rates offered, × real time
+FRAME_PERIOD_S = 0.01  # simulated time between recorded frames (100 Hz of sim time)
+MIN_GAP_M = 0.5  # Scenario's smallest distance from the start CoM to a face
+
+
+class _Stopped(Exception):
+    """Raised from the step hook to end a run (reset, or a new run)."""
+
+
+@dataclass(frozen=True)
+class LiveScan:
+    """The lidar scan shown with a frame (the sim's LidarScan fields that are drawn)."""
+
+    time_s: float
+    ranges_m: np.ndarray
+    angles_rad: np.ndarray
+    pitch_rad: float
+    origin_m: tuple[float, float]
+
+    def hits_world(self) -> np.ndarray:
+        """World (x, z) of every beam's hit; NaN rows for misses."""
+        world = self.angles_rad + self.pitch_rad
+        return np.column_stack(
+            [
+                self.origin_m[0] + self.ranges_m * np.cos(world),
+                self.origin_m[1] + self.ranges_m * np.sin(world),
+            ]
+        )
+
+
+@dataclass(frozen=True)
+class PlannedJump:
+    """A jump plan placed in the world: trajectory time 0 is the jump stride's touchdown.
+
+    Attributes:
+        stride_index: Stride the jump drives.
+        x_offset_m: World x of the CoM at the jump stride's touchdown (sim world).
+        solution: The planner's JumpSolution.
+        executed: The jump stride has begun.
+    """
+
+    stride_index: int
+    x_offset_m: float
+    solution: Any
+    executed: bool
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One recorded instant of a run.
+
+    Attributes:
+        index: Frame number in the run.
+        time_s: Simulated time.
+        qpos: MuJoCo generalised positions.
+        xpos: World positions of the robot's bodies, (n_bodies, 3).
+        xquat: World orientations (wxyz) of the robot's bodies, (n_bodies, 4).
+        com: (x, z, pitch, vx) of the robot.
+        feet: World (x, z) of the front and hind feet, (2, 2).
+        stance: Whether each leg is in stance.
+        force_applied: Measured ground force (x, z) per leg pair, (2, 2), N.
+        force_profile: The profile force commanded for it, (2, 2), N.
+        mode: Autonomy mode.
+        stride: Index of the current stride (−1 before the first touchdown).
+        touchdown: This frame is the front touchdown that starts ``stride``.
+        scan: The latest lidar scan.
+        detection: The latest detection (None: no obstacle in that scan).
+        jump: The planned (armed or executing) jump, if any.
+    """
+
+    index: int
+    time_s: float
+    qpos: np.ndarray
+    xpos: np.ndarray
+    xquat: np.ndarray
+    com: np.ndarray
+    feet: np.ndarray
+    stance: tuple[bool, bool]
+    force_applied: np.ndarray
+    force_profile: np.ndarray
+    mode: str
+    stride: int
+    touchdown: bool
+    scan: LiveScan | None = None
+    detection: Any = None
+    jump: PlannedJump | None = None
+
+
+@dataclass
+class RunRecord:
+    """Everything about one run: the frames, the log, the outcome and the parameters.
+
+    Attributes:
+        settings: The parameters it started with.
+        x_offset_m: Add to a sim-world x to get the studio's track x.
+        body_names: Names of the robot bodies of ``Frame.xpos``.
+        frames: Recorded frames, oldest first.
+        strides: The autonomy loop's stride log (``StrideLog`` objects or dicts when loaded).
+        result: The episode's outcome (None while running or when stopped early).
+        summary: The outcome as a JSON-ready dict (kept when loaded from a file).
+        changes: (sim time, text) of every parameter change applied during the run.
+        stopped: The run was stopped by the user before it ended.
+        error: The exception text when the run crashed.
+    """
+
+    settings: StudioSettings
+    x_offset_m: float
+    body_names: list[str]
+    frames: list[Frame] = field(default_factory=list)
+    strides: list[Any] = field(default_factory=list)
+    result: EpisodeResult | None = None
+    summary: dict[str, Any] | None = None
+    changes: list[tuple[float, str]] = field(default_factory=list)
+    stopped: bool = False
+    error: str = ""
+
+    def frame_at(self, t_s: float) -> Frame | None:
+        """The last frame at or before ``t_s`` (the first when before it)."""
+        frames = self.frames
+        if not frames:
+            return None
+        lo, hi = 0, len(frames) - 1
+        while lo < hi:
+            mid = (lo + hi + 1) // 2
+            if frames[mid].time_s <= t_s:
+                lo = mid
+            else:
+                hi = mid - 1
+        return frames[lo]
+
+
+def scenario_from_settings(settings: StudioSettings) -> tuple[Scenario, list[str]]:
+    """The episode the panels describe, with notes on what had to be adapted.
+
+    Obstacle distances in the studio are from the track origin; the scenario's are
+    from the robot's start. Obstacles behind, or closer than 0.5 m to, the start are
+    left out (and said so).
+    """
+    notes: list[str] = []
+    start = settings.robot.start_x_m
+    obstacles = []
+    for ob in settings.obstacles.obstacles:
+        d = ob.distance_m - start
+        if d < MIN_GAP_M:
+            notes.append(
+                f"the obstacle at {ob.distance_m:.2f} m is too close to the start: left out"
+            )
+            continue
+        obstacles.append(Obstacle(d, ob.height_m, ob.depth_m))
+    speed = float(np.clip(settings.robot.speed_mps, 1.0, 4.0))
+    if speed != settings.robot.speed_mps:
+        notes.append(f"speed {settings.robot.speed_mps:.2f} m/s clipped to {speed:.2f} m/s")
+    lidar = settings.lidar
+    scenario = Scenario(
+        obstacles=obstacles,
+        speed_mps=speed,
+        lidar_noise_m=lidar.noise_m,
+        lidar_dropout=lidar.dropout,
+        seed=lidar.seed,
+    )
+    return scenario, notes
+
+
+class LiveRunner:
+    """Runs episodes in a background thread, paced, pausable, steppable; records frames.
+
+    Args:
+        settings: Callable returning the panels' current parameters (polled once per stride).
+        robot: Robot parameters (the simulator's).
+        gait: Running gait of the simulator's controller.
+        frame_period_s: Simulated time between recorded frames.
+        on_event: Called (from the sim thread) with a short text when a run starts,
+            a stride begins, a parameter change is applied, or the run ends. Must not block.
+    """
+
+    def __init__(
+        self,
+        settings: Callable[[], StudioSettings],
+        robot: RobotParams = RobotParams(),
+        gait: GaitParams = GaitParams(),
+        frame_period_s: float = FRAME_PERIOD_S,
+        on_event: Callable[[str], None] | None = None,
+    ):
+        self._settings = settings
+        self.robot, self.gait = robot, gait
+        self.frame_period_s = check_range("frame_period_s", frame_period_s, 0.001, 0.1)
+        self._on_event = on_event or (lambda _text: None)
+        self._lock = threading.RLock()
+        self._cond = threading.Condition(self._lock)
+        self._thread: threading.Thread | None = None
+        self._stop = False
+        self._paused = False
+        self._step_until: int | None = None
+        self._rate: float | None = 1.0
+        self._anchor: tuple[float, float] | None = None  # (wall, sim) of the pacing
+        self._planners: dict[Any, Any] = {}
+        self._building: set[Any] = set()
+        self.record: RunRecord | None = None
+        self.strides_seen = 0
+        self.message = ""
+
+    # ------------------------------------------------------------------ controls
+    @property
+    def running(self) -> bool:
+        """A run's thread is alive (running or paused)."""
+        t = self._thread
+        return t is not None and t.is_alive()
+
+    @property
+    def paused(self) -> bool:
+        """The run waits for resume or step."""
+        return self._paused
+
+    @property
+    def rate(self) -> float | None:
+        """Playback rate (× real time); None: as fast as possible."""
+        return self._rate
+
+    def set_rate(self, rate: float | None) -> None:
+        """Set the playback rate: 0.1 – 4 × real time, or None for as fast as possible."""
+        if rate is not None:
+            rate = check_range("rate", rate, 0.1, 4.0)
+        with self._cond:
+            self._rate = rate
+            self._anchor = None  # re-anchor the pacing at the new rate
+            self._cond.notify_all()
+
+    def start(self, paused: bool = False) -> bool:
+        """Start a run with the panels' parameters; refused (False) while one is running.
+
+        Returns immediately; the jump NLP is built (once per runner and parameter
+        set) in the run's thread.
+        """
+        with self._cond:
+            if self.running:
+                self.message = "a run is already going: press Reset to stop it first"
+                return False
+            settings = self._settings()
+            try:
+                scenario, notes = scenario_from_settings(settings)
+            except ValueError as err:
+                self.message = f"cannot run: {err}"
+                return False
+            self._stop = False
+            self._paused = paused
+            self._step_until = None
+            self._anchor = None
+            self.strides_seen = 0
+            self.record = RunRecord(settings, settings.robot.start_x_m, [])
+            self.message = "; ".join(notes)
+            self._thread = threading.Thread(
+                target=self._run, args=(scenario, settings), name="studio-sim", daemon=True
+            )
+            self._thread.start()
+            return True
+
+    def pause(self) -> None:
+        """Hold the simulation (the frames stay)."""
+        with self._cond:
+            self._paused = True
+            self._step_until = None
+
+    def resume(self) -> None:
+        """Continue a paused run."""
+        with self._cond:
+            self._paused = False
+            self._step_until = None
+            self._anchor = None
+            self._cond.notify_all()
+
+    def step_stride(self) -> None:
+        """Run to the next front touchdown, then pause (starts a paused run if none is going)."""
+        with self._cond:
+            if not self.running:
+                if not self.start(paused=True):
+                    return
+            self._step_until = self.strides_seen + 1
+            self._paused = False
+            self._anchor = None
+            self._cond.notify_all()
+
+    def stop(self, timeout_s: float | None = None) -> bool:
+        """Stop the run (it ends within one control period, or after a solve in progress).
+
+        Args:
+            timeout_s: Wait this long for the thread to end; None: do not wait.
+
+        Returns:
+            Whether no run is going any more.
+        """
+        with self._cond:
+            self._stop = True
+            self._paused = False
+            self._cond.notify_all()
+            thread = self._thread
+        if thread is not None and timeout_s is not None:
+            thread.join(timeout_s)
+        return not self.running
+
+    def wait(self, timeout_s: float = 120.0) -> bool:
+        """Block until the run ends (for tests and scripts, never from a GUI callback)."""
+        thread = self._thread
+        if thread is not None:
+            thread.join(timeout_s)
+        return not self.running
+
+    def latest(self) -> Frame | None:
+        """The newest frame of the current (or last) run."""
+        rec = self.record
+        if rec is None or not rec.frames:
+            return None
+        return rec.frames[-1]
+
+    # ------------------------------------------------------------------ planners
+    def jump_planner(self, params: Any, block: bool = True) -> Any | None:
+        """The runner's JumpPlanner for these parameters (built once, then reused).
+
+        Args:
+            params: JumpParams.
+            block: Build it here when missing; else start a background build and return None.
+        """
+        with self._lock:
+            if params in self._planners:
+                return self._planners[params]
+            if not block:
+                if params not in self._building:
+                    self._building.add(params)
+                    threading.Thread(
+                        target=self.jump_planner, args=(params,), name="jump-nlp", daemon=True
+                    ).start()
+                return None
+        from planner.jump import JumpPlanner
+
+        planner = JumpPlanner(self.robot, self.gait, params)
+        with self._lock:
+            self._planners.setdefault(params, planner)
+            self._building.discard(params)
+            while len(self._planners) > 3:  # a few parameter sets, not an unbounded cache
+                self._planners.pop(next(iter(self._planners)))
+            return self._planners[params]
+
+    # ------------------------------------------------------------------ the run
+    def _run(self, scenario: Scenario, settings: StudioSettings) -> None:
+        rec = self.record
+        assert rec is not None
+        try:
+            self._on_event("building the jump NLP…" if settings.jump not in self._planners else "")
+            planner = self.jump_planner(settings.jump)
+            self._on_event("running")
+            state = _HookState(settings)
+            result = run_episode(
+                scenario,
+                on_step=lambda loop: self._on_step(loop, state),
+                robot=self.robot,
+                gait=self.gait,
+                approach=settings.approach.params,
+                jump=settings.jump,
+                perception=_perception(settings),
+                autonomy=AutonomyParams(nominal_speed_mps=scenario.speed_mps),
+                jump_planner=planner,
+                step_every=1,
+            )
+            rec.result = result
+            rec.summary = result.to_dict()
+            rec.strides = list(result.strides)
+            self._on_event(f"done: {result.reason}")
+        except _Stopped:
+            rec.stopped = True
+            self._on_event("stopped")
+        except Exception as err:  # a sim bug must not take the studio down
+            rec.error = f"{type(err).__name__}: {err}"
+            self._on_event(f"error: {rec.error}")
+
+    def _on_step(self, loop: Autonomy, state: _HookState) -> None:
+        rec = self.record
+        sim = loop.sim
+        if state.steps == 0:
+            self._setup_record(rec, loop)
+        state.steps += 1
+        new_stride = len(loop.log) > state.strides
+        if new_stride:
+            state.strides = len(loop.log)
+            self.strides_seen = state.strides
+            rec.strides = loop.log  # the loop's own list: grows as it logs
+            self._apply_changes(loop, rec, state)
+            self._on_event(f"stride {loop.log[-1].index}")
+        due = sim.time_s + 1e-9 >= state.next_frame_s
+        if due or new_stride:
+            if due:
+                state.next_frame_s += self.frame_period_s
+            rec.frames.append(self._frame(loop, state, len(rec.frames), new_stride))
+        self._pace(sim.time_s, state.strides)
+
+    def _setup_record(self, rec: RunRecord, loop: Autonomy) -> None:
+        sim = loop.sim
+        m = sim.model
+        torso = m.body(C.TORSO_BODY).id
+        ids = [b for b in range(m.nbody) if int(m.body_rootid[b]) == torso]
+        rec.body_names = [m.body(b).name for b in ids]
+        rec.x_offset_m = rec.settings.robot.start_x_m - sim.obstacle_x0
+        self._body_ids = np.array(ids)
+        self._site_ids = [sim.controller.legs[leg].site_id for leg in C.LEGS]
+
+    def _frame(self, loop: Autonomy, state: _HookState, index: int, touchdown: bool) -> Frame:
+        sim = loop.sim
+        d = sim.data
+        legs = [sim.controller.legs[leg] for leg in C.LEGS]
+        s = sim.state()
+        scan = loop.last_scan
+        if scan is not None and (state.scan is None or state.scan.time_s != scan.time_s):
+            state.scan = LiveScan(
+                float(scan.time_s),
+                np.asarray(scan.ranges_m, dtype=float).copy(),
+                np.asarray(scan.angles_rad, dtype=float),
+                float(scan.pitch_rad),
+                (float(scan.origin_m[0]), float(scan.origin_m[1])),
+            )
+        jump = self._planned_jump(loop, state)
+        return Frame(
+            index=index,
+            time_s=sim.time_s,
+            qpos=d.qpos.copy(),
+            xpos=d.xpos[self._body_ids].copy(),
+            xquat=d.xquat[self._body_ids].copy(),
+            com=np.array([s.x_m, s.z_m, s.pitch_rad, s.vx_mps]),
+            feet=np.array([[d.site_xpos[i][0], d.site_xpos[i][2]] for i in self._site_ids]),
+            stance=tuple(leg.phase == STANCE for leg in legs),
+            force_applied=np.array([[leg.grf_x, leg.grf_z] for leg in legs]),
+            force_profile=np.array([[leg.des_x, leg.des_z] for leg in legs]),
+            mode=str(loop.mode),
+            stride=sim.controller.stride_index,
+            touchdown=touchdown,
+            scan=state.scan,
+            detection=loop.last_detection,
+            jump=jump,
+        )
+
+    def _planned_jump(self, loop: Autonomy, state: _HookState) -> PlannedJump | None:
+        armed: JumpRecord | None = getattr(loop, "_armed_jump", None)
+        if armed is not None:
+            if state.jump is None or state.jump.solution is not armed.solution:
+                entry = loop.log[-1]
+                d = entry.jump_distance_m if entry.jump_distance_m is not None else 0.0
+                state.jump = PlannedJump(
+                    armed.stride_index, armed.face_x_m - d, armed.solution, False
+                )
+        elif loop.jumps and (state.jump is None or not state.jump.executed):
+            done = loop.jumps[-1]
+            x0 = next((e.x_m for e in loop.log if e.index == done.stride_index), None)
+            if x0 is not None:
+                state.jump = PlannedJump(done.stride_index, x0, done.solution, True)
+        return state.jump
+
+    def _apply_changes(self, loop: Autonomy, rec: RunRecord, state: _HookState) -> None:
+        """At a touchdown: apply the panels' planning parameters if they changed."""
+        settings = self._settings()
+        if settings == state.settings:
+            return
+        old, state.settings = state.settings, settings
+        t = loop.sim.time_s
+        changed = []
+        if settings.approach != old.approach:
+            loop.approach_params = settings.approach.params
+            changed.append("approach MPC")
+        perception = _perception(settings)
+        if perception is not None and perception != loop.perception:
+            loop.perception = perception
+            changed.append("perception")
+        if settings.jump != old.jump or state.jump_waiting is not None:
+            state.jump_waiting = settings.jump
+        if state.jump_waiting is not None:
+            planner = self.jump_planner(state.jump_waiting, block=False)
+            if planner is not None:
+                loop.planner, loop.jump_params = planner, state.jump_waiting
+                state.jump_waiting = None
+                changed.append("jump NLP")
+            elif "jump" not in state.announced:
+                state.announced.add("jump")
+                rec.changes.append((t, "jump parameters changed: NLP building, applies when built"))
+        world = ("obstacles", "robot", "lidar", "shapes")
+        later = [name for name in world if getattr(settings, name) != getattr(old, name)]
+        if later:
+            rec.changes.append((t, f"{', '.join(later)} changed: applies from the next run"))
+        if changed:
+            text = f"{', '.join(changed)} parameters applied from stride {loop.log[-1].index}"
+            rec.changes.append((t, text))
+            loop.log[-1].note = (loop.log[-1].note + "; " if loop.log[-1].note else "") + text
+            self._on_event(text)
+
+    def _pace(self, sim_t: float, strides: int) -> None:
+        """Hold the sim thread to the playback rate, while paused, and for stop requests."""
+        with self._cond:
+            if self._stop:
+                raise _Stopped
+            if self._step_until is not None and strides >= self._step_until:
+                self._step_until = None
+                self._paused = True
+            while self._paused and not self._stop:
+                self._anchor = None
+                self._cond.wait(0.1)
+            if self._stop:
+                raise _Stopped
+            rate = self._rate
+            if rate is None:
+                return
+            now = time.perf_counter()
+            if self._anchor is None:
+                self._anchor = (now, sim_t)
+                return
+            ahead = self._anchor[0] + (sim_t - self._anchor[1]) / rate - now
+            if ahead > 0.002:  # sleep in chunks so pause / stop / rate act at once
+                self._cond.wait(min(ahead, 0.05))
+            elif ahead < -0.25:
+                self._anchor = (now, sim_t)  # fell behind (a solve): do not rush to catch up
+
+    # ------------------------------------------------------------------ files
+    def save(self, path: str | Path) -> Path:
+        """Save the last run (frames, stride log, outcome, parameters) to an ``.npz`` file."""
+        rec = self.record
+        if rec is None or not rec.frames:
+            raise ValueError("there is no run to save")
+        return save_run(rec, path)
+
+    def load(self, path: str | Path) -> RunRecord:
+        """Load a saved run as the runner's last run (refused while a run is going)."""
+        if self.running:
+            raise ValueError("a run is going: press Reset before loading one")
+        self.record = load_run(path)
+        return self.record
+
+
+@dataclass
+class _HookState:
+    settings: StudioSettings
+    steps: int = 0
+    strides: int = 0
+    next_frame_s: float = 0.0
+    scan: LiveScan | None = None
+    jump: PlannedJump | None = None
+    jump_waiting: Any = None
+    announced: set = field(default_factory=set)
+
+
+def _perception(settings: StudioSettings) -> Any:
+    from studio.planning import perception_params
+
+    return perception_params(settings)
+
+
+# ---------------------------------------------------------------------- files
+def _jsonable(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        value = dataclasses.asdict(value)
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer | np.bool_):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    return value
+
+
+def save_run(rec: RunRecord, path: str | Path) -> Path:
+    """Write a run to ``path`` (``.npz``): frame arrays, scans, log, outcome and parameters."""
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_suffix(".npz")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    frames = rec.frames
+    scans: list[LiveScan] = []
+    scan_index = []
+    for f in frames:
+        if f.scan is not None and (not scans or scans[-1] is not f.scan):
+            scans.append(f.scan)
+        scan_index.append(len(scans) - 1 if f.scan is not None else -1)
+    jumps: list[PlannedJump] = []
+    for f in frames:
+        if f.jump is not None and all(j.solution is not f.jump.solution for j in jumps):
+            jumps.append(f.jump)
+    meta = {
+        "format": "cheetah-jump-run/1",
+        "settings_toml": to_toml(rec.settings),
+        "x_offset_m": rec.x_offset_m,
+        "body_names": rec.body_names,
+        "modes": [f.mode for f in frames],
+        "strides": _jsonable(list(rec.strides)),
+        "summary": rec.summary,
+        "changes": rec.changes,
+        "stopped": rec.stopped,
+        "error": rec.error,
+        "jumps": [
+            {
+                "stride_index": j.stride_index,
+                "x_offset_m": j.x_offset_m,
+                "executed": j.executed,
+                "t": np.linspace(0, float(j.solution.trajectory.duration_s), 200).tolist(),
+            }
+            for j in jumps
+        ],
+    }
+    jump_state = [
+        np.asarray(j.solution.trajectory.state(np.asarray(meta["jumps"][k]["t"])))
+        for k, j in enumerate(jumps)
+    ]
+    jump_feet = [
+        np.asarray(j.solution.trajectory.feet(np.asarray(meta["jumps"][k]["t"])))
+        for k, j in enumerate(jumps)
+    ]
+    jump_forces = [
+        np.asarray(j.solution.trajectory.forces(np.asarray(meta["jumps"][k]["t"])))
+        for k, j in enumerate(jumps)
+    ]
+    jump_of_frame = [
+        next(
+            (
+                k
+                for k, j in enumerate(jumps)
+                if f.jump is not None and j.solution is f.jump.solution
+            ),
+            -1,
+        )
+        for f in frames
+    ]
+    np.savez_compressed(
+        path,
+        meta=np.array(json.dumps(meta)),
+        time_s=np.array([f.time_s for f in frames]),
+        qpos=np.array([f.qpos for f in frames]),
+        xpos=np.array([f.xpos for f in frames]),
+        xquat=np.array([f.xquat for f in frames]),
+        com=np.array([f.com for f in frames]),
+        feet=np.array([f.feet for f in frames]),
+        stance=np.array([f.stance for f in frames], dtype=bool),
+        force_applied=np.array([f.force_applied for f in frames]),
+        force_profile=np.array([f.force_profile for f in frames]),
+        stride=np.array([f.stride for f in frames], dtype=int),
+        touchdown=np.array([f.touchdown for f in frames], dtype=bool),
+        scan_index=np.array(scan_index, dtype=int),
+        scan_time_s=np.array([s.time_s for s in scans]),
+        scan_ranges_m=np.array([s.ranges_m for s in scans]).reshape(len(scans), -1),
+        scan_angles_rad=scans[0].angles_rad if scans else np.zeros(0),
+        scan_pitch_rad=np.array([s.pitch_rad for s in scans]),
+        scan_origin_m=np.array([s.origin_m for s in scans]).reshape(len(scans), 2),
+        jump_index=np.array(jump_of_frame, dtype=int),
+        **{f"jump_{k}_state": a for k, a in enumerate(jump_state)},
+        **{f"jump_{k}_feet": a for k, a in enumerate(jump_feet)},
+        **{f"jump_{k}_forces": a for k, a in enumerate(jump_forces)},
+    )
+    return path
+
+
+@dataclass(frozen=True)
+class SampledTrajectory:
+    """A jump trajectory restored from a file: sampled, linearly interpolated."""
+
+    t: np.ndarray
+    states: np.ndarray
+    feet_xz: np.ndarray
+    force_samples: np.ndarray
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t[-1])
+
+    def _interp(self, table: np.ndarray, t: Any) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        return np.column_stack([np.interp(t, self.t, table[:, k]) for k in range(table.shape[1])])
+
+    def state(self, t: Any) -> np.ndarray:
+        return self._interp(self.states, t)
+
+    def feet(self, t: Any) -> np.ndarray:
+        return self._interp(self.feet_xz, t)
+
+    def forces(self, t: Any) -> np.ndarray:
+        return self._interp(self.force_samples, t)
+
+
+@dataclass(frozen=True)
+class _LoadedSolution:
+    trajectory: SampledTrajectory
+
+
+def load_run(path: str | Path) -> RunRecord:
+    """Read a run written by :func:`save_run` (ValueError when it is not one)."""
+    path = Path(path)
+    try:
+        z = np.load(path, allow_pickle=False)
+        meta = json.loads(str(z["meta"]))
+    except (OSError, KeyError, ValueError) as err:
+        raise ValueError(f"{path} is not a saved studio run: {err}") from None
+    if meta.get("format") != "cheetah-jump-run/1":
+        raise ValueError(f"{path} is not a saved studio run (format {meta.get('format')!r})")
+    settings = from_toml(meta["settings_toml"])
+    scans = [
+        LiveScan(
+            float(z["scan_time_s"][k]),
+            z["scan_ranges_m"][k],
+            z["scan_angles_rad"],
+            float(z["scan_pitch_rad"][k]),
+            (float(z["scan_origin_m"][k][0]), float(z["scan_origin_m"][k][1])),
+        )
+        for k in range(len(z["scan_time_s"]))
+    ]
+    jumps = []
+    for k, j in enumerate(meta["jumps"]):
+        traj = SampledTrajectory(
+            np.asarray(j["t"]), z[f"jump_{k}_state"], z[f"jump_{k}_feet"], z[f"jump_{k}_forces"]
+        )
+        jumps.append(
+            PlannedJump(j["stride_index"], j["x_offset_m"], _LoadedSolution(traj), j["executed"])
+        )
+    rec = RunRecord(settings, float(meta["x_offset_m"]), list(meta["body_names"]))
+    modes = meta["modes"]
+    for i in range(len(z["time_s"])):
+        si, ji = int(z["scan_index"][i]), int(z["jump_index"][i])
+        rec.frames.append(
+            Frame(
+                index=i,
+                time_s=float(z["time_s"][i]),
+                qpos=z["qpos"][i],
+                xpos=z["xpos"][i],
+                xquat=z["xquat"][i],
+                com=z["com"][i],
+                feet=z["feet"][i],
+                stance=tuple(bool(v) for v in z["stance"][i]),
+                force_applied=z["force_applied"][i],
+                force_profile=z["force_profile"][i],
+                mode=modes[i],
+                stride=int(z["stride"][i]),
+                touchdown=bool(z["touchdown"][i]),
+                scan=scans[si] if si >= 0 else None,
+                detection=None,
+                jump=jumps[ji] if ji >= 0 else None,
+            )
+        )
+    rec.strides = list(meta["strides"])
+    rec.summary = meta["summary"]
+    rec.changes = [tuple(c) for c in meta["changes"]]
+    rec.stopped = bool(meta["stopped"])
+    rec.error = meta["error"]
+    return rec
+
+
+def stride_value(entry: Any, name: str) -> Any:
+    """A field of a stride log entry (a StrideLog, or its dict when loaded from a file)."""
+    if isinstance(entry, dict):
+        return entry.get(name)
+    return getattr(entry, name, None)
+
+
+__all__ = [
+    "RATES",
+    "Frame",
+    "LiveRunner",
+    "LiveScan",
+    "PlannedJump",
+    "RunRecord",
+    "load_run",
+    "save_run",
+    "scenario_from_settings",
+    "stride_value",
+]
