@@ -28,6 +28,7 @@ from studio.panels import (
     ShapesPanel,
 )
 from studio.panels.lidar import LidarPanelParams
+from studio.panels.run import LiveSession
 from studio.planning import (
     NOT_AVAILABLE,
     StudioPlan,
@@ -152,6 +153,8 @@ class StudioApp:
         self._status = gui.add_html("<div id='cheetah-status'>planning…</div>")
         self.scene = StudioScene(self.server.scene)
         self.plots = PlotsPanel()
+        # Live MuJoCo run (issue 9): controls above the tabs, replay and charts in "Run".
+        self.live = LiveSession(self.server, gui, lambda: self.settings, self.scene)
         tabs = gui.add_tab_group()
         with tabs.add_tab("Scene", viser.Icon.ROAD):
             self.obstacles = ObstaclesPanel(
@@ -181,6 +184,8 @@ class StudioApp:
             )
         with tabs.add_tab("Presets", viser.Icon.DEVICE_FLOPPY):
             self.presets = PresetsPanel(gui, lambda: self.settings, self.apply_settings)
+        with tabs.add_tab("Run", viser.Icon.PLAYER_PLAY):
+            self.live.build_tab(gui)
         self._time.on_update(lambda _e: self._redraw_pose())
 
         self.server.scene.set_up_direction("+z")
@@ -357,7 +362,8 @@ class StudioApp:
 
     # ------------------------------------------------------------------ lifetime
     def stop(self) -> None:
-        """Stop the workers and the server."""
+        """Stop the workers, the live run and the server."""
+        self.live.stop()
         self.worker.stop()
         self.map_worker.stop()
         self.server.stop()

@@ -407,6 +407,8 @@ class LiveRunner:
             rec.result = result
             rec.summary = result.to_dict()
             rec.strides = list(result.strides)
+            if self.message.startswith("a run is already going"):
+                self.message = ""
             self._on_event(f"done: {result.reason}")
         except _Stopped:
             rec.stopped = True

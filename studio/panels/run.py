@@ -1,0 +1,512 @@
+"""Run panel: run / pause / step / reset, playback rate, camera follow, outcome, replay, files.
+
+The panel only sends requests to the :class:`~studio.runner.LiveRunner`; none
+of its callbacks waits for the simulation. The outcome banner, the stride
+timeline (the paper's Fig. 9) and the applied-vs-planned jump forces are
+refreshed from the streaming thread a few times a second.
+"""
+
+from __future__ import annotations
+
+import html
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import viser
+
+from studio.live import LiveStreamer
+from studio.runner import RATES, Frame, LiveRunner, RunRecord, stride_value
+
+FAST = "as fast as possible"
+RATE_LABELS = (*(f"{r:g}×" for r in RATES), FAST)
+DEFAULT_SAVE = "runs/last_run.npz"
+REFRESH_S = 0.2  # banner and charts refresh period while a run streams
+
+
+@dataclass(frozen=True)
+class RunControls:
+    """The run panel's settings.
+
+    Attributes:
+        rate: Playback rate × real time; None: as fast as possible.
+        follow: Cameras follow the robot.
+    """
+
+    rate: float | None = 1.0
+    follow: bool = True
+
+
+def rate_from_label(label: str) -> float | None:
+    """The playback rate of a dropdown label ("1×" → 1.0, "as fast as possible" → None)."""
+    if label == FAST:
+        return None
+    if label not in RATE_LABELS:
+        raise ValueError(f"rate must be one of {RATE_LABELS}, got {label!r}")
+    return float(label.rstrip("×"))
+
+
+def _fmt(v: Any, scale: float = 1.0, digits: int = 2) -> str:
+    return "–" if v is None else f"{float(v) * scale:.{digits}f}"
+
+
+def banner_html(record: RunRecord | None, runner: LiveRunner, frame: Frame | None) -> str:
+    """The outcome banner: live status, then one line per obstacle and the summary."""
+    if record is None:
+        body = "<b>● READY</b> — press <b>Run</b> to simulate the course in MuJoCo"
+        return f"<div id='cheetah-run-banner'>{body}</div>"
+    lines = []
+    start = record.settings.robot.start_x_m
+    summary = record.summary
+    if summary is not None:
+        outcome = summary.get("outcome", "")
+        color = {"cleared": "#1a7f37", "incomplete": "#9a6700"}.get(outcome, "#cf222e")
+        lines.append(
+            f"<b style='color:{color}'>● {html.escape(outcome.upper())}</b> — "
+            f"{html.escape(summary.get('reason', ''))}"
+        )
+        for k, ob in enumerate(summary.get("obstacles", [])):
+            o = ob["obstacle"]
+            where = f"#{k + 1} ({100 * o['height_m']:.0f} cm at {o['distance_m'] + start:.2f} m)"
+            margin = ob.get("min_clearance_m")
+            if ob.get("collided"):
+                parts = ", ".join(ob.get("contact_geoms", [])) or "contact"
+                text = f"<span style='color:#cf222e'>✗ collided</span> {where}: {parts}"
+            elif ob.get("cleared"):
+                gap = f", margin {100 * margin:.1f} cm" if margin is not None else ""
+                text = f"<span style='color:#1a7f37'>✓ cleared</span> {where}{gap}"
+            elif summary.get("fell"):
+                text = f"<span style='color:#cf222e'>✗ fell</span> before {where}"
+            else:
+                text = f"<span style='color:#9a6700'>– not passed</span> {where}"
+            lines.append(text)
+        if summary.get("fell") and "fell" not in lines[0]:
+            lines.append("<span style='color:#cf222e'>✗ the robot fell</span>")
+        solves = summary.get("jump_solve_times_s") or []
+        sim_t, wall = summary.get("sim_time_s"), summary.get("wall_time_s")
+        lines.append(
+            f"<small>{len(record.strides)} strides · {_fmt(sim_t)} s simulated in {_fmt(wall)} s"
+            f" · {len(solves)} jump solves"
+            + (f", longest {1e3 * max(solves):.0f} ms" if solves else "")
+            + "</small>"
+        )
+    elif record.error:
+        lines.append(f"<b style='color:#cf222e'>● ERROR</b> {html.escape(record.error)}")
+    elif record.stopped:
+        lines.append("<b style='color:#9a6700'>● STOPPED</b> by Reset")
+    else:
+        state = "PAUSED" if runner.paused else "RUNNING"
+        if frame is None:
+            lines.append(f"<b style='color:#0969da'>● {state}</b> — building the jump NLP…")
+        else:
+            lines.append(
+                f"<b style='color:#0969da'>● {state}</b> t = {frame.time_s:.2f} s · "
+                f"x = {frame.com[0] + record.x_offset_m:.2f} m · {html.escape(frame.mode)} · "
+                f"stride {frame.stride}"
+            )
+    if record.changes:
+        t, text = record.changes[-1]
+        lines.append(f"<small>t = {t:.2f} s: {html.escape(text)}</small>")
+    if runner.message:
+        lines.append(f"<small style='color:#9a6700'>{html.escape(runner.message)}</small>")
+    return (
+        "<div id='cheetah-run-banner' style='font-size:0.85em;line-height:1.4'>"
+        + "<br>".join(lines)
+        + "</div>"
+    )
+
+
+def timeline(record: RunRecord) -> dict[str, np.ndarray]:
+    """The Fig. 9 series of a run's stride log (NaN where a stride has no value)."""
+
+    def col(name: str, scale: float = 1.0) -> np.ndarray:
+        vals = [stride_value(e, name) for e in record.strides]
+        return np.array([np.nan if v is None else float(v) * scale for v in vals])
+
+    return {
+        "t": col("time_s"),
+        "d": col("detected_distance_m"),
+        "h": col("detected_height_m"),
+        "v": col("speed_mps"),
+        "cmd": col("speed_command_mps"),
+        "dv": col("speed_change_mps"),
+        "n": col("n_star"),
+        "jump_ms": col("jump_solve_s", 1e3),
+        "approach_ms": col("approach_solve_s", 1e3),
+    }
+
+
+def jump_forces(record: RunRecord) -> tuple[np.ndarray, ...] | None:
+    """Applied (measured in MuJoCo) and planned forces over the last executed jump stride.
+
+    Returns:
+        (t, applied Fx f, Fz f, Fx h, Fz h, planned Fx f, Fz f, Fx h, Fz h) or None.
+    """
+    frames = record.frames
+    jump = next((f.jump for f in reversed(frames) if f.jump is not None and f.jump.executed), None)
+    if jump is None:
+        return None
+    t0 = next(
+        (float(stride_value(e, "time_s")) for e in record.strides
+         if stride_value(e, "index") == jump.stride_index),
+        None,
+    )  # fmt: skip
+    if t0 is None:
+        return None
+    traj = jump.solution.trajectory
+    dur = float(traj.duration_s)
+    sel = [f for f in frames if t0 <= f.time_s <= t0 + dur]
+    if len(sel) < 2:
+        return None
+    t = np.array([f.time_s - t0 for f in sel])
+    applied = np.array([f.force_applied.reshape(-1) for f in sel])  # fx_f, fz_f, fx_h, fz_h
+    planned = np.asarray(traj.forces(t))
+    return (t, *applied.T, *planned.T)
+
+
+class RunPanel:
+    """The Run tab: controls, outcome banner, replay slider, save/load and the live charts.
+
+    Args:
+        gui: Where to add the widgets (inside the Run tab).
+        runner: The simulation runner.
+        streamer: The thread that draws the runner's frames.
+        on_show: Called with True when a run starts being shown, False on reset.
+    """
+
+    def __init__(
+        self,
+        gui: viser.GuiApi,
+        runner: LiveRunner,
+        streamer: LiveStreamer,
+        on_show: Callable[[bool], None] | None = None,
+    ):
+        self.runner, self.streamer = runner, streamer
+        self._on_show = on_show or (lambda _shown: None)
+        self.controls = RunControls()
+        self._banner = gui.add_html(banner_html(None, runner, None))
+        with gui.add_folder("Run controls"):
+            self._run = gui.add_button("Run", icon=viser.Icon.PLAYER_PLAY, color="green")
+            self._pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
+            self._step = gui.add_button("Step one stride", icon=viser.Icon.PLAYER_TRACK_NEXT)
+            self._reset = gui.add_button("Reset", icon=viser.Icon.PLAYER_STOP, color="red")
+            self._rate = gui.add_dropdown(
+                "playback rate", RATE_LABELS, initial_value="1×",
+                hint="Simulated time per wall second; 'as fast as possible' does not wait.",
+            )  # fmt: skip
+            self._follow = gui.add_checkbox("camera follows", initial_value=True)
+        self._run.on_click(lambda _e: self.run())
+        self._pause.on_click(lambda _e: self.toggle_pause())
+        self._step.on_click(lambda _e: self.step())
+        self._reset.on_click(lambda _e: self.reset())
+        self._rate.on_update(lambda _e: self._apply_rate())
+        self._follow.on_update(lambda _e: self._apply_follow())
+        streamer.follow = lambda: self.controls.follow
+        streamer.on_frame = self._on_frame
+        streamer.on_idle = self._on_idle
+        self._last_refresh = 0.0
+        self._charted: tuple[int, int] = (-1, -1)
+        self._finished_shown: RunRecord | None = None
+        self._lock = threading.Lock()
+        self._tab_built = False
+
+    def build_tab(self, gui: viser.GuiApi) -> None:
+        """Add the replay, file and chart widgets (call inside the tab that should hold them)."""
+        with gui.add_folder("Replay"):
+            self._slider = gui.add_slider(
+                "replay time [s]", min=0.0, max=1.0, step=0.01, initial_value=0.0,
+                disabled=True, hint="Scrub the last run (after it ended).",
+            )  # fmt: skip
+            self._path = gui.add_text("file", initial_value=DEFAULT_SAVE)
+            self._save = gui.add_button("Save run (.npz)", icon=viser.Icon.DEVICE_FLOPPY)
+            self._load = gui.add_button("Load run", icon=viser.Icon.FOLDER_OPEN)
+            self._file_msg = gui.add_markdown("")
+        with gui.add_folder("Stride timeline (Fig. 9)"):
+            self._chart_perception = gui.add_uplot(
+                data=(np.zeros(1),) * 3,
+                series=(
+                    {"label": "t [s]"},
+                    {"label": "detected d [m]", "stroke": "#1f77b4", "width": 2},
+                    {"label": "detected h [m]", "stroke": "#d62728", "width": 2, "scale": "h"},
+                ),
+                scales={"x": {"time": False}, "h": {"auto": True}},
+                axes=({"label": "time [s]"}, {"label": "d [m]"}, {"scale": "h", "side": 1}),
+                aspect=2.0,
+            )
+            self._chart_speed = gui.add_uplot(
+                data=(np.zeros(1),) * 5,
+                series=(
+                    {"label": "t [s]"},
+                    {"label": "speed [m/s]", "stroke": "#333333", "width": 2},
+                    {"label": "command [m/s]", "stroke": "#2ca02c", "width": 2},
+                    {"label": "Δv* [m/s]", "stroke": "#9467bd", "width": 2},
+                    {"label": "N*", "stroke": "#ff7f0e", "width": 2, "scale": "n"},
+                ),
+                scales={"x": {"time": False}, "n": {"auto": True}},
+                axes=({"label": "time [s]"}, {"label": "m/s"}, {"scale": "n", "side": 1}),
+                aspect=2.0,
+            )
+            self._chart_solve = gui.add_uplot(
+                data=(np.zeros(1),) * 3,
+                series=(
+                    {"label": "t [s]"},
+                    {
+                        "label": "jump NLP [ms]",
+                        "stroke": "#d62728",
+                        "width": 2,
+                        "points": {"show": True, "size": 6},
+                    },
+                    {
+                        "label": "approach MPC [ms]",
+                        "stroke": "#1f77b4",
+                        "width": 2,
+                        "points": {"show": True, "size": 4},
+                    },
+                ),
+                scales={"x": {"time": False}},
+                axes=({"label": "time [s]"}, {"label": "solve time [ms]"}),
+                aspect=2.0,
+            )
+        with gui.add_folder("Jump forces: applied vs planned"):
+            self._force_note = gui.add_markdown("No jump executed yet.")
+            self._chart_forces = gui.add_uplot(
+                data=(np.zeros(1),) * 9,
+                series=(
+                    {"label": "t [s]"},
+                    {"label": "Fx f", "stroke": "#1f77b4", "width": 2},
+                    {"label": "Fz f", "stroke": "#d62728", "width": 2},
+                    {"label": "Fx h", "stroke": "#2ca02c", "width": 2},
+                    {"label": "Fz h", "stroke": "#ff7f0e", "width": 2},
+                    {"label": "plan Fx f", "stroke": "#1f77b4", "dash": [6, 4]},
+                    {"label": "plan Fz f", "stroke": "#d62728", "dash": [6, 4]},
+                    {"label": "plan Fx h", "stroke": "#2ca02c", "dash": [6, 4]},
+                    {"label": "plan Fz h", "stroke": "#ff7f0e", "dash": [6, 4]},
+                ),
+                scales={"x": {"time": False}},
+                axes=({"label": "time in the jump stride [s]"}, {"label": "force [N]"}),
+                aspect=1.6,
+            )
+        self._slider.on_update(lambda _e: self._scrub())
+        self._save.on_click(lambda _e: self.save(self._path.value))
+        self._load.on_click(lambda _e: self.load(self._path.value))
+        self._tab_built = True
+
+    # ------------------------------------------------------------------ actions
+    def run(self) -> bool:
+        """Start a run with the current panels (refused with a message while one runs)."""
+        ok = self.runner.start()
+        if ok:
+            self.streamer.live = True
+            self._disable_replay()
+            self._pause.label = "Pause"
+            self._finished_shown = None
+            self._on_show(True)
+        self.refresh(force=True)
+        return ok
+
+    def toggle_pause(self) -> None:
+        """Pause a running simulation, or resume a paused one."""
+        if not self.runner.running:
+            return
+        if self.runner.paused:
+            self.runner.resume()
+            self._pause.label = "Pause"
+        else:
+            self.runner.pause()
+            self._pause.label = "Resume"
+        self.refresh(force=True)
+
+    def step(self) -> None:
+        """Run one stride, then pause (starts a paused run when none is going)."""
+        started = not self.runner.running
+        self.runner.step_stride()
+        if started and self.runner.running:
+            self.streamer.live = True
+            self._disable_replay()
+            self._finished_shown = None
+            self._on_show(True)
+        self._pause.label = "Resume"
+        self.refresh(force=True)
+
+    def reset(self) -> None:
+        """Stop the run (without waiting for it) and hide it."""
+        self.runner.stop()
+        self.runner.message = ""
+        self._pause.label = "Pause"
+        self._disable_replay()
+        self.streamer.live = True
+        self._on_show(False)
+        self.refresh(force=True)
+
+    def _disable_replay(self) -> None:
+        if self._tab_built:
+            self._slider.disabled = True
+
+    def _apply_rate(self) -> None:
+        rate = rate_from_label(self._rate.value)
+        self.controls = RunControls(rate, self.controls.follow)
+        self.runner.set_rate(rate)
+
+    def _apply_follow(self) -> None:
+        self.controls = RunControls(self.controls.rate, bool(self._follow.value))
+
+    def set_rate(self, label: str) -> None:
+        """Choose a playback rate by its label, as the dropdown does."""
+        rate_from_label(label)
+        self._rate.value = label
+        self._apply_rate()
+
+    def _scrub(self) -> None:
+        rec = self.runner.record
+        if self.runner.running or rec is None or not rec.frames:
+            return
+        frame = rec.frame_at(float(self._slider.value))
+        if frame is not None:
+            self.streamer.live = False
+            self.streamer.show(frame, rec)
+
+    def replay_at(self, t_s: float) -> None:
+        """Move the replay slider, as a user would."""
+        if not self._tab_built:
+            raise ValueError("the replay slider is not built (build_tab)")
+        self._slider.value = float(np.clip(t_s, self._slider.min, self._slider.max))
+        self._scrub()
+
+    def save(self, path: str) -> Path | None:
+        """Save the last run; reports in the panel."""
+        try:
+            out = self.runner.save(Path(path).expanduser())
+        except (ValueError, OSError) as err:
+            self._file_msg.content = f"**not saved:** {err}"
+            return None
+        self._file_msg.content = f"saved `{out}`"
+        return out
+
+    def load(self, path: str) -> RunRecord | None:
+        """Load a saved run and show its end (scrub it with the replay slider)."""
+        try:
+            rec = self.runner.load(Path(path).expanduser())
+        except (ValueError, OSError) as err:
+            self._file_msg.content = f"**not loaded:** {err}"
+            return None
+        self._file_msg.content = f"loaded `{path}`: {len(rec.frames)} frames"
+        self._on_show(True)
+        self._finish(rec)
+        return rec
+
+    # ------------------------------------------------------------------ refresh
+    def _on_frame(self, frame: Frame) -> None:
+        self.refresh()
+
+    def _on_idle(self) -> None:
+        rec = self.runner.record
+        if rec is not None and not self.runner.running and self._finished_shown is not rec:
+            self.refresh(force=True)
+
+    def refresh(self, force: bool = False) -> None:
+        """Update the banner and charts (throttled unless forced)."""
+        now = time.perf_counter()
+        if not force and now - self._last_refresh < REFRESH_S:
+            return
+        if not self._lock.acquire(blocking=False):
+            return  # another thread is refreshing: skip, the next frame will do
+        try:
+            self._last_refresh = now
+            rec = self.runner.record
+            frame = self.streamer.view.last_frame if rec is not None else None
+            self._banner.content = banner_html(rec, self.runner, frame)
+            if rec is not None:
+                self._update_charts(rec)
+                ended = not self.runner.running and self._finished_shown is not rec
+                if ended and rec.frames and not rec.stopped:
+                    self._finish(rec)
+                elif ended:
+                    self._finished_shown = rec
+        finally:
+            self._lock.release()
+
+    def _finish(self, rec: RunRecord) -> None:
+        """A run ended (or was loaded): enable the replay at its last frame."""
+        self._finished_shown = rec
+        self._pause.label = "Pause"
+        if self._tab_built:
+            end = round(rec.frames[-1].time_s, 2)
+            self._slider.max = max(end, 0.01)
+            self._slider.value = self._slider.max
+            self._slider.disabled = False
+        self.streamer.live = False
+        self.streamer.show(rec.frames[-1], rec)
+        self._banner.content = banner_html(rec, self.runner, rec.frames[-1])
+        self._update_charts(rec, force=True)
+
+    def _update_charts(self, rec: RunRecord, force: bool = False) -> None:
+        if not self._tab_built:
+            return
+        key = (id(rec), len(rec.strides))
+        if key == self._charted and not force:
+            return
+        self._charted = key
+        if not rec.strides:
+            return
+        s = timeline(rec)
+        self._chart_perception.data = (s["t"], s["d"], s["h"])
+        self._chart_speed.data = (s["t"], s["v"], s["cmd"], s["dv"], s["n"])
+        self._chart_solve.data = (s["t"], s["jump_ms"], s["approach_ms"])
+        forces = jump_forces(rec)
+        if forces is not None:
+            self._chart_forces.data = forces
+            self._force_note.content = (
+                "Solid: ground forces measured in MuJoCo per leg pair; dashed: the jump plan."
+            )
+
+    @property
+    def banner_text(self) -> str:
+        """The banner's HTML."""
+        return self._banner.content
+
+
+class LiveSession:
+    """The live simulation wired into a studio: runner, scene stream and the Run panel.
+
+    Args:
+        server: The studio's viser server.
+        gui: Where the run controls go (above the tabs, so they are always at hand).
+        settings: Returns the panels' current parameters.
+        workbench_scene: The planning workbench's scene (its posed robot is hidden
+            while a run is shown).
+        fps: Frames per second of wall time streamed at most.
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        gui: viser.GuiApi,
+        settings: Callable[[], Any],
+        workbench_scene: Any = None,
+        fps: float = 40.0,
+    ):
+        from studio.live import LiveView, hide_plan_robot
+
+        self.runner = LiveRunner(settings)
+        self.view = LiveView(server.scene)
+        self.streamer = LiveStreamer(server, self.runner, self.view, fps=fps)
+
+        def show(shown: bool) -> None:
+            if workbench_scene is not None:
+                hide_plan_robot(workbench_scene, shown)
+            self.view.set_visible(shown)
+
+        self.panel = RunPanel(gui, self.runner, self.streamer, on_show=show)
+
+    def build_tab(self, gui: viser.GuiApi) -> None:
+        """Add the replay and the charts (inside the Run tab)."""
+        self.panel.build_tab(gui)
+
+    def stop(self) -> None:
+        """Stop the run and the stream."""
+        self.runner.stop(timeout_s=5.0)
+        self.streamer.stop()
