@@ -625,7 +625,7 @@ def save_run(rec: RunRecord, path: str | Path) -> Path:
         scan_index.append(len(scans) - 1 if f.scan is not None else -1)
     jumps: list[PlannedJump] = []
     for f in frames:
-        if f.jump is not None and all(j.solution is not f.jump.solution for j in jumps):
+        if f.jump is not None and all(j is not f.jump for j in jumps):
             jumps.append(f.jump)
     meta = {
         "format": "cheetah-jump-run/1",
@@ -662,11 +662,7 @@ def save_run(rec: RunRecord, path: str | Path) -> Path:
     ]
     jump_of_frame = [
         next(
-            (
-                k
-                for k, j in enumerate(jumps)
-                if f.jump is not None and j.solution is f.jump.solution
-            ),
+            (k for k, j in enumerate(jumps) if j is f.jump),
             -1,
         )
         for f in frames
