@@ -48,7 +48,9 @@ COLORS = {
     "plan_foot_hind": (255, 127, 14),
     "plan_now": (0, 90, 255),
 }
-MISS_DRAW_M = 1.5  # beams without a return are drawn this long, faint
+FOLLOW_LEAD_M = 1.2  # the followed view looks this far ahead of the robot
+FOLLOW_OFFSET_M = np.array([0.0, -4.5, 1.2])  # camera from its look-at point: a side view
+MISS_DRAW_M = 0.25  # beams without a return (sky) are drawn this short, faint
 
 
 def _ok(a: np.ndarray) -> np.ndarray:
@@ -130,7 +132,7 @@ class LiveView:
                 )
         self._trace = scene.add_line_segments(
             "/live/trace", np.zeros((1, 2, 3), np.float32), colors=COLORS["trace"],
-            thickness=0.008, visible=False,
+            thickness=0.015, visible=False,
         )  # fmt: skip
         self._plan_nodes: list[Any] = []
         self._plan_now = scene.add_icosphere(
@@ -314,7 +316,15 @@ def _stride_start(record: RunRecord, index: int) -> float | None:
 
 
 def hide_plan_robot(studio_scene: Any, hidden: bool) -> None:
-    """Hide the planning workbench's posed robot while a run is shown (two robots confuse)."""
+    """Hide the planning workbench's robot and plan while a run is shown (two robots confuse).
+
+    The workbench draws again at its next replan (a parameter change), as it should.
+    """
+    for handle in list(getattr(studio_scene, "_plan_nodes", {}).values()):
+        try:
+            handle.visible = not hidden
+        except Exception:  # a node the workbench has just removed
+            continue
     mjcf = getattr(studio_scene, "_mjcf", None)
     for _g, handle, _c in getattr(mjcf, "_geoms", ()):
         handle.visible = not hidden
@@ -402,20 +412,20 @@ class LiveStreamer:
             self.on_frame(frame)
 
     def _follow(self, x: float) -> None:
-        if self._follow_x is None:
-            self._follow_x = x
-            return
-        dx = x - self._follow_x
-        if abs(dx) < 0.05:  # move the cameras in steps, not 40 times a second
-            return
+        """A side view that tracks the robot, with the course ahead of it in view.
+
+        Absolute, not relative to each tab's camera: the server only learns a tab's
+        camera when the user moves it, so shifting a stale pose would drift.
+        """
+        if self._follow_x is not None and abs(x - self._follow_x) < 0.05:
+            return  # move the cameras in steps, not 40 times a second
         self._follow_x = x
+        look = np.array([x + FOLLOW_LEAD_M, 0.0, 0.3])
         for client in list(self.server.get_clients().values()):
             try:
-                cam = client.camera
                 with client.atomic():
-                    shift = np.array([dx, 0.0, 0.0])
-                    cam.look_at = np.asarray(cam.look_at) + shift
-                    cam.position = np.asarray(cam.position) + shift
+                    client.camera.look_at = look
+                    client.camera.position = look + FOLLOW_OFFSET_M
             except Exception:  # a tab that is leaving: its camera is gone, the others go on
                 continue
 

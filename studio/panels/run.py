@@ -121,22 +121,39 @@ def banner_html(record: RunRecord | None, runner: LiveRunner, frame: Frame | Non
 
 
 def timeline(record: RunRecord) -> dict[str, np.ndarray]:
-    """The Fig. 9 series of a run's stride log (NaN where a stride has no value)."""
+    """The Fig. 9 series of a run's stride log, gap-free (uPlot cannot scale NaN).
 
-    def col(name: str, scale: float = 1.0) -> np.ndarray:
+    Strides without a value read as: no detection → left out of the perception
+    series (``t_det``); no new command → the previous command holds; no plan → N* = 0,
+    Δv = 0 and a solve time of 0 ms.
+    """
+
+    def col(name: str, scale: float = 1.0) -> list[float | None]:
         vals = [stride_value(e, name) for e in record.strides]
-        return np.array([np.nan if v is None else float(v) * scale for v in vals])
+        return [None if v is None else float(v) * scale for v in vals]
 
+    t = col("time_s")
+    cmd, last = [], float(record.settings.robot.speed_mps)
+    for v in col("speed_command_mps"):
+        last = last if v is None else v
+        cmd.append(last)
+
+    def zero(vals: list[float | None]) -> np.ndarray:
+        return np.array([0.0 if v is None else v for v in vals])
+
+    d, h = col("detected_distance_m"), col("detected_height_m")
+    seen = [k for k, v in enumerate(d) if v is not None]
     return {
-        "t": col("time_s"),
-        "d": col("detected_distance_m"),
-        "h": col("detected_height_m"),
-        "v": col("speed_mps"),
-        "cmd": col("speed_command_mps"),
-        "dv": col("speed_change_mps"),
-        "n": col("n_star"),
-        "jump_ms": col("jump_solve_s", 1e3),
-        "approach_ms": col("approach_solve_s", 1e3),
+        "t": np.array(t),
+        "t_det": np.array([t[k] for k in seen]),
+        "d": np.array([d[k] for k in seen]),
+        "h": np.array([h[k] for k in seen]),
+        "v": zero(col("speed_mps")),
+        "cmd": np.array(cmd),
+        "dv": zero(col("speed_change_mps")),
+        "n": zero(col("n_star")),
+        "jump_ms": zero(col("jump_solve_s", 1e3)),
+        "approach_ms": zero(col("approach_solve_s", 1e3)),
     }
 
 
@@ -244,7 +261,7 @@ class RunPanel:
                     {"label": "speed [m/s]", "stroke": "#333333", "width": 2},
                     {"label": "command [m/s]", "stroke": "#2ca02c", "width": 2},
                     {"label": "Δv* [m/s]", "stroke": "#9467bd", "width": 2},
-                    {"label": "N*", "stroke": "#ff7f0e", "width": 2, "scale": "n"},
+                    {"label": "N* (0: no plan)", "stroke": "#ff7f0e", "width": 2, "scale": "n"},
                 ),
                 scales={"x": {"time": False}, "n": {"auto": True}},
                 axes=({"label": "time [s]"}, {"label": "m/s"}, {"scale": "n", "side": 1}),
@@ -406,6 +423,8 @@ class RunPanel:
         rec = self.runner.record
         if rec is not None and not self.runner.running and self._finished_shown is not rec:
             self.refresh(force=True)
+        else:
+            self.refresh()  # paused, or building the NLP: the banner still says so
 
     def refresh(self, force: bool = False) -> None:
         """Update the banner and charts (throttled unless forced)."""
@@ -418,7 +437,9 @@ class RunPanel:
             self._last_refresh = now
             rec = self.runner.record
             frame = self.streamer.view.last_frame if rec is not None else None
-            self._banner.content = banner_html(rec, self.runner, frame)
+            content = banner_html(rec, self.runner, frame)
+            if content != self._banner.content:
+                self._banner.content = content
             if rec is not None:
                 self._update_charts(rec)
                 ended = not self.runner.running and self._finished_shown is not rec
@@ -453,7 +474,8 @@ class RunPanel:
         if not rec.strides:
             return
         s = timeline(rec)
-        self._chart_perception.data = (s["t"], s["d"], s["h"])
+        if len(s["t_det"]):
+            self._chart_perception.data = (s["t_det"], s["d"], s["h"])
         self._chart_speed.data = (s["t"], s["v"], s["cmd"], s["dv"], s["n"])
         self._chart_solve.data = (s["t"], s["jump_ms"], s["approach_ms"])
         forces = jump_forces(rec)

@@ -1,0 +1,124 @@
+"""Real browser on the live run: press Run, watch the robot move and jump, read the outcome."""
+
+import dataclasses
+import re
+import time
+
+import pytest
+from studio_testing import ARTIFACTS, CHROMIUM_ARGS, free_port, relaxed_defaults
+
+from planner.model import Obstacle
+from studio.settings import ObstacleSet
+
+pytestmark = pytest.mark.browser
+
+COURSE = ObstacleSet((Obstacle(3.0, 0.20),))  # one 20 cm board 3 m ahead
+
+
+@pytest.fixture(scope="module")
+def live_app():
+    from studio.app import StudioApp
+
+    settings = dataclasses.replace(relaxed_defaults(), obstacles=COURSE)
+    studio = StudioApp(port=free_port(), debounce_s=0.005, settings=settings)
+    assert studio.wait_idle(60)
+    yield studio
+    studio.stop()
+
+
+@pytest.fixture(scope="module")
+def page(live_app, chromium):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, headless=True, args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.goto(live_app.url)
+        page.wait_for_selector("#cheetah-run-banner >> text=READY", timeout=60_000)
+        page.wait_for_timeout(1500)
+        close_toasts(page)
+        yield page
+        browser.close()
+
+
+def close_toasts(page) -> None:
+    """Close viser's toasts (headless Chromium renders WebGL in software and says so)."""
+    for button in page.locator(".mantine-Notification-closeButton").all():
+        try:
+            button.click(timeout=3000, force=True, no_wait_after=True)
+        except Exception:  # the toast went away by itself
+            pass
+
+
+def banner(page) -> str:
+    return page.locator("#cheetah-run-banner").inner_text()
+
+
+def in_flight(frame, record) -> bool:
+    """The frame is in the jump's flight: jump stride begun, both legs in the air, risen."""
+    jump = frame.jump
+    if jump is None or not jump.executed or any(frame.stance):
+        return False
+    t0 = next((e.time_s for e in record.strides if e.index == jump.stride_index), None)
+    return t0 is not None and frame.time_s - t0 > 0.14
+
+
+def test_run_watch_jump_and_outcome(live_app, page):
+    ARTIFACTS.mkdir(exist_ok=True)
+    runner = live_app.live.runner
+    page.get_by_role("button", name="Run", exact=True).click(no_wait_after=True)
+    # The robot moves: the banner (streamed to the browser) reports a growing x.
+    page.wait_for_function(
+        """() => {
+            const text = document.querySelector('#cheetah-run-banner').innerText;
+            const m = text.match(/x = ([-0-9.]+) m/);
+            return m && parseFloat(m[1]) > 0.8;
+        }""",
+        timeout=120_000,
+    )
+    assert runner.running
+    # Catch the flight of the jump and hold it there for the screenshot.
+    deadline = time.monotonic() + 60
+    caught = None
+    while time.monotonic() < deadline and runner.running:
+        frame = runner.latest()
+        if frame is not None and in_flight(frame, runner.record):
+            live_app.live.panel.toggle_pause()  # what the Pause button does
+            caught = runner.latest()
+            break
+        time.sleep(0.005)
+    assert caught is not None, "never saw the jump's flight"
+    page.wait_for_function(
+        "() => document.querySelector('#cheetah-run-banner').innerText.includes('PAUSED')",
+        timeout=30_000,
+    )
+    close_toasts(page)
+    page.mouse.move(5, 5)
+    page.wait_for_timeout(1500)  # let the software renderer draw the paused pose
+    page.screenshot(path=str(ARTIFACTS / "studio_live_midjump.png"))
+    assert live_app.live.view.last_frame.jump is not None  # the plan is drawn with it
+    page.get_by_role("button", name="Resume", exact=True).click(no_wait_after=True)
+    page.wait_for_function(
+        "() => /CLEARED|COLLIDED|FELL|INFEASIBLE|INCOMPLETE/.test("
+        "document.querySelector('#cheetah-run-banner').innerText)",
+        timeout=120_000,
+    )
+    text = banner(page)
+    assert "CLEARED" in text, text
+    assert re.search(r"cleared #1 \(20 cm at 3\.00 m\), margin [0-9.]+ cm", text), text
+    page.get_by_role("tab", name="Run").click(no_wait_after=True)
+    close_toasts(page)
+    page.wait_for_timeout(1500)
+    page.screenshot(path=str(ARTIFACTS / "studio_live_done.png"))
+    # A second Run while… none is going: allowed; Reset stops it at once.
+    page.get_by_role("button", name="Run", exact=True).click(no_wait_after=True)
+    page.wait_for_function(
+        "() => document.querySelector('#cheetah-run-banner').innerText.includes('RUNNING')",
+        timeout=60_000,
+    )
+    page.get_by_role("button", name="Reset", exact=True).click(no_wait_after=True)
+    page.wait_for_function(
+        "() => document.querySelector('#cheetah-run-banner').innerText.includes('STOPPED')",
+        timeout=60_000,
+    )
+    assert runner.stop(timeout_s=30)
