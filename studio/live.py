@@ -29,7 +29,7 @@ from planner.params import RobotParams
 from sim import constants as C
 from sim.model import load_model
 from studio.robot_model import geom_mesh
-from studio.runner import Frame, LiveRunner, PlannedJump, RunRecord
+from studio.runner import Frame, LiveRunner, PlannedJump, RunRecord, phase_label
 
 FORCE_SCALE_M_PER_N = 0.0005  # 1000 N draws as a 0.5 m arrow
 TRACE_EVERY = 2  # frames between CoM trace points (50 Hz of sim time)
@@ -165,7 +165,9 @@ class LiveView:
             handle.wxyz = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
         x, z = float(frame.com[0]), float(frame.com[1])
         self._label.position = (x, 0.0, z + 0.55)
-        self._label.text = f"t = {frame.time_s:5.2f} s · {frame.mode} · {frame.com[3]:.2f} m/s"
+        self._label.text = (
+            f"t = {frame.time_s:5.2f} s · {phase_label(frame)} · {frame.com[3]:.2f} m/s"
+        )
         self._draw_scan(frame)
         self._draw_detection(frame)
         self._draw_forces(frame)

@@ -788,6 +788,23 @@ def load_run(path: str | Path) -> RunRecord:
     return rec
 
 
+def phase_label(frame: Frame) -> str:
+    """What the robot is doing, for people: the loop's mode, told by the executed jump.
+
+    The autonomy loop is in "jumping" while the jump is armed (the stride before it)
+    and in "landing" from the jump stride on; a viewer wants to read "jump stride".
+    """
+    jump = frame.jump
+    if jump is not None and jump.executed:
+        if frame.stride == jump.stride_index:
+            return "jump stride"
+        if frame.stride == jump.stride_index + 1:
+            return "landing stride"
+    if frame.mode == "jumping":
+        return "jump armed"
+    return frame.mode
+
+
 def stride_value(entry: Any, name: str) -> Any:
     """A field of a stride log entry (a StrideLog, or its dict when loaded from a file)."""
     if isinstance(entry, dict):
@@ -803,6 +820,7 @@ __all__ = [
     "PlannedJump",
     "RunRecord",
     "load_run",
+    "phase_label",
     "save_run",
     "scenario_from_settings",
     "stride_value",

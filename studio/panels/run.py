@@ -20,7 +20,7 @@ import numpy as np
 import viser
 
 from studio.live import LiveStreamer
-from studio.runner import RATES, Frame, LiveRunner, RunRecord, stride_value
+from studio.runner import RATES, Frame, LiveRunner, RunRecord, phase_label, stride_value
 
 FAST = "as fast as possible"
 RATE_LABELS = (*(f"{r:g}×" for r in RATES), FAST)
@@ -103,9 +103,10 @@ def banner_html(record: RunRecord | None, runner: LiveRunner, frame: Frame | Non
         if frame is None:
             lines.append(f"<b style='color:#0969da'>● {state}</b> — building the jump NLP…")
         else:
+            phase = html.escape(phase_label(frame))
             lines.append(
                 f"<b style='color:#0969da'>● {state}</b> t = {frame.time_s:.2f} s · "
-                f"x = {frame.com[0] + record.x_offset_m:.2f} m · {html.escape(frame.mode)} · "
+                f"x = {frame.com[0] + record.x_offset_m:.2f} m · {phase} · "
                 f"stride {frame.stride}"
             )
     if record.changes:

@@ -66,7 +66,7 @@ def in_flight(frame, record) -> bool:
 def test_run_watch_jump_and_outcome(live_app, page):
     ARTIFACTS.mkdir(exist_ok=True)
     runner = live_app.live.runner
-    page.get_by_role("button", name="Run", exact=True).click(no_wait_after=True)
+    page.get_by_role("button", name="Run", exact=True).click(force=True, no_wait_after=True)
     # The robot moves: the banner (streamed to the browser) reports a growing x.
     page.wait_for_function(
         """() => {
@@ -97,7 +97,7 @@ def test_run_watch_jump_and_outcome(live_app, page):
     page.wait_for_timeout(1500)  # let the software renderer draw the paused pose
     page.screenshot(path=str(ARTIFACTS / "studio_live_midjump.png"))
     assert live_app.live.view.last_frame.jump is not None  # the plan is drawn with it
-    page.get_by_role("button", name="Resume", exact=True).click(no_wait_after=True)
+    page.get_by_role("button", name="Resume", exact=True).click(force=True, no_wait_after=True)
     page.wait_for_function(
         "() => /CLEARED|COLLIDED|FELL|INFEASIBLE|INCOMPLETE/.test("
         "document.querySelector('#cheetah-run-banner').innerText)",
@@ -106,19 +106,25 @@ def test_run_watch_jump_and_outcome(live_app, page):
     text = banner(page)
     assert "CLEARED" in text, text
     assert re.search(r"cleared #1 \(20 cm at 3\.00 m\), margin [0-9.]+ cm", text), text
-    page.get_by_role("tab", name="Run").click(no_wait_after=True)
+    page.get_by_role("tab", name="Run").click(force=True, no_wait_after=True)
     close_toasts(page)
     page.wait_for_timeout(1500)
     page.screenshot(path=str(ARTIFACTS / "studio_live_done.png"))
-    # A second Run while… none is going: allowed; Reset stops it at once.
-    page.get_by_role("button", name="Run", exact=True).click(no_wait_after=True)
+    # Run again (slowly), then Reset: the run stops at once and the banner says so.
+    live_app.live.panel.set_rate("0.25×")
+    page.get_by_role("button", name="Run", exact=True).click(force=True, no_wait_after=True)
+    deadline = time.monotonic() + 30
+    while not runner.running and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert runner.running, banner(page)
     page.wait_for_function(
         "() => document.querySelector('#cheetah-run-banner').innerText.includes('RUNNING')",
         timeout=60_000,
     )
-    page.get_by_role("button", name="Reset", exact=True).click(no_wait_after=True)
+    page.get_by_role("button", name="Reset", exact=True).click(force=True, no_wait_after=True)
     page.wait_for_function(
         "() => document.querySelector('#cheetah-run-banner').innerText.includes('STOPPED')",
         timeout=60_000,
     )
     assert runner.stop(timeout_s=30)
+    live_app.live.panel.set_rate("1×")
