@@ -2,10 +2,8 @@
 
 import dataclasses
 import math
-import threading
 import time
 
-import mujoco
 import numpy as np
 import pytest
 import viser
@@ -249,5 +247,7 @@ def test_bad_rates_and_threads():
     assert not r.running and r.latest() is None
     with pytest.raises(ValueError, match="no run"):
         r.save("/tmp/nothing.npz")
-    assert threading.active_count() >= 1
-    assert mujoco.mj_version() > 0
+    assert r.stop(timeout_s=1)  # stopping with no run is a no-op
+    r.step_stride()  # with no run: starts one, paused at its first touchdown
+    assert r.running
+    assert r.stop(timeout_s=60) and r.record.stopped

@@ -110,6 +110,9 @@ def test_run_watch_jump_and_outcome(live_app, page):
     close_toasts(page)
     page.wait_for_timeout(1500)
     page.screenshot(path=str(ARTIFACTS / "studio_live_done.png"))
+    page.get_by_text("Jump forces: applied vs planned").scroll_into_view_if_needed()
+    page.wait_for_timeout(800)
+    page.screenshot(path=str(ARTIFACTS / "studio_live_charts.png"))
     # Run again (slowly), then Reset: the run stops at once and the banner says so.
     live_app.live.panel.set_rate("0.25×")
     page.get_by_role("button", name="Run", exact=True).click(force=True, no_wait_after=True)
