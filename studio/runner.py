@@ -102,7 +102,8 @@ class Frame:
         com: (x, z, pitch, vx) of the robot.
         feet: World (x, z) of the front and hind feet, (2, 2).
         stance: Whether each leg is in stance.
-        force_applied: Measured ground force (x, z) per leg pair, (2, 2), N.
+        force_applied: Measured ground force (x, z) per leg pair, (2, 2), N: the
+            controller's measured impulse of the last control tick over its period.
         force_profile: The profile force commanded for it, (2, 2), N.
         mode: Autonomy mode.
         stride: Index of the current stride (−1 before the first touchdown).
@@ -462,6 +463,9 @@ class LiveRunner:
                 (float(scan.origin_m[0]), float(scan.origin_m[1])),
             )
         jump = self._planned_jump(loop, state)
+        # Ground force per leg pair from the controller's measured impulse of the last
+        # tick (the robot's momentum change split by contact force; grf_x is not kept).
+        dt = sim.controller.params.control_period_s
         return Frame(
             index=index,
             time_s=sim.time_s,
@@ -471,7 +475,7 @@ class LiveRunner:
             com=np.array([s.x_m, s.z_m, s.pitch_rad, s.vx_mps]),
             feet=np.array([[d.site_xpos[i][0], d.site_xpos[i][2]] for i in self._site_ids]),
             stance=tuple(leg.phase == STANCE for leg in legs),
-            force_applied=np.array([[leg.grf_x, leg.grf_z] for leg in legs]),
+            force_applied=np.array([[leg.imp_x / dt, leg.imp_z / dt] for leg in legs]),
             force_profile=np.array([[leg.des_x, leg.des_z] for leg in legs]),
             mode=str(loop.mode),
             stride=sim.controller.stride_index,

@@ -295,14 +295,14 @@ class RunPanel:
                 data=(np.zeros(1),) * 9,
                 series=(
                     {"label": "t [s]"},
-                    {"label": "Fx f", "stroke": "#1f77b4", "width": 2},
-                    {"label": "Fz f", "stroke": "#d62728", "width": 2},
-                    {"label": "Fx h", "stroke": "#2ca02c", "width": 2},
-                    {"label": "Fz h", "stroke": "#ff7f0e", "width": 2},
-                    {"label": "plan Fx f", "stroke": "#1f77b4", "dash": [6, 4]},
-                    {"label": "plan Fz f", "stroke": "#d62728", "dash": [6, 4]},
-                    {"label": "plan Fx h", "stroke": "#2ca02c", "dash": [6, 4]},
-                    {"label": "plan Fz h", "stroke": "#ff7f0e", "dash": [6, 4]},
+                    {"label": "Fx f", "stroke": "#1f77b480", "width": 3},
+                    {"label": "Fz f", "stroke": "#d6272880", "width": 3},
+                    {"label": "Fx h", "stroke": "#2ca02c80", "width": 3},
+                    {"label": "Fz h", "stroke": "#ff7f0e80", "width": 3},
+                    {"label": "plan Fx f", "stroke": "#1f77b4", "width": 2, "dash": [3, 5]},
+                    {"label": "plan Fz f", "stroke": "#d62728", "width": 2, "dash": [3, 5]},
+                    {"label": "plan Fx h", "stroke": "#2ca02c", "width": 2, "dash": [3, 5]},
+                    {"label": "plan Fz h", "stroke": "#ff7f0e", "width": 2, "dash": [3, 5]},
                 ),
                 scales={"x": {"time": False}},
                 axes=({"label": "time in the jump stride [s]"}, {"label": "force [N]"}),
@@ -483,7 +483,8 @@ class RunPanel:
         if forces is not None:
             self._chart_forces.data = forces
             self._force_note.content = (
-                "Solid: ground forces measured in MuJoCo per leg pair; dashed: the jump plan."
+                "Solid (pale): ground forces measured in MuJoCo per leg pair (the robot's "
+                "momentum change; touchdown impacts included); dashed: the jump plan."
             )
 
     @property
