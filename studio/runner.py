@@ -793,10 +793,10 @@ def load_run(path: str | Path) -> RunRecord:
 
 
 def phase_label(frame: Frame) -> str:
-    """What the robot is doing, for people: the loop's mode, told by the executed jump.
+    """What the robot is doing, for people: the loop's mode, told by the planned jump.
 
-    The autonomy loop is in "jumping" while the jump is armed (the stride before it)
-    and in "landing" from the jump stride on; a viewer wants to read "jump stride".
+    A jump is armed one stride before it is executed (the loop still says
+    "approaching" then); the jump and landing strides are named by their index.
     """
     jump = frame.jump
     if jump is not None and jump.executed:
@@ -804,7 +804,7 @@ def phase_label(frame: Frame) -> str:
             return "jump stride"
         if frame.stride == jump.stride_index + 1:
             return "landing stride"
-    if frame.mode == "jumping":
+    if jump is not None and not jump.executed:
         return "jump armed"
     return frame.mode
 
