@@ -291,6 +291,11 @@ class Autonomy:
         self.stop_reason = ""
         sim.set_speed(params.nominal_speed_mps)
 
+    @property
+    def armed_jump(self) -> JumpRecord | None:
+        """The jump planned for the next stride, if one is armed (for drawing it early)."""
+        return self._armed_jump
+
     # ------------------------------------------------------------------ loop
     def step(self) -> None:
         """One control period: scan when due, decide at a new stride, step the simulator."""
