@@ -486,7 +486,7 @@ class LiveRunner:
         )
 
     def _planned_jump(self, loop: Autonomy, state: _HookState) -> PlannedJump | None:
-        armed: JumpRecord | None = getattr(loop, "_armed_jump", None)
+        armed: JumpRecord | None = loop.armed_jump
         if armed is not None:
             if state.jump is None or state.jump.solution is not armed.solution:
                 entry = loop.log[-1]
