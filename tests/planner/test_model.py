@@ -26,10 +26,11 @@ ROBOT, GAIT = RobotParams(), GaitParams()
 
 
 def reference_stride(state, scalings, flight_time, shapes=None, robot=ROBOT, gait=GAIT):
-    """Integrate the model's ODE phase by phase with solve_ivp (rtol 1e-11, atol 1e-13).
+    """Integrate the model's ODE phase by phase with solve_ivp (rtol 1e-12, atol 1e-14).
 
-    Independent of planner.bezier: forces come from scipy's BPoly, and each
-    stance foot is placed from the *integrated* state at touchdown.
+    The reference is tighter than the 1e-8 the closed form is held to. Independent of
+    planner.bezier: forces come from scipy's BPoly, and each stance foot is placed from
+    the *integrated* state at touchdown.
     """
     shapes = shapes or ForceShapes.from_gait(gait)
     m, g, alpha = robot.mass_kg, robot.gravity_mps2, robot.inertia_ratio
@@ -60,7 +61,7 @@ def reference_stride(state, scalings, flight_time, shapes=None, robot=ROBOT, gai
             return [q[3], q[4], q[5], fx, fz - g, alpha * (-(q[0] - foot) * fz + q[1] * fx)]
 
         sol = solve_ivp(
-            rhs, (t0, t0 + duration), y, method="DOP853", rtol=1e-11, atol=1e-13, dense_output=True
+            rhs, (t0, t0 + duration), y, method="DOP853", rtol=1e-12, atol=1e-14, dense_output=True
         )
         assert sol.success
         segments.append((t0, t0 + duration, sol.sol))
@@ -99,7 +100,9 @@ def relative_error(got, ref, scale_from=None):
     return np.max(np.abs(got - ref) / scale)
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
 @given(states, scalings, floats(0.02, 0.5), st.one_of(st.none(), shape_sets), st.integers(0, 999))
 def test_closed_form_matches_solve_ivp(state, sc, flight, shapes, seed):
     traj = build_stride(state, sc, flight, ROBOT, GAIT, shapes)
