@@ -151,6 +151,8 @@ class ObstacleSymbols:
     body_height_m: Any  # sensed height + the body's safety margin (+ the bonus)
     d1_m: Any  # h_obs rise (eq. 34)
     d2_m: Any  # h_obs fall (eq. 34)
+    leg_d1_m: Any = None  # h_obs rise for knees and links (narrower window)
+    leg_d2_m: Any = None  # h_obs fall for knees and links
 
 
 def constraint_22_pitch(
@@ -326,6 +328,116 @@ def constraint_body_clearance(
     return _block("body", "body clearance", rows, 0.0, np.inf)
 
 
+def knee_offset(dx: Any, dz: Any, robot: RobotParams, backward: bool = True) -> tuple[Any, Any]:
+    """Knee position relative to the hip for a foot at (dx, dz) from the hip (2-link IK).
+
+    With thigh l1, shank l2 and d = |p| the hip-foot distance, the knee lies at
+    a = (l1² − l2² + d²) / (2d) along p̂ and h = √(l1² − a²) off it:
+    knee = a p̂ + s h (p_z, −p_x)/d, s = +1 for a knee that points backward
+    (behind the hip-foot line; for l1 = l2 = l this is p/2 + √(l² − d²/4) (p_z, −p_x)/d).
+    The construction commutes with rotations, so a world-aligned offset gives
+    the world-aligned knee directly (rotating into the body frame by −θ and back
+    changes nothing). d is clipped to the reachable annulus, as the
+    simulator's IK (``sim.model.leg_ik``) clips its target.
+
+    Args:
+        dx: Foot minus hip, x (numbers, arrays or CasADi expressions).
+        dz: Foot minus hip, z.
+        robot: Link lengths.
+        backward: The knee points backward (the sim's ``knee_sign`` +1).
+
+    Returns:
+        (x, z) of the knee relative to the hip.
+    """
+    sym = isinstance(dx, ca.SX | ca.MX) or isinstance(dz, ca.SX | ca.MX)
+    sqrt, fmin, fmax = (ca.sqrt, ca.fmin, ca.fmax) if sym else (np.sqrt, np.minimum, np.maximum)
+    l1, l2 = robot.thigh_length_m, robot.shank_length_m
+    d = fmin(fmax(sqrt(dx * dx + dz * dz), abs(l1 - l2) + 1e-6), l1 + l2 - 1e-6)
+    a = (l1 * l1 - l2 * l2 + d * d) / (2.0 * d)
+    h = sqrt(fmax(l1 * l1 - a * a, 0.0))
+    s = 1.0 if backward else -1.0
+    return (a * dx + s * h * dz) / d, (a * dz - s * h * dx) / d
+
+
+def leg_points(
+    hip: tuple[Any, Any], foot: tuple[Any, Any], robot: RobotParams, backward: bool = True
+) -> dict[str, tuple[Any, Any]]:
+    """World (x, z) of the knee and of the thigh's and shank's mid-points of one leg pair."""
+    (xs, zs), (xf, zf) = hip, foot
+    kx, kz = knee_offset(xf - xs, zf - zs, robot, backward)
+    knee = (xs + kx, zs + kz)
+    return {
+        "knee": knee,
+        "thigh_mid": (xs + 0.5 * kx, zs + 0.5 * kz),
+        "shank_mid": (0.5 * (knee[0] + xf), 0.5 * (knee[1] + zf)),
+    }
+
+
+def _leg_clearance(
+    traj: StrideTrajectory,
+    pieces: Sequence[int],
+    grid: SampleGrid,
+    leg: str,
+    obs: ObstacleSymbols,
+    params: JumpParams,
+) -> list[Any]:
+    backward = params.front_knee_backward if leg == FRONT else params.hind_knee_backward
+    rows = []
+    for k in pieces:
+        s = grid.per_piece[k]
+        points = leg_points(
+            traj.sample_shoulder(k, s, leg), traj.sample_foot(k, s, leg), traj.robot, backward
+        )
+        for x, z in points.values():
+            rows.append(
+                z
+                - clearance_profile(
+                    x, obs.height_m, obs.leg_d1_m, obs.leg_d2_m, params.sigmoid_sharpness_per_m
+                )
+            )
+    return rows
+
+
+def constraint_legs_clearance(
+    traj: StrideTrajectory, grid: SampleGrid, obs: ObstacleSymbols, params: JumpParams
+) -> ConstraintBlock:
+    """(legs) Knees, thighs and shanks stay above h_obs while their leg is in flight.
+
+    The paper checks only the feet, but a tucked foot folds the leg and puts
+    the knee far below it. For the knee K (:func:`knee_offset`) and the
+    mid-points of thigh (H + K)/2 and shank (K + F)/2, with H the hip and F
+    the foot of the swing curve, at every sample of the leg's flight
+    (front: t1 ≤ t ≤ t4, hind: t3 ≤ t ≤ t4):
+
+        z_P(t) ≥ h_obs^leg(x_P(t)),
+
+    h_obs^leg being (34) with the feet's height (sensed + safety margin) and a
+    narrower window ``leg_window_m`` (the links are capsules of ≤ 2 cm radius;
+    the feet's 15 cm window would forbid the landing knee, which hangs ~19 cm
+    behind the front foot, from being anywhere near the far face). A link is a
+    straight segment between two checked points plus its mid-point: at the
+    margin's 3 cm this is exact to the link's sag over a 5 cm box.
+
+    At t4 the hind leg is still tucked and keeps flying through the landing
+    stance; the NLP does not model that stance, so the hind leg is also
+    required to have its knee past the leg window at t4 (its rearmost point
+    for a leg folded forward under the body), after which hip and knee only
+    move forward.
+    """
+    rows = _leg_clearance(traj, (*AERIAL_1, *HIND_STANCE, *AERIAL_2), grid, FRONT, obs, params)
+    rows += _leg_clearance(traj, AERIAL_2, grid, HIND, obs, params)
+    if params.hind_leg_past_at_landing:
+        end = np.array([1.0])
+        knee = leg_points(
+            traj.sample_shoulder(5, end, HIND),
+            traj.sample_foot(5, end, HIND),
+            traj.robot,
+            params.hind_knee_backward,
+        )["knee"]
+        rows.append(knee[0] - obs.leg_d2_m)
+    return _block("legs", "knee, thigh and shank clearance", rows, 0.0, np.inf)
+
+
 # --------------------------------------------------------------------------- formulation
 
 
@@ -441,6 +553,8 @@ def build_jump_nlp(
         body_height_m=height + params.body_margin() + bonus,
         d1_m=near - 0.5 * params.window_m,
         d2_m=far + 0.5 * params.window_m,
+        leg_d1_m=near - 0.5 * params.leg_window_m,
+        leg_d2_m=far + 0.5 * params.leg_window_m,
     )
 
     # Dynamics: the closed-form stride.
@@ -453,6 +567,7 @@ def build_jump_nlp(
         constraint_23_front_foot_clearance(traj, grid, obs, params),
         constraint_24_hind_foot_clearance(traj, grid, obs, params),
         constraint_body_clearance(traj, grid, obs, params),
+        constraint_legs_clearance(traj, grid, obs, params),
         constraint_25_front_foot_past(traj, grid, obs),
         constraint_26_hind_foot_past(traj, grid, obs),
         constraint_27_front_liftoff_shoulder(traj, params),
@@ -495,9 +610,10 @@ class JumpSolution:
         trajectory: The analytic stride (state, shoulders, feet, forces at any t),
             built with the jump's swing curves (``trajectory.gait``); None when
             the solver returned no finite point.
-        clearance_m: Smallest vertical gap between the feet or the torso and
+        clearance_m: Smallest vertical gap between the feet, torso or legs and
             the true (sharp-edged) box while over it; negative means contact.
-        clearance_by_part_m: The same per part: "front_foot", "hind_foot", "body".
+        clearance_by_part_m: The same per part: "front_foot", "hind_foot", "body",
+            "front_knee", "hind_knee", "front_leg", "hind_leg" (see :func:`box_clearance`).
         solve_time_s: Wall-clock time of the solver calls.
         iterations: Solver iterations, all starts together.
         max_violation: Largest constraint violation of the returned point.
@@ -545,22 +661,32 @@ class JumpSolution:
 
 
 def box_clearance(
-    traj: StrideTrajectory, obstacle_near_m: float, obstacle: Obstacle, n: int = 4000
+    traj: StrideTrajectory,
+    obstacle_near_m: float,
+    obstacle: Obstacle,
+    n: int = 4000,
+    front_knee_backward: bool = True,
+    hind_knee_backward: bool = True,
 ):
-    """Vertical clearance of feet and torso above the true box, on a fine time grid.
+    """Vertical clearance of feet, torso and legs above the true box, on a fine time grid.
 
     For each foot: min over times with the foot over [near, far] of z − h0.
     For the torso: its lower edge at the two faces (see
     :func:`constraint_body_clearance`), min of z − h0 where the edge spans a face.
+    For each leg pair: the knee ("front_knee", "hind_knee") and every point of
+    thigh and shank ("front_leg", "hind_leg", knee included) over the box.
 
     Args:
         traj: Numeric stride.
         obstacle_near_m: World x of the near face.
         obstacle: The obstacle (height and depth).
         n: Number of time samples over the stride.
+        front_knee_backward: Front knees point backward (:func:`knee_offset`).
+        hind_knee_backward: Hind knees point backward.
 
     Returns:
-        Dict with "front_foot", "hind_foot" and "body" clearances (inf when never over the box).
+        Dict with "front_foot", "hind_foot", "body", "front_knee", "hind_knee",
+        "front_leg" and "hind_leg" clearances (inf when never over the box).
     """
     near, far, h = obstacle_near_m, obstacle_near_m + obstacle.depth_m, obstacle.height_m
     t = np.linspace(0.0, float(traj.duration_s), n)
@@ -580,6 +706,23 @@ def box_clearance(
         gaps.append(bz[inside] + lam[inside] * np.sin(th[inside]) - h)
     gaps = np.concatenate(gaps)
     out["body"] = float(np.min(gaps)) if gaps.size else math.inf
+    # Legs: knee, and thigh and shank sampled every ~1 cm along the link, over the whole stride.
+    shoulders = traj.shoulders(t)
+    u = np.linspace(0.0, 1.0, 26)[:, None]
+    for leg, cols, backward in (
+        ("front", (0, 1), front_knee_backward),
+        ("hind", (2, 3), hind_knee_backward),
+    ):
+        hx, hz = shoulders[:, cols[0]], shoulders[:, cols[1]]
+        fx, fz = feet[:, cols[0]], feet[:, cols[1]]
+        kdx, kdz = knee_offset(fx - hx, fz - hz, traj.robot, backward)
+        kx, kz = hx + kdx, hz + kdz
+        over = (kx >= near) & (kx <= far)
+        out[f"{leg}_knee"] = float(np.min(kz[over]) - h) if np.any(over) else math.inf
+        px = np.concatenate([hx + u * kdx, kx + u * (fx - kx)])
+        pz = np.concatenate([hz + u * kdz, kz + u * (fz - kz)])
+        over = (px >= near) & (px <= far)
+        out[f"{leg}_leg"] = float(np.min(pz[over]) - h) if np.any(over) else math.inf
     return out
 
 
@@ -828,7 +971,13 @@ class JumpPlanner:
             self.jump_gait,
             shapes,
         )
-        parts = box_clearance(traj, near, obstacle)
+        parts = box_clearance(
+            traj,
+            near,
+            obstacle,
+            front_knee_backward=self.params.front_knee_backward,
+            hind_knee_backward=self.params.hind_knee_backward,
+        )
         success = viol <= 10.0 * self.params.tolerance
         if not success:
             reason = (

@@ -531,6 +531,13 @@ class JumpParams:
         max_solve_time_s: Wall-clock budget of one ``solve`` call, all starts.
         max_clearance_bonus_m: Upper bound of the extra clearance that the
             "max_clearance" objective maximises.
+        leg_window_m: Fore-aft window of the knee/thigh/shank clearance
+            profile (the "legs" block), narrower than the feet's ``window_m``.
+        front_knee_backward: The front knees point backward (knee behind the
+            hip-foot line), as in the simulator's model.
+        hind_knee_backward: The hind knees point backward.
+        hind_leg_past_at_landing: Require the hind knee past the obstacle at
+            t4 (the hind leg keeps flying, tucked, through the landing stance).
     """
 
     max_pitch_rad: float = math.radians(45.0)  # Sec. V-C: Θ = 45°
@@ -555,6 +562,10 @@ class JumpParams:
     max_iterations: int = 40  # estimate: SQP converges in < 20 when it converges
     max_solve_time_s: float = 1.0  # estimate: well inside the 330 ms stride plus retries
     max_clearance_bonus_m: float = 0.2  # estimate
+    leg_window_m: float = 0.06  # estimate: capsule radius 2 cm + sigmoid blur, each side
+    front_knee_backward: bool = True  # must match sim.model.ModelParams.front_knee_forward
+    hind_knee_backward: bool = True  # must match sim.model.ModelParams.hind_knee_forward
+    hind_leg_past_at_landing: bool = True  # hind knee past the obstacle at t4
 
     def __post_init__(self) -> None:
         check_range("max_pitch_rad", self.max_pitch_rad, 0.0, math.pi / 2, low_open=True)
@@ -604,6 +615,10 @@ class JumpParams:
             )
         check_range("max_solve_time_s", self.max_solve_time_s, 0.0, 60.0, low_open=True)
         check_range("max_clearance_bonus_m", self.max_clearance_bonus_m, 0.0, 1.0, low_open=True)
+        check_range("leg_window_m", self.leg_window_m, 0.0, 2.0)
+        for name in ("front_knee_backward", "hind_knee_backward", "hind_leg_past_at_landing"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
 
     def jump_gait(self, gait: GaitParams) -> GaitParams:
         """The gait with this jump's swing curves (and z̃_f of (31) as the front touchdown z)."""
