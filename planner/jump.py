@@ -153,6 +153,8 @@ class ObstacleSymbols:
     d2_m: Any  # h_obs fall (eq. 34)
     leg_d1_m: Any = None  # h_obs rise for knees and links (narrower window)
     leg_d2_m: Any = None  # h_obs fall for knees and links
+    leg_lo_m: Any = None  # slab of the link check: near face − link radius
+    leg_hi_m: Any = None  # far face + link radius
 
 
 def constraint_22_pitch(
@@ -373,6 +375,31 @@ def leg_points(
     }
 
 
+def segment_in_slab(
+    a: tuple[Any, Any], b: tuple[Any, Any], x_lo: Any, x_hi: Any
+) -> list[tuple[Any, Any]]:
+    """The two ends of the part of segment a→b that lies in the slab x_lo ≤ x ≤ x_hi.
+
+    With x(λ) = a_x + λ (b_x − a_x), the ends are at λ = clamp((x_lo − a_x)/Δx)
+    and clamp((x_hi − a_x)/Δx), clamped to [0, 1]. A straight link's lowest
+    point over the slab is one of them, so checking both is exact. A link that
+    never enters the slab gives an end point outside it (where h_obs ≈ 0); a
+    vertical one (Δx → 0) gives its two end points.
+    """
+    sym = any(isinstance(v, ca.SX | ca.MX) for v in (*a, *b))
+    fmin, fmax = (ca.fmin, ca.fmax) if sym else (np.minimum, np.maximum)
+    dx, dz = b[0] - a[0], b[1] - a[1]
+    if sym:
+        dx_safe = ca.if_else(ca.fabs(dx) < 1e-9, 1e-9, dx)
+    else:
+        dx_safe = np.where(np.abs(dx) < 1e-9, 1e-9, dx)
+    out = []
+    for edge in (x_lo, x_hi):
+        lam = fmin(fmax((edge - a[0]) / dx_safe, 0.0), 1.0)
+        out.append((a[0] + lam * dx, a[1] + lam * dz))
+    return out
+
+
 def _leg_clearance(
     traj: StrideTrajectory,
     pieces: Sequence[int],
@@ -385,10 +412,12 @@ def _leg_clearance(
     rows = []
     for k in pieces:
         s = grid.per_piece[k]
-        points = leg_points(
-            traj.sample_shoulder(k, s, leg), traj.sample_foot(k, s, leg), traj.robot, backward
-        )
-        for x, z in points.values():
+        hip, foot = traj.sample_shoulder(k, s, leg), traj.sample_foot(k, s, leg)
+        knee = leg_points(hip, foot, traj.robot, backward)["knee"]
+        points = [knee]
+        for a, b in ((hip, knee), (knee, foot)):
+            points += segment_in_slab(a, b, obs.leg_lo_m, obs.leg_hi_m)
+        for x, z in points:
             rows.append(
                 z
                 - clearance_profile(
@@ -403,38 +432,34 @@ def constraint_legs_clearance(
 ) -> ConstraintBlock:
     """(legs) Knees, thighs and shanks stay above h_obs while their leg is in flight.
 
-    The paper checks only the feet, but a tucked foot folds the leg and puts
-    the knee far below it. For the knee K (:func:`knee_offset`) and the
-    mid-points of thigh (H + K)/2 and shank (K + F)/2, with H the hip and F
-    the foot of the swing curve, at every sample of the leg's flight
-    (front: t1 ≤ t ≤ t4, hind: t3 ≤ t ≤ t4):
+    The paper checks only the feet, but a tucked foot folds the leg and can put
+    the knee far below it. With H the hip (shoulder), F the swing foot and K
+    the knee (:func:`knee_offset`), at every sample of the leg's flight
+    (front: t1 ≤ t ≤ t4, hind: t3 ≤ t ≤ t4) we require
 
-        z_P(t) ≥ h_obs^leg(x_P(t)),
+        z_P(t) ≥ h_obs^leg(x_P(t))   for P ∈ {K} ∪ slab(H, K) ∪ slab(K, F),
 
-    h_obs^leg being (34) with the feet's height (sensed + safety margin) and a
-    narrower window ``leg_window_m`` (the links are capsules of ≤ 2 cm radius;
-    the feet's 15 cm window would forbid the landing knee, which hangs ~19 cm
-    behind the front foot, from being anywhere near the far face). A link is a
-    straight segment between two checked points plus its mid-point: at the
-    margin's 3 cm this is exact to the link's sag over a 5 cm box.
+    where slab(A, B) are the two ends of the part of link AB over the slab
+    [x_near − r, x_far + r] (:func:`segment_in_slab`; r = ``leg_pad_m``, the
+    link's capsule radius): a straight link is lowest at one of them, so this
+    is exact for the links, up to the time sampling. h_obs^leg is (34) with
+    the feet's height (sensed + safety margin) and the window ``leg_window_m``
+    (wider than the slab so the profile is at full height over it, narrower
+    than the feet's w0, which would forbid the landing knee, ~19 cm behind
+    the front foot, from being near the far face).
 
     At t4 the hind leg is still tucked and keeps flying through the landing
-    stance; the NLP does not model that stance, so the hind leg is also
-    required to have its knee past the leg window at t4 (its rearmost point
-    for a leg folded forward under the body), after which hip and knee only
-    move forward.
+    stance, which the NLP does not model; hind hip and knee must then be past
+    the slab (x ≥ x_far + r), after which they only move forward (the tucked
+    foot extends forward and down to its touchdown offset).
     """
     rows = _leg_clearance(traj, (*AERIAL_1, *HIND_STANCE, *AERIAL_2), grid, FRONT, obs, params)
     rows += _leg_clearance(traj, AERIAL_2, grid, HIND, obs, params)
     if params.hind_leg_past_at_landing:
         end = np.array([1.0])
-        knee = leg_points(
-            traj.sample_shoulder(5, end, HIND),
-            traj.sample_foot(5, end, HIND),
-            traj.robot,
-            params.hind_knee_backward,
-        )["knee"]
-        rows.append(knee[0] - obs.leg_d2_m)
+        hip = traj.sample_shoulder(5, end, HIND)
+        knee = leg_points(hip, traj.sample_foot(5, end, HIND), traj.robot, params.hind_knee_backward)
+        rows += [hip[0] - obs.leg_hi_m, knee["knee"][0] - obs.leg_hi_m]
     return _block("legs", "knee, thigh and shank clearance", rows, 0.0, np.inf)
 
 
@@ -555,6 +580,8 @@ def build_jump_nlp(
         d2_m=far + 0.5 * params.window_m,
         leg_d1_m=near - 0.5 * params.leg_window_m,
         leg_d2_m=far + 0.5 * params.leg_window_m,
+        leg_lo_m=near - params.leg_pad_m,
+        leg_hi_m=far + params.leg_pad_m,
     )
 
     # Dynamics: the closed-form stride.

@@ -476,19 +476,25 @@ class PerceptionParams:
 JUMP_SOLVERS = ("sqpmethod", "ipopt")
 JUMP_OBJECTIVES = ("none", "min_peak_force", "max_clearance")
 
-# Jump swing curves (Fig. 6, estimate): a faster, deeper and longer tuck than the running
-# gait's, so that the feet clear a 43 cm box (40 cm + 3 cm margin). The front foot folds up and
-# back to 5 cm below the shoulder at once and extends only at the end of its flight; the hind
-# foot folds forward under the body and stays there past the front landing (its flight lasts
-# until the next hind touchdown). Both end at the gait's touchdown offset (x 0.12, z -0.40) so
-# the foot placement after the jump is the running gait's.
+# Jump swing curves (Fig. 6, estimate). Both knees of the robot point backward, so a foot
+# tucked close under the hip folds the leg and hangs the knee ~25 cm below the hip: the curves
+# are shaped by where they put the KNEE (see planner.jump.knee_offset and the "legs" block).
+# Front: from lift-off the foot goes to (-0.03..0, -0.13) under the shoulder, which puts the thigh
+# horizontal and the knee level with the hip behind it (under the torso); it extends forward to
+# the landing offset z~ = -0.40 only at the end, so the knee drops after the box.
+# Hind: the foot swings forward under the hip early in its flight (the thigh sweeps through
+# vertical while the hind leg is still well before the box) and folds up to (0.03, +0.13), which
+# puts the thigh horizontal pointing FORWARD and the knee level with the hip under the torso; a
+# backward tuck would trail the knee 25 cm behind the body at hip height. It extends to the
+# gait's touchdown offset late in its long flight (which lasts past the front landing).
+# Both end at the gait's touchdown offset (x: 0.0 beyond the neutral point, z -0.40).
 JUMP_SWING_FRONT = SwingCurve(
-    x_m=(-0.15, -0.15, -0.10, 0.0, 0.12, 0.0),  # last: offset beyond the neutral point
-    z_m=(0.0, -0.05, -0.05, -0.05, -0.05, -0.40),
+    x_m=(-0.08, -0.03, -0.03, 0.0, 0.12, 0.0),  # last: offset beyond the neutral point
+    z_m=(-0.13, -0.13, -0.13, -0.13, -0.30, -0.40),
 )
 JUMP_SWING_HIND = SwingCurve(
-    x_m=(0.05, 0.12, 0.12, 0.12, 0.12, 0.12, 0.12, 0.0),  # last: beyond the neutral point
-    z_m=(-0.05, -0.05, -0.05, -0.05, -0.05, -0.05, -0.05, -0.40),
+    x_m=(0.12, 0.08, 0.03, 0.03, 0.03, 0.03, 0.03, 0.10, 0.0),  # last: beyond the neutral point
+    z_m=(-0.25, 0.0, 0.13, 0.13, 0.13, 0.13, 0.13, -0.25, -0.40),
 )
 
 
@@ -533,6 +539,9 @@ class JumpParams:
             "max_clearance" objective maximises.
         leg_window_m: Fore-aft window of the knee/thigh/shank clearance
             profile (the "legs" block), narrower than the feet's ``window_m``.
+        leg_pad_m: Half-width added to the box for the link check (the
+            links' capsule radius): links are checked over
+            [near − pad, far + pad].
         front_knee_backward: The front knees point backward (knee behind the
             hip-foot line), as in the simulator's model.
         hind_knee_backward: The hind knees point backward.
@@ -562,7 +571,8 @@ class JumpParams:
     max_iterations: int = 40  # estimate: SQP converges in < 20 when it converges
     max_solve_time_s: float = 1.0  # estimate: well inside the 330 ms stride plus retries
     max_clearance_bonus_m: float = 0.2  # estimate
-    leg_window_m: float = 0.06  # estimate: capsule radius 2 cm + sigmoid blur, each side
+    leg_window_m: float = 0.10  # estimate: h_obs at full height over the slab (pad + 3/σ)
+    leg_pad_m: float = 0.02  # sim: thigh capsule radius (shank 1.2 cm, foot 2 cm)
     front_knee_backward: bool = True  # must match sim.model.ModelParams.front_knee_forward
     hind_knee_backward: bool = True  # must match sim.model.ModelParams.hind_knee_forward
     hind_leg_past_at_landing: bool = True  # hind knee past the obstacle at t4
@@ -616,6 +626,7 @@ class JumpParams:
         check_range("max_solve_time_s", self.max_solve_time_s, 0.0, 60.0, low_open=True)
         check_range("max_clearance_bonus_m", self.max_clearance_bonus_m, 0.0, 1.0, low_open=True)
         check_range("leg_window_m", self.leg_window_m, 0.0, 2.0)
+        check_range("leg_pad_m", self.leg_pad_m, 0.0, 0.5 * self.leg_window_m)
         for name in ("front_knee_backward", "hind_knee_backward", "hind_leg_past_at_landing"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
