@@ -458,7 +458,9 @@ def constraint_legs_clearance(
     if params.hind_leg_past_at_landing:
         end = np.array([1.0])
         hip = traj.sample_shoulder(5, end, HIND)
-        knee = leg_points(hip, traj.sample_foot(5, end, HIND), traj.robot, params.hind_knee_backward)
+        knee = leg_points(
+            hip, traj.sample_foot(5, end, HIND), traj.robot, params.hind_knee_backward
+        )
         rows += [hip[0] - obs.leg_hi_m, knee["knee"][0] - obs.leg_hi_m]
     return _block("legs", "knee, thigh and shank clearance", rows, 0.0, np.inf)
 
