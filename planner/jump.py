@@ -449,19 +449,18 @@ def constraint_legs_clearance(
     the front foot, from being near the far face).
 
     At t4 the hind leg is still tucked and keeps flying through the landing
-    stance, which the NLP does not model; hind hip and knee must then be past
-    the slab (x ≥ x_far + r), after which they only move forward (the tucked
-    foot extends forward and down to its touchdown offset).
+    stance, which the NLP does not model; its hip, knee and foot must then be
+    past the slab (x ≥ x_far + r), after which they only move forward (the
+    tucked foot extends forward and down to its touchdown offset).
     """
     rows = _leg_clearance(traj, (*AERIAL_1, *HIND_STANCE, *AERIAL_2), grid, FRONT, obs, params)
     rows += _leg_clearance(traj, AERIAL_2, grid, HIND, obs, params)
     if params.hind_leg_past_at_landing:
         end = np.array([1.0])
         hip = traj.sample_shoulder(5, end, HIND)
-        knee = leg_points(
-            hip, traj.sample_foot(5, end, HIND), traj.robot, params.hind_knee_backward
-        )
-        rows += [hip[0] - obs.leg_hi_m, knee["knee"][0] - obs.leg_hi_m]
+        foot = traj.sample_foot(5, end, HIND)
+        knee = leg_points(hip, foot, traj.robot, params.hind_knee_backward)["knee"]
+        rows += [hip[0] - obs.leg_hi_m, knee[0] - obs.leg_hi_m, foot[0] - obs.leg_hi_m]
     return _block("legs", "knee, thigh and shank clearance", rows, 0.0, np.inf)
 
 

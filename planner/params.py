@@ -482,19 +482,20 @@ JUMP_OBJECTIVES = ("none", "min_peak_force", "max_clearance")
 # Front: from lift-off the foot goes to (-0.03..0, -0.13) under the shoulder, which puts the thigh
 # horizontal and the knee level with the hip behind it (under the torso); it extends forward to
 # the landing offset z~ = -0.40 only at the end, so the knee drops after the box.
-# Hind: the foot swings forward under the hip early in its flight (the thigh sweeps through
-# vertical while the hind leg is still well before the box) and folds up to (0.03, +0.13), which
-# puts the thigh horizontal pointing FORWARD and the knee level with the hip under the torso; a
-# backward tuck would trail the knee 25 cm behind the body at hip height. It extends to the
-# gait's touchdown offset late in its long flight (which lasts past the front landing).
+# Hind: the foot goes up and back to (-0.20, -0.05), which raises the thigh to point back and up
+# (hip angle -2.47 rad of the +-2.7 range) with the knee ~20 cm above the hip; the leg's lowest
+# point is then the foot, 5 cm below the hip. It extends to the touchdown offset late in its long
+# flight (which lasts past the front landing). A forward tuck (thigh horizontal, pointing forward)
+# was tried: the thigh must sweep through vertical-down on the way, and the knee, 25 cm below
+# the hip during the sweep, reached the box before the sweep ended (NLP infeasible at 40 cm).
 # Both end at the gait's touchdown offset (x: 0.0 beyond the neutral point, z -0.40).
 JUMP_SWING_FRONT = SwingCurve(
     x_m=(-0.08, -0.03, -0.03, 0.0, 0.12, 0.0),  # last: offset beyond the neutral point
     z_m=(-0.13, -0.13, -0.13, -0.13, -0.30, -0.40),
 )
 JUMP_SWING_HIND = SwingCurve(
-    x_m=(0.12, 0.08, 0.03, 0.03, 0.03, 0.03, 0.03, 0.10, 0.0),  # last: beyond the neutral point
-    z_m=(-0.25, 0.0, 0.13, 0.13, 0.13, 0.13, 0.13, -0.25, -0.40),
+    x_m=(-0.22, -0.20, -0.20, -0.20, -0.20, -0.20, -0.10, 0.0),  # last: beyond the neutral point
+    z_m=(-0.15, -0.05, -0.05, -0.05, -0.05, -0.05, -0.30, -0.40),
 )
 
 
