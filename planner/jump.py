@@ -356,7 +356,7 @@ def knee_offset(dx: Any, dz: Any, robot: RobotParams, backward: bool = True) -> 
     l1, l2 = robot.thigh_length_m, robot.shank_length_m
     d = fmin(fmax(sqrt(dx * dx + dz * dz), abs(l1 - l2) + 1e-6), l1 + l2 - 1e-6)
     a = (l1 * l1 - l2 * l2 + d * d) / (2.0 * d)
-    h = sqrt(fmax(l1 * l1 - a * a, 0.0))
+    h = sqrt(fmax(l1 * l1 - a * a, 1e-8))  # floored: √ has no derivative at 0 (NaN Hessian)
     s = 1.0 if backward else -1.0
     return (a * dx + s * h * dz) / d, (a * dz - s * h * dx) / d
 
@@ -796,15 +796,19 @@ class JumpPlanner:
         >>> sol.success, round(sol.flight_time_s, 2)  # doctest: +SKIP
     """
 
-    # Cold-start guesses (scaled α's, T_air2). The first is nearly feasible for most obstacles
-    # (a symmetric strong push, no horizontal force); the others cover near obstacles (brake the
-    # hind leg, push forward with the front) and far ones, and the paper's Fig. 7 profile.
+    # Cold-start guesses (scaled α's, T_air2). The first five are solutions found by continuation
+    # over the grid v0 ∈ {2.4, 2.8} m/s × d ∈ [0.65, 1.2] m × h ∈ [0.25, 0.43] m with the
+    # knee-aware swing curves (each was feasible for several cells of that grid: a near-maximal
+    # push of both leg pairs with little horizontal force); the last two are the older generic
+    # guesses (a symmetric push; brake the hind leg for a near obstacle).
     COLD_GUESSES: tuple[tuple[float, ...], ...] = (
+        (0.0941, -0.0115, 0.9989, 0.9988, 0.3636),
+        (0.1029, -0.0464, 0.9988, 0.9984, 0.3516),
+        (0.1318, -0.1812, 0.9992, 0.9969, 0.3074),
+        (0.0403, 0.0637, 0.9998, 0.9999, 0.3641),
+        (0.0605, -0.0396, 0.9989, 0.9976, 0.3241),
         (0.0, 0.0, 0.95, 0.95, 0.30),
         (0.2, -0.5, 0.95, 0.8, 0.20),
-        (0.25, -0.25, 0.9, 0.9, 0.27),
-        (-0.1, 0.1, 0.95, 0.95, 0.31),
-        (-0.18, -0.178, 0.756, 1.0, 0.30),
     )
 
     def __init__(
@@ -943,7 +947,11 @@ class JumpPlanner:
                 except RuntimeError as err:  # a backend failure on one start is not fatal
                     status = f"solver_error: {err}"
                     continue
-                stats = solver.stats()
+                try:
+                    stats = solver.stats()
+                except RuntimeError as err:  # CasADi cannot report stats after a NaN failure
+                    status = f"solver_error: {err}"
+                    continue
                 iterations += int(stats.get("iter_count", 0))
                 status = str(stats.get("return_status", "unknown"))
                 w = np.asarray(res["x"]).ravel()
