@@ -796,19 +796,20 @@ class JumpPlanner:
         >>> sol.success, round(sol.flight_time_s, 2)  # doctest: +SKIP
     """
 
-    # Cold-start guesses (scaled α's, T_air2). The first five are solutions found by continuation
-    # over the grid v0 ∈ {2.4, 2.8} m/s × d ∈ [0.65, 1.2] m × h ∈ [0.25, 0.43] m with the
-    # knee-aware swing curves (each was feasible for several cells of that grid: a near-maximal
-    # push of both leg pairs with little horizontal force); the last two are the older generic
-    # guesses (a symmetric push; brake the hind leg for a near obstacle).
+    # Cold-start guesses (scaled α's, T_air2). The first three are the original generic guesses
+    # (a symmetric strong push with no horizontal force; brake the hind leg and push forward with
+    # the front for a near obstacle; the paper's Fig. 7 profile): when feasible they give short,
+    # low jumps that executed best in MuJoCo. The others are solutions found by continuation over
+    # v0 ∈ {2.4, 2.8} m/s × d ∈ [0.65, 1.2] m × h ∈ [0.25, 0.43] m with the knee-aware swing
+    # curves, each feasible for several cells of that grid (a near-maximal push of both legs).
     COLD_GUESSES: tuple[tuple[float, ...], ...] = (
-        (0.0941, -0.0115, 0.9989, 0.9988, 0.3636),
-        (0.1029, -0.0464, 0.9988, 0.9984, 0.3516),
-        (0.1318, -0.1812, 0.9992, 0.9969, 0.3074),
-        (0.0403, 0.0637, 0.9998, 0.9999, 0.3641),
-        (0.0605, -0.0396, 0.9989, 0.9976, 0.3241),
         (0.0, 0.0, 0.95, 0.95, 0.30),
         (0.2, -0.5, 0.95, 0.8, 0.20),
+        (-0.18, -0.178, 0.756, 1.0, 0.30),
+        (0.1318, -0.1812, 0.9992, 0.9969, 0.3074),
+        (0.0605, -0.0396, 0.9989, 0.9976, 0.3241),
+        (0.1029, -0.0464, 0.9988, 0.9984, 0.3516),
+        (0.0941, -0.0115, 0.9989, 0.9988, 0.3636),
     )
 
     def __init__(
