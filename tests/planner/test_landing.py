@@ -31,7 +31,9 @@ def force(alpha, t):
 def integrate_front_stance(state: BodyState, ax: float, az: float) -> np.ndarray:
     """State at front lift-off from solve_ivp of eqs. 11-13 (independent of planner.bezier)."""
     m, g, alpha = ROBOT.mass_kg, ROBOT.gravity_mps2, ROBOT.inertia_ratio
-    foot_x = state.x_m + 0.3 * math.cos(state.pitch_rad) + GAIT.swing_front.x_m[-1]
+    # The foot lands at the neutral point ẋ·T_stance/2 plus the swing curve's last x (Fig. 6).
+    neutral = 0.5 * GAIT.stance_duration_s * state.vx_mps
+    foot_x = state.x_m + 0.3 * math.cos(state.pitch_rad) + neutral + GAIT.swing_front.x_m[-1]
 
     def rhs(t, y):
         ux, uz = force(ax, t) / m, force(az, t) / m
@@ -47,7 +49,7 @@ def integrate_front_stance(state: BodyState, ax: float, az: float) -> np.ndarray
 @pytest.fixture(scope="module")
 def landing_state() -> BodyState:
     planner = JumpPlanner(ROBOT, GAIT)
-    sol = planner.solve(nominal_touchdown_state(2.4), Obstacle(0.9, 0.34))
+    sol = planner.solve(nominal_touchdown_state(2.4), Obstacle(0.8, 0.34))  # knee-aware reach
     assert sol.success, sol.reason
     x, z, th, vx, vz, w = (float(v) for v in sol.trajectory.final_state())
     return BodyState(x, z, th, vx, vz, w)
