@@ -841,6 +841,18 @@ class JumpPlanner:
         self._g = ca.Function("g", [self.nlp.x, self.nlp.p], [self.nlp.g])
         self._lbg, self._ubg = self.nlp.lbg, self.nlp.ubg
         self._last: dict[str, np.ndarray] | None = None
+        # A solved reference problem. CasADi's SQP keeps state between calls: after a failed
+        # start every later cold start failed too (measured: a 30 cm / 0.8 m solve that takes 3
+        # iterations on a fresh planner hit the iteration limit after one failed 0.6 m solve).
+        # Re-solving a known solution (0 iterations) after each failed start clears it.
+        self._reference: tuple[np.ndarray, np.ndarray] | None = None
+        ref_p = pack_parameters(
+            _cached_touchdown(2.4, robot, gait), Obstacle(0.8, 0.275), ForceShapes.from_gait(gait)
+        )
+        self._reference = (ref_p, np.array([]))
+        ref = self.solve(_cached_touchdown(2.4, robot, gait), Obstacle(0.8, 0.275))
+        self._reference = (ref_p, self._last["x0"]) if ref.success and self._last else None
+        self._last = None
 
     def reset(self) -> None:
         """Forget the last solution (the next solve starts cold)."""
@@ -868,6 +880,16 @@ class JumpPlanner:
         if self._robust is not None:
             starts += [(self._robust, g) for g in cold[:1]]
         return starts
+
+    def _clear_solver_state(self, solver: Any) -> None:
+        """Re-solve the reference problem from its solution so a failed start leaves no trace."""
+        if solver is not self._solver or self._reference is None or not self._reference[1].size:
+            return
+        p, w = self._reference
+        try:
+            solver(p=p, x0=w, lbx=self.nlp.lbx, ubx=self.nlp.ubx, lbg=self._lbg, ubg=self._ubg)
+        except RuntimeError:
+            pass
 
     def _precheck(self, state: BodyState, near: float) -> str:
         """Reasons that make the NLP hopeless before solving (fast failure)."""
@@ -959,7 +981,9 @@ class JumpPlanner:
                 viol = self._violation(w, p) if np.all(np.isfinite(w)) else math.inf
                 if best is None or viol < best[0]:
                     best = (viol, w, status)
-                if viol <= 10.0 * self.params.tolerance:
+                if viol > 10.0 * self.params.tolerance:
+                    self._clear_solver_state(solver)
+                else:
                     self._last = {
                         "x0": w,
                         "lam_x0": np.asarray(res["lam_x"]).ravel(),
