@@ -151,6 +151,10 @@ class ObstacleSymbols:
     body_height_m: Any  # sensed height + the body's safety margin (+ the bonus)
     d1_m: Any  # h_obs rise (eq. 34)
     d2_m: Any  # h_obs fall (eq. 34)
+    leg_d1_m: Any = None  # h_obs rise for knees and links (narrower window)
+    leg_d2_m: Any = None  # h_obs fall for knees and links
+    leg_lo_m: Any = None  # slab of the link check: near face − link radius
+    leg_hi_m: Any = None  # far face + link radius
 
 
 def constraint_22_pitch(
@@ -326,6 +330,140 @@ def constraint_body_clearance(
     return _block("body", "body clearance", rows, 0.0, np.inf)
 
 
+def knee_offset(dx: Any, dz: Any, robot: RobotParams, backward: bool = True) -> tuple[Any, Any]:
+    """Knee position relative to the hip for a foot at (dx, dz) from the hip (2-link IK).
+
+    With thigh l1, shank l2 and d = |p| the hip-foot distance, the knee lies at
+    a = (l1² − l2² + d²) / (2d) along p̂ and h = √(l1² − a²) off it:
+    knee = a p̂ + s h (p_z, −p_x)/d, s = +1 for a knee that points backward
+    (behind the hip-foot line; for l1 = l2 = l this is p/2 + √(l² − d²/4) (p_z, −p_x)/d).
+    The construction commutes with rotations, so a world-aligned offset gives
+    the world-aligned knee directly (rotating into the body frame by −θ and back
+    changes nothing). d is clipped to the reachable annulus, as the
+    simulator's IK (``sim.model.leg_ik``) clips its target.
+
+    Args:
+        dx: Foot minus hip, x (numbers, arrays or CasADi expressions).
+        dz: Foot minus hip, z.
+        robot: Link lengths.
+        backward: The knee points backward (the sim's ``knee_sign`` +1).
+
+    Returns:
+        (x, z) of the knee relative to the hip.
+    """
+    sym = isinstance(dx, ca.SX | ca.MX) or isinstance(dz, ca.SX | ca.MX)
+    sqrt, fmin, fmax = (ca.sqrt, ca.fmin, ca.fmax) if sym else (np.sqrt, np.minimum, np.maximum)
+    l1, l2 = robot.thigh_length_m, robot.shank_length_m
+    d = fmin(fmax(sqrt(dx * dx + dz * dz), abs(l1 - l2) + 1e-6), l1 + l2 - 1e-6)
+    a = (l1 * l1 - l2 * l2 + d * d) / (2.0 * d)
+    h = sqrt(fmax(l1 * l1 - a * a, 1e-8))  # floored: √ has no derivative at 0 (NaN Hessian)
+    s = 1.0 if backward else -1.0
+    return (a * dx + s * h * dz) / d, (a * dz - s * h * dx) / d
+
+
+def leg_points(
+    hip: tuple[Any, Any], foot: tuple[Any, Any], robot: RobotParams, backward: bool = True
+) -> dict[str, tuple[Any, Any]]:
+    """World (x, z) of the knee and of the thigh's and shank's mid-points of one leg pair."""
+    (xs, zs), (xf, zf) = hip, foot
+    kx, kz = knee_offset(xf - xs, zf - zs, robot, backward)
+    knee = (xs + kx, zs + kz)
+    return {
+        "knee": knee,
+        "thigh_mid": (xs + 0.5 * kx, zs + 0.5 * kz),
+        "shank_mid": (0.5 * (knee[0] + xf), 0.5 * (knee[1] + zf)),
+    }
+
+
+def segment_in_slab(
+    a: tuple[Any, Any], b: tuple[Any, Any], x_lo: Any, x_hi: Any
+) -> list[tuple[Any, Any]]:
+    """The two ends of the part of segment a→b that lies in the slab x_lo ≤ x ≤ x_hi.
+
+    With x(λ) = a_x + λ (b_x − a_x), the ends are at λ = clamp((x_lo − a_x)/Δx)
+    and clamp((x_hi − a_x)/Δx), clamped to [0, 1]. A straight link's lowest
+    point over the slab is one of them, so checking both is exact. A link that
+    never enters the slab gives an end point outside it (where h_obs ≈ 0); a
+    vertical one (Δx → 0) gives its two end points.
+    """
+    sym = any(isinstance(v, ca.SX | ca.MX) for v in (*a, *b))
+    fmin, fmax = (ca.fmin, ca.fmax) if sym else (np.minimum, np.maximum)
+    dx, dz = b[0] - a[0], b[1] - a[1]
+    if sym:
+        dx_safe = ca.if_else(ca.fabs(dx) < 1e-9, 1e-9, dx)
+    else:
+        dx_safe = np.where(np.abs(dx) < 1e-9, 1e-9, dx)
+    out = []
+    for edge in (x_lo, x_hi):
+        lam = fmin(fmax((edge - a[0]) / dx_safe, 0.0), 1.0)
+        out.append((a[0] + lam * dx, a[1] + lam * dz))
+    return out
+
+
+def _leg_clearance(
+    traj: StrideTrajectory,
+    pieces: Sequence[int],
+    grid: SampleGrid,
+    leg: str,
+    obs: ObstacleSymbols,
+    params: JumpParams,
+) -> list[Any]:
+    backward = params.front_knee_backward if leg == FRONT else params.hind_knee_backward
+    rows = []
+    for k in pieces:
+        s = grid.per_piece[k]
+        hip, foot = traj.sample_shoulder(k, s, leg), traj.sample_foot(k, s, leg)
+        knee = leg_points(hip, foot, traj.robot, backward)["knee"]
+        points = [knee]
+        for a, b in ((hip, knee), (knee, foot)):
+            points += segment_in_slab(a, b, obs.leg_lo_m, obs.leg_hi_m)
+        for x, z in points:
+            rows.append(
+                z
+                - clearance_profile(
+                    x, obs.height_m, obs.leg_d1_m, obs.leg_d2_m, params.sigmoid_sharpness_per_m
+                )
+            )
+    return rows
+
+
+def constraint_legs_clearance(
+    traj: StrideTrajectory, grid: SampleGrid, obs: ObstacleSymbols, params: JumpParams
+) -> ConstraintBlock:
+    """(legs) Knees, thighs and shanks stay above h_obs while their leg is in flight.
+
+    The paper checks only the feet, but a tucked foot folds the leg and can put
+    the knee far below it. With H the hip (shoulder), F the swing foot and K
+    the knee (:func:`knee_offset`), at every sample of the leg's flight
+    (front: t1 ≤ t ≤ t4, hind: t3 ≤ t ≤ t4) we require
+
+        z_P(t) ≥ h_obs^leg(x_P(t))   for P ∈ {K} ∪ slab(H, K) ∪ slab(K, F),
+
+    where slab(A, B) are the two ends of the part of link AB over the slab
+    [x_near − r, x_far + r] (:func:`segment_in_slab`; r = ``leg_pad_m``, the
+    link's capsule radius): a straight link is lowest at one of them, so this
+    is exact for the links, up to the time sampling. h_obs^leg is (34) with
+    the feet's height (sensed + safety margin) and the window ``leg_window_m``
+    (wider than the slab so the profile is at full height over it, narrower
+    than the feet's w0, which would forbid the landing knee, ~19 cm behind
+    the front foot, from being near the far face).
+
+    At t4 the hind leg is still tucked and keeps flying through the landing
+    stance, which the NLP does not model; its hip, knee and foot must then be
+    past the slab (x ≥ x_far + r), after which they only move forward (the
+    tucked foot extends forward and down to its touchdown offset).
+    """
+    rows = _leg_clearance(traj, (*AERIAL_1, *HIND_STANCE, *AERIAL_2), grid, FRONT, obs, params)
+    rows += _leg_clearance(traj, AERIAL_2, grid, HIND, obs, params)
+    if params.hind_leg_past_at_landing:
+        end = np.array([1.0])
+        hip = traj.sample_shoulder(5, end, HIND)
+        foot = traj.sample_foot(5, end, HIND)
+        knee = leg_points(hip, foot, traj.robot, params.hind_knee_backward)["knee"]
+        rows += [hip[0] - obs.leg_hi_m, knee[0] - obs.leg_hi_m, foot[0] - obs.leg_hi_m]
+    return _block("legs", "knee, thigh and shank clearance", rows, 0.0, np.inf)
+
+
 # --------------------------------------------------------------------------- formulation
 
 
@@ -471,6 +609,10 @@ def build_jump_nlp(
         body_height_m=height + params.body_margin() + bonus,
         d1_m=near - 0.5 * params.window_m,
         d2_m=far + 0.5 * params.window_m,
+        leg_d1_m=near - 0.5 * params.leg_window_m,
+        leg_d2_m=far + 0.5 * params.leg_window_m,
+        leg_lo_m=near - params.leg_pad_m,
+        leg_hi_m=far + params.leg_pad_m,
     )
 
     # Dynamics: the closed-form stride.
@@ -483,6 +625,7 @@ def build_jump_nlp(
         constraint_23_front_foot_clearance(traj, grid, obs, params),
         constraint_24_hind_foot_clearance(traj, grid, obs, params),
         *([constraint_body_clearance(traj, grid, obs, params)] if params.check_body else []),
+        constraint_legs_clearance(traj, grid, obs, params),
         constraint_25_front_foot_past(traj, grid, obs),
         constraint_26_hind_foot_past(traj, grid, obs),
         constraint_27_front_liftoff_shoulder(traj, params),
@@ -525,9 +668,10 @@ class JumpSolution:
         trajectory: The analytic stride (state, shoulders, feet, forces at any t),
             built with the jump's swing curves (``trajectory.gait``); None when
             the solver returned no finite point.
-        clearance_m: Smallest vertical gap between the feet or the torso and
+        clearance_m: Smallest vertical gap between the feet, torso or legs and
             the true (sharp-edged) box while over it; negative means contact.
-        clearance_by_part_m: The same per part: "front_foot", "hind_foot", "body".
+        clearance_by_part_m: The same per part: "front_foot", "hind_foot", "body",
+            "front_knee", "hind_knee", "front_leg", "hind_leg" (see :func:`box_clearance`).
         solve_time_s: Wall-clock time of the solver calls.
         iterations: Solver iterations, all starts together.
         max_violation: Largest constraint violation of the returned point.
@@ -575,22 +719,32 @@ class JumpSolution:
 
 
 def box_clearance(
-    traj: StrideTrajectory, obstacle_near_m: float, obstacle: Obstacle, n: int = 4000
+    traj: StrideTrajectory,
+    obstacle_near_m: float,
+    obstacle: Obstacle,
+    n: int = 4000,
+    front_knee_backward: bool = True,
+    hind_knee_backward: bool = True,
 ):
-    """Vertical clearance of feet and torso above the true box, on a fine time grid.
+    """Vertical clearance of feet, torso and legs above the true box, on a fine time grid.
 
     For each foot: min over times with the foot over [near, far] of z − h0.
     For the torso: its lower edge at the two faces (see
     :func:`constraint_body_clearance`), min of z − h0 where the edge spans a face.
+    For each leg pair: the knee ("front_knee", "hind_knee") and every point of
+    thigh and shank ("front_leg", "hind_leg", knee included) over the box.
 
     Args:
         traj: Numeric stride.
         obstacle_near_m: World x of the near face.
         obstacle: The obstacle (height and depth).
         n: Number of time samples over the stride.
+        front_knee_backward: Front knees point backward (:func:`knee_offset`).
+        hind_knee_backward: Hind knees point backward.
 
     Returns:
-        Dict with "front_foot", "hind_foot" and "body" clearances (inf when never over the box).
+        Dict with "front_foot", "hind_foot", "body", "front_knee", "hind_knee",
+        "front_leg" and "hind_leg" clearances (inf when never over the box).
     """
     near, far, h = obstacle_near_m, obstacle_near_m + obstacle.depth_m, obstacle.height_m
     t = np.linspace(0.0, float(traj.duration_s), n)
@@ -610,6 +764,23 @@ def box_clearance(
         gaps.append(bz[inside] + lam[inside] * np.sin(th[inside]) - h)
     gaps = np.concatenate(gaps)
     out["body"] = float(np.min(gaps)) if gaps.size else math.inf
+    # Legs: knee, and thigh and shank sampled every ~1 cm along the link, over the whole stride.
+    shoulders = traj.shoulders(t)
+    u = np.linspace(0.0, 1.0, 26)[:, None]
+    for leg, cols, backward in (
+        ("front", (0, 1), front_knee_backward),
+        ("hind", (2, 3), hind_knee_backward),
+    ):
+        hx, hz = shoulders[:, cols[0]], shoulders[:, cols[1]]
+        fx, fz = feet[:, cols[0]], feet[:, cols[1]]
+        kdx, kdz = knee_offset(fx - hx, fz - hz, traj.robot, backward)
+        kx, kz = hx + kdx, hz + kdz
+        over = (kx >= near) & (kx <= far)
+        out[f"{leg}_knee"] = float(np.min(kz[over]) - h) if np.any(over) else math.inf
+        px = np.concatenate([hx + u * kdx, kx + u * (fx - kx)])
+        pz = np.concatenate([hz + u * kdz, kz + u * (fz - kz)])
+        over = (px >= near) & (px <= far)
+        out[f"{leg}_leg"] = float(np.min(pz[over]) - h) if np.any(over) else math.inf
     return out
 
 
@@ -655,15 +826,20 @@ class JumpPlanner:
         >>> sol.success, round(sol.flight_time_s, 2)  # doctest: +SKIP
     """
 
-    # Cold-start guesses (scaled α's, T_air2). The first is nearly feasible for most obstacles
-    # (a symmetric strong push, no horizontal force); the others cover near obstacles (brake the
-    # hind leg, push forward with the front) and far ones, and the paper's Fig. 7 profile.
+    # Cold-start guesses (scaled α's, T_air2). The first three are the original generic guesses
+    # (a symmetric strong push with no horizontal force; brake the hind leg and push forward with
+    # the front for a near obstacle; the paper's Fig. 7 profile): when feasible they give short,
+    # low jumps that executed best in MuJoCo. The others are solutions found by continuation over
+    # v0 ∈ {2.4, 2.8} m/s × d ∈ [0.65, 1.2] m × h ∈ [0.25, 0.43] m with the knee-aware swing
+    # curves, each feasible for several cells of that grid (a near-maximal push of both legs).
     COLD_GUESSES: tuple[tuple[float, ...], ...] = (
         (0.0, 0.0, 0.95, 0.95, 0.30),
         (0.2, -0.5, 0.95, 0.8, 0.20),
-        (0.25, -0.25, 0.9, 0.9, 0.27),
-        (-0.1, 0.1, 0.95, 0.95, 0.31),
         (-0.18, -0.178, 0.756, 1.0, 0.30),
+        (0.1318, -0.1812, 0.9992, 0.9969, 0.3074),
+        (0.0605, -0.0396, 0.9989, 0.9976, 0.3241),
+        (0.1029, -0.0464, 0.9988, 0.9984, 0.3516),
+        (0.0941, -0.0115, 0.9989, 0.9988, 0.3636),
     )
 
     def __init__(
@@ -697,6 +873,18 @@ class JumpPlanner:
         self._lbg, self._ubg = self.nlp.lbg, self.nlp.ubg
         self._n = int(self.nlp.x.shape[0])
         self._last: dict[str, np.ndarray] | None = None
+        # A solved reference problem. CasADi's SQP keeps state between calls: after a failed
+        # start every later cold start failed too (measured: a 30 cm / 0.8 m solve that takes 3
+        # iterations on a fresh planner hit the iteration limit after one failed 0.6 m solve).
+        # Re-solving a known solution (0 iterations) after each failed start clears it.
+        self._reference: tuple[np.ndarray, np.ndarray] | None = None
+        ref_p = pack_parameters(
+            _cached_touchdown(2.4, robot, gait), Obstacle(0.8, 0.275), ForceShapes.from_gait(gait)
+        )
+        self._reference = (ref_p, np.array([]))
+        ref = self.solve(_cached_touchdown(2.4, robot, gait), Obstacle(0.8, 0.275))
+        self._reference = (ref_p, self._last["x0"]) if ref.success and self._last else None
+        self._last = None
 
     def reset(self) -> None:
         """Forget the last solution (the next solve starts cold)."""
@@ -726,6 +914,16 @@ class JumpPlanner:
         if self._robust is not None:
             starts += [(self._robust, g) for g in cold[:1]]
         return starts
+
+    def _clear_solver_state(self, solver: Any) -> None:
+        """Re-solve the reference problem from its solution so a failed start leaves no trace."""
+        if solver is not self._solver or self._reference is None or not self._reference[1].size:
+            return
+        p, w = self._reference
+        try:
+            solver(p=p, x0=w, lbx=self.nlp.lbx, ubx=self.nlp.ubx, lbg=self._lbg, ubg=self._ubg)
+        except RuntimeError:
+            pass
 
     def _precheck(self, state: BodyState, near: float) -> str:
         """Reasons that make the NLP hopeless before solving (fast failure)."""
@@ -803,14 +1001,20 @@ class JumpPlanner:
                 except RuntimeError as err:  # a backend failure on one start is not fatal
                     status = f"solver_error: {err}"
                     continue
-                stats = solver.stats()
+                try:
+                    stats = solver.stats()
+                except RuntimeError as err:  # CasADi cannot report stats after a NaN failure
+                    status = f"solver_error: {err}"
+                    continue
                 iterations += int(stats.get("iter_count", 0))
                 status = str(stats.get("return_status", "unknown"))
                 w = np.asarray(res["x"]).ravel()
                 viol = self._violation(w, p) if np.all(np.isfinite(w)) else math.inf
                 if best is None or viol < best[0]:
                     best = (viol, w, status)
-                if viol <= 10.0 * self.params.tolerance:
+                if viol > 10.0 * self.params.tolerance:
+                    self._clear_solver_state(solver)
+                else:
                     self._last = {
                         "x0": w,
                         "lam_x0": np.asarray(res["lam_x"]).ravel(),
@@ -859,7 +1063,13 @@ class JumpPlanner:
             self.jump_gait,
             shapes,
         )
-        parts = box_clearance(traj, near, obstacle)
+        parts = box_clearance(
+            traj,
+            near,
+            obstacle,
+            front_knee_backward=self.params.front_knee_backward,
+            hind_knee_backward=self.params.hind_knee_backward,
+        )
         success = viol <= 10.0 * self.params.tolerance
         if not success:
             reason = (
