@@ -54,6 +54,13 @@ from planner.perception import ObstacleEstimate, ObstacleEstimator, detect_obsta
 from sim.bounding import StrideOverride
 from sim.simulator import Simulator
 
+# Goal box of the approach for this robot: where the knee-aware jump NLP is feasible from
+# the CoM at the jump stride's touchdown (measured: 0.7–0.9 m up to 37 cm, 0.8–0.9 m at
+# 40 cm), less the ~8 cm the simulated robot runs ahead of the stride model. Table I's
+# 0.5–0.9 m (ApproachParams' default) is the paper's box for its own reference point.
+ROBOT_GOAL_DISTANCE_M = (0.8, 0.9)
+ROBOT_APPROACH = ApproachParams(goal_distance_m=ROBOT_GOAL_DISTANCE_M)
+
 
 class Mode(StrEnum):
     """States of the autonomy state machine."""
@@ -263,7 +270,7 @@ class Autonomy:
         sim: Simulator,
         robot: RobotParams = RobotParams(),
         gait: GaitParams = GaitParams(),
-        approach: ApproachParams = ApproachParams(),
+        approach: ApproachParams = ROBOT_APPROACH,
         jump: JumpParams = JumpParams(),
         perception: PerceptionParams = PerceptionParams(),
         params: AutonomyParams = AutonomyParams(),
@@ -317,7 +324,12 @@ class Autonomy:
         self.last_scan = scan
         if self.mode in (Mode.JUMPING, Mode.LANDING, Mode.STOPPED):
             return  # pitching hard over the obstacle: the scans are not used
-        detection = detect_obstacle(scan.ranges_m, scan.angles_rad, scan.pitch_rad, self.perception)
+        try:
+            detection = detect_obstacle(
+                scan.ranges_m, scan.angles_rad, scan.pitch_rad, self.perception
+            )
+        except ValueError:  # e.g. the body pitched past ±90° while falling: no usable scan
+            detection = None
         self.last_detection = detection
         self.estimator.update(detection, self.sim.state().x_m)
 

@@ -34,12 +34,13 @@ from planner.params import (
     RobotParams,
     check_range,
 )
-from sim.autonomy import Autonomy, AutonomyParams, Mode, StrideLog
+from sim.autonomy import ROBOT_APPROACH, Autonomy, AutonomyParams, Mode, StrideLog
 from sim.lidar import LidarParams
 from sim.simulator import Simulator
 
 NEAR_WINDOW_M = 1.2  # measure clearance while the CoM is this close to an obstacle's faces
 CLEAR_PAST_M = 0.8  # an obstacle is passed once the CoM is this far beyond its far face
+TIPPED_OVER_RAD = 1.2  # |pitch| beyond ~70° is a fall
 
 
 @dataclass(frozen=True)
@@ -224,7 +225,7 @@ def run_episode(
     *,
     robot: RobotParams = RobotParams(),
     gait: GaitParams = GaitParams(),
-    approach: ApproachParams = ApproachParams(),
+    approach: ApproachParams = ROBOT_APPROACH,
     jump: JumpParams = JumpParams(),
     perception: PerceptionParams = PerceptionParams(),
     autonomy: AutonomyParams | None = None,
@@ -272,6 +273,8 @@ def run_episode(
         steps += 1
         if on_step is not None and steps % step_every == 0:
             on_step(loop)
+        if abs(sim.data.qpos[2]) > TIPPED_OVER_RAD:
+            sim.fell = True  # tipped over in the air: a fall, whatever touches the ground
         if sim.fell or loop.mode == Mode.STOPPED:
             break
         done = sim.state().x_m > last_far + CLEAR_PAST_M + 3.0 * scenario.speed_mps * 0.33
