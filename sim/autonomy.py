@@ -358,6 +358,7 @@ class Autonomy:
         if self._armed_jump is not None:  # this touchdown starts the jump stride
             self.mode = Mode.JUMPING
             entry.mode = str(self.mode)
+            self.estimator.reset()  # this obstacle is being passed; the next starts afresh
             self._arm_landing(entry)
             return
         if self.mode == Mode.JUMPING:  # the landing touchdown: the landing stride starts
@@ -376,9 +377,11 @@ class Autonomy:
             self._recover_left -= 1
             if self._recover_left <= 0:
                 self.mode = Mode.RUNNING
-                self.estimator.reset()
-                entry.note = "recovered; looking for the next obstacle"
-            return
+                entry.note = "recovered"
+            if self._estimate() is None:
+                return
+            # The next obstacle is already in view: plan its approach now (a course of
+            # obstacles 4 m apart leaves no stride to spare).
         if self.mode == Mode.STOPPED:
             return
 
@@ -393,7 +396,12 @@ class Autonomy:
 
         # Predict the next stride's start (eq. 2 with the speed already commanded).
         period = self.approach_params.step_period_s
-        v_next = float(command)
+        # The speed at the next stride: the command, as far as one stride's change |Δv| ≤ βv
+        # of the MPC model lets the robot get there from its measured speed (after a landing
+        # the command is far from the speed).
+        beta = self.approach_params.beta
+        v_now = max(state.vx_mps, 0.1)
+        v_next = float(np.clip(command, (1.0 - beta) * v_now, (1.0 + beta) * v_now))
         d_next = est.distance_m - period * 0.5 * (state.vx_mps + v_next)
         deadline = period * self.params.plan_budget_fraction
         t_wall = time.perf_counter()
@@ -423,6 +431,11 @@ class Autonomy:
                 self._precaution = self._solve_jump(
                     entry, est, state_j, float(plan.distances_m[1]), est.height_m, "precautionary"
                 )
+                elapsed = time.perf_counter() - t_wall
+                if self._precaution is not None and elapsed > 2.0 * deadline:
+                    # Applied two strides later at the earliest: two strides of budget.
+                    entry.note = f"precautionary plan late ({elapsed * 1e3:.0f} ms)"
+                    self._precaution = None
             return
         entry.approach_reason = plan.reason
         # Farther than any horizon reaches: keep running; it comes into range.
