@@ -20,6 +20,7 @@ it many times, warm-started from its last solution.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -817,6 +818,9 @@ def _solver_options(params: JumpParams, solver: str | None = None) -> tuple[str,
     }
 
 
+CASADI_LOCK = threading.RLock()  # see JumpPlanner.__init__
+
+
 class JumpPlanner:
     """Builds the jump NLP once and solves it for each new start state and obstacle.
 
@@ -848,6 +852,13 @@ class JumpPlanner:
         gait: GaitParams = GaitParams(),
         params: JumpParams = JumpParams(),
     ):
+        # CasADi's symbolic core is not thread-safe (SX node reference counts): two planners
+        # built at once in two threads (the studio's replanning worker and its simulation
+        # runner) crashed the process. Building and solving hold one process-wide lock.
+        with CASADI_LOCK:
+            self._build(robot, gait, params)
+
+    def _build(self, robot: RobotParams, gait: GaitParams, params: JumpParams) -> None:
         for name, value, kind in (
             ("robot", robot, RobotParams),
             ("gait", gait, GaitParams),
@@ -938,7 +949,12 @@ class JumpPlanner:
         return ""
 
     # ------------------------------------------------------------------ solve
-    def solve(
+    def solve(self, *args: Any, **kwargs: Any) -> JumpSolution:
+        """Plan the jump stride; see :meth:`_solve_unlocked` (holds ``CASADI_LOCK``)."""
+        with CASADI_LOCK:
+            return self._solve_unlocked(*args, **kwargs)
+
+    def _solve_unlocked(
         self,
         state: BodyState,
         obstacle: Obstacle,

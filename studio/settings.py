@@ -22,6 +22,7 @@ from planner.params import (
     check_range,
     check_vector,
 )
+from sim.autonomy import ROBOT_APPROACH
 
 try:  # The jump and perception parameter sets land with their own issues.
     from planner.params import JumpParams
@@ -87,12 +88,14 @@ class ApproachSettings:
     """Approach MPC weights and bounds plus the horizon search of eq. 8 / eq. 9.
 
     Attributes:
-        params: The MPC parameters (Table I).
+        params: The MPC parameters: Table I, but with the goal box of this robot
+            (``sim.autonomy.ROBOT_APPROACH``: 0.8–0.9 m from the CoM, where its
+            knee-aware jump is feasible; Table I's 0.5–0.9 m is for the paper's robot).
         search: "window" (N̂ ± 1, eq. 9), "estimate" (that window, extended until it
             brackets the optimum) or "exhaustive" (every feasible horizon, eq. 8).
     """
 
-    params: ApproachParams = field(default_factory=ApproachParams)
+    params: ApproachParams = field(default_factory=lambda: ROBOT_APPROACH)
     search: str = "estimate"  # Sec. IV: the paper runs the N̂ ± 1 search online
 
     def __post_init__(self) -> None:

@@ -16,7 +16,7 @@ from studio.runner import LiveRunner, load_run, scenario_from_settings
 from studio.settings import ApproachSettings, ObstacleSet
 
 # A short course: one 20 cm board 3 m ahead (cleared by the autonomy loop at 2.4 m/s).
-COURSE = ObstacleSet((Obstacle(3.0, 0.20),))
+COURSE = ObstacleSet((Obstacle(4.0, 0.20),))
 
 
 def course_settings():

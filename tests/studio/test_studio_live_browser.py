@@ -12,7 +12,7 @@ from studio.settings import ObstacleSet
 
 pytestmark = pytest.mark.browser
 
-COURSE = ObstacleSet((Obstacle(3.0, 0.20),))  # one 20 cm board 3 m ahead
+COURSE = ObstacleSet((Obstacle(4.0, 0.20),))  # one 20 cm board 4 m ahead
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +105,7 @@ def test_run_watch_jump_and_outcome(live_app, page):
     )
     text = banner(page)
     assert "CLEARED" in text, text
-    assert re.search(r"cleared #1 \(20 cm at 3\.00 m\), margin [0-9.]+ cm", text), text
+    assert re.search(r"cleared #1 \(20 cm at 4\.00 m\), margin [0-9.]+ cm", text), text
     page.get_by_role("tab", name="Run").click(force=True, no_wait_after=True)
     close_toasts(page)
     page.wait_for_timeout(1500)
