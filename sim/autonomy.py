@@ -85,9 +85,8 @@ class AutonomyParams:
         min_detections: Consistent detections needed before the estimate is used.
         plan_budget_fraction: Share of the stride period a plan may take and
             still be applied at the next stride.
-        jump_distance_bounds_m: Jump-stride distances (CoM to the near face)
-            at which an emergency jump is attempted when the MPC finds no
-            approach (outside the goal box).
+        min_jump_distance_m: Shortest jump-stride distance (CoM to the near face)
+            at which an emergency jump is still attempted; closer is "seen too late".
     """
 
     nominal_speed_mps: float = 2.4  # Sec. VI
@@ -95,7 +94,7 @@ class AutonomyParams:
     recover_strides: int = 2  # estimate
     min_detections: int = 3  # estimate: ~75 ms of scans
     plan_budget_fraction: float = 0.9  # estimate: finish before the next touchdown
-    jump_distance_bounds_m: tuple[float, float] = (0.35, 1.3)  # estimate, NLP's reach
+    min_jump_distance_m: float = 0.35  # estimate: the front foot stands in the window below
 
     def __post_init__(self) -> None:
         check_range("nominal_speed_mps", self.nominal_speed_mps, 0.5, 4.0)
@@ -103,9 +102,7 @@ class AutonomyParams:
         check_range("recover_strides", self.recover_strides, 0, 20)
         check_range("min_detections", self.min_detections, 1, 100)
         check_range("plan_budget_fraction", self.plan_budget_fraction, 0.0, 1.0, low_open=True)
-        lo, hi = self.jump_distance_bounds_m
-        check_range("jump_distance_bounds_m[0]", lo, 0.0, 5.0)
-        check_range("jump_distance_bounds_m[1]", hi, lo, 5.0)
+        check_range("min_jump_distance_m", self.min_jump_distance_m, 0.0, 5.0)
 
 
 @dataclass
@@ -406,7 +403,7 @@ class Autonomy:
         deadline = period * self.params.plan_budget_fraction
         t_wall = time.perf_counter()
         lo, hi = self.approach_params.goal_distance_m
-        jump_lo = self.params.jump_distance_bounds_m[0]
+        jump_lo = self.params.min_jump_distance_m
         if lo <= d_next <= hi:
             self._plan_final_jump(entry, est, d_next, v_next, t_wall, deadline, "final")
             return

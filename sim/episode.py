@@ -7,9 +7,10 @@ course is done, the robot falls, the loop stops for lack of a feasible jump,
 or the time is up. The result says what happened to each obstacle.
 
 Clearance is measured in the simulator, not the plan: while the robot is
-near an obstacle, ``mujoco.mj_geomDistance`` gives the signed distance from
-every robot geom to the obstacle box; its minimum over the passage is the
-obstacle's clearance margin (negative: penetration, i.e. a collision).
+near an obstacle, :meth:`~sim.simulator.Simulator.obstacle_clearance_m`
+(``mujoco.mj_geomDistance``) gives the signed distance from the robot's
+collision geoms to each box; its minimum over the passage is the obstacle's
+clearance margin (negative: penetration, i.e. a collision).
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from planner.jump import JumpPlanner
@@ -191,32 +191,27 @@ def _jsonable(value: Any) -> Any:
 
 
 class ClearanceMonitor:
-    """Signed distances robot–obstacle while the robot is near each obstacle."""
+    """Smallest robot–obstacle distance per obstacle, measured while the robot is near it."""
 
     def __init__(self, sim: Simulator):
         self.sim = sim
-        m = sim.model
-        self._robot_geoms = [g for g in range(m.ngeom) if sim._robot_geom[g]]
-        self._obstacle_geoms = sim._obstacle_geoms[: len(sim.obstacles)]
         self.min_distance = [math.inf] * len(sim.obstacles)
-        self._fromto = np.zeros(6)
 
     def update(self) -> None:
-        """Measure the current distances (cheap when far from every obstacle)."""
+        """Measure the current distances (skipped when far from every obstacle)."""
         sim = self.sim
         x = float(sim.data.qpos[0])
-        for i, ob in enumerate(sim.obstacles):
-            near = sim.obstacle_x0 + ob.distance_m
-            if not near - NEAR_WINDOW_M <= x <= near + ob.depth_m + NEAR_WINDOW_M:
-                continue
-            g_ob = self._obstacle_geoms[i]
-            best = self.min_distance[i]
-            for g in self._robot_geoms:
-                dist = mujoco.mj_geomDistance(
-                    sim.model, sim.data, g, g_ob, max(best, 0.0) + 0.5, self._fromto
-                )
-                best = min(best, float(dist))
-            self.min_distance[i] = best
+        near = [
+            sim.obstacle_x0 + ob.distance_m - NEAR_WINDOW_M
+            <= x
+            <= sim.obstacle_x0 + ob.far_face_m + NEAR_WINDOW_M
+            for ob in sim.obstacles
+        ]
+        if not any(near):
+            return
+        for i, dist in enumerate(sim.obstacle_clearance_m()):
+            if near[i]:
+                self.min_distance[i] = min(self.min_distance[i], dist)
 
 
 def run_episode(
