@@ -260,6 +260,8 @@ class Autonomy:
         perception: Lidar detection parameters.
         params: Loop parameters.
         jump_planner: A planner to reuse (built once; building takes ~1 s).
+        jump_shapes: Stance force shapes the jump is planned and executed with
+            (None: the gait's); may be reassigned between strides.
     """
 
     def __init__(
@@ -272,8 +274,10 @@ class Autonomy:
         perception: PerceptionParams = PerceptionParams(),
         params: AutonomyParams = AutonomyParams(),
         jump_planner: JumpPlanner | None = None,
+        jump_shapes: ForceShapes | None = None,
     ):
         self.sim = sim
+        self.jump_shapes = jump_shapes
         self.robot, self.gait = robot, gait
         self.approach_params = approach
         self.jump_params = jump
@@ -447,7 +451,7 @@ class Autonomy:
         kind: str,
     ) -> tuple[JumpSolution, float] | None:
         obstacle = Obstacle(distance_m=max(distance, 0.0), height_m=max(height, 1e-3))
-        sol = self.planner.solve(state, obstacle)
+        sol = self.planner.solve(state, obstacle, shapes=self.jump_shapes)
         entry.jump_kind = kind
         entry.jump_success = sol.success
         entry.jump_status = sol.status
@@ -486,6 +490,7 @@ class Autonomy:
             StrideOverride.from_scalings(
                 sol.scalings,
                 sol.flight_time_s,
+                shapes=self.jump_shapes,
                 swing_front=sol.swing_front,
                 swing_hind=sol.swing_hind,
             )

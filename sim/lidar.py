@@ -14,6 +14,7 @@ takes. Misses (nothing within range) and drop-outs are NaN.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -118,6 +119,17 @@ class Lidar:
     def seed(self, seed: int) -> None:
         """Restart the noise generator."""
         self._rng = np.random.default_rng(int(seed))
+
+    def set_noise(self, noise_m: float, dropout: float) -> None:
+        """Range noise (σ, m) and drop-out probability from the next scan on.
+
+        The random stream is not restarted: both draws are made at every scan
+        whatever the settings, so a change mid-run keeps the run reproducible.
+
+        Raises:
+            ValueError: If a value is outside :class:`LidarParams`' ranges.
+        """
+        self.params = dataclasses.replace(self.params, noise_m=noise_m, dropout=dropout)
 
     def scan(self, data: mujoco.MjData) -> LidarScan:
         """Cast all beams from the current state and add noise and drop-outs."""

@@ -11,9 +11,12 @@ so a slow browser can never slow the simulation, and the simulation never
 waits for a GUI callback.
 
 Parameter changes made while a run is going are applied at the next stride
-(approach MPC and perception at once, a new jump NLP as soon as it is built
-in the background) and logged in :attr:`LiveRunner.changes`. Obstacles,
-speed and lidar noise shape the MuJoCo world and apply from the next run.
+and logged in :attr:`RunRecord.changes`: the approach MPC, perception and the
+jump's force shapes at the next decision, a new jump NLP as soon as it is built
+in the background, the speed as the next stride's command, the lidar noise and
+drop-outs in the simulated scanner, and the obstacles' distance, height and
+depth by moving and resizing the MuJoCo boxes. Adding or removing obstacles,
+the start position, the lidar resolution and seed apply from the next run.
 
 A finished run can be saved to, and loaded from, an ``.npz`` file with the
 frames, the stride log, the outcome and the parameters (TOML).
@@ -36,7 +39,7 @@ import numpy as np
 from planner.model import Obstacle
 from planner.params import GaitParams, RobotParams, check_range
 from sim import constants as C
-from sim.autonomy import Autonomy, AutonomyParams, JumpRecord
+from sim.autonomy import Autonomy, AutonomyParams, JumpRecord, Mode
 from sim.bounding import STANCE
 from sim.episode import EpisodeResult, Scenario, run_episode
 from studio.presets import from_toml, to_toml
@@ -45,6 +48,10 @@ from studio.settings import StudioSettings
 RATES = (0.1, 0.25, 0.5, 1.0, 2.0, 4.0)  # playback rates offered, × real time
 FRAME_PERIOD_S = 0.01  # simulated time between recorded frames (100 Hz of sim time)
 MIN_GAP_M = 0.5  # Scenario's smallest distance from the start CoM to a face
+# A box is not moved mid-run when it (or its new place) is this close ahead of the CoM or
+# behind it: the legs reach ~0.5 m forward, and a box teleported into them is no test.
+CHANGE_AHEAD_M = 1.0
+CHANGE_BEHIND_M = 0.6
 
 
 class _Stopped(Exception):
@@ -241,6 +248,7 @@ class LiveRunner:
         self._planners: dict[Any, Any] = {}
         self._building: set[Any] = set()
         self.record: RunRecord | None = None
+        self.loop: Autonomy | None = None  # the current run's loop: read it, never step it
         self.strides_seen = 0
         self.message = ""
 
@@ -291,6 +299,7 @@ class LiveRunner:
             self._step_until = None
             self._anchor = None
             self.strides_seen = 0
+            self.loop = None
             self.record = RunRecord(settings, settings.robot.start_x_m, [])
             self.message = "; ".join(notes)
             self._thread = threading.Thread(
@@ -405,6 +414,7 @@ class LiveRunner:
                 jump_planner=planner,
                 step_every=1,
             )
+            result = _judged_on_final_course(result, state)
             rec.result = result
             rec.summary = result.to_dict()
             rec.strides = list(result.strides)
@@ -423,6 +433,8 @@ class LiveRunner:
         sim = loop.sim
         if state.steps == 0:
             self._setup_record(rec, loop)
+            state.loop = self.loop = loop
+            loop.jump_shapes = state.settings.shapes.force_shapes()
         state.steps += 1
         new_stride = len(loop.log) > state.strides
         if new_stride:
@@ -502,13 +514,22 @@ class LiveRunner:
         return state.jump
 
     def _apply_changes(self, loop: Autonomy, rec: RunRecord, state: _HookState) -> None:
-        """At a touchdown: apply the panels' planning parameters if they changed."""
+        """At a touchdown: apply what the panels changed since the last stride, and log it.
+
+        The autonomy loop has already decided this stride, so planning parameters act
+        from the next stride's decision and a speed command from its touchdown; the
+        world (obstacles, lidar noise) changes at once, in the stride that starts here,
+        and is first acted on by the next decision. What cannot change mid-run is logged
+        as applying from the next run.
+        """
         settings = self._settings()
-        if settings == state.settings:
+        if settings == state.settings and not state.waiting:
             return
         old, state.settings = state.settings, settings
         t = loop.sim.time_s
-        changed = []
+        changed: list[str] = []  # decisions and commands: from the next stride
+        world: list[str] = []  # the simulated world: from this touchdown on
+        later: list[str] = []
         if settings.approach != old.approach:
             loop.approach_params = settings.approach.params
             changed.append("approach MPC")
@@ -516,26 +537,107 @@ class LiveRunner:
         if perception is not None and perception != loop.perception:
             loop.perception = perception
             changed.append("perception")
-        if settings.jump != old.jump or state.jump_waiting is not None:
-            state.jump_waiting = settings.jump
-        if state.jump_waiting is not None:
-            planner = self.jump_planner(state.jump_waiting, block=False)
+        if settings.jump != old.jump:
+            state.waiting["jump"] = settings.jump
+        if "jump" in state.waiting:
+            planner = self.jump_planner(state.waiting["jump"], block=False)
             if planner is not None:
-                loop.planner, loop.jump_params = planner, state.jump_waiting
-                state.jump_waiting = None
+                loop.planner, loop.jump_params = planner, state.waiting.pop("jump")
                 changed.append("jump NLP")
             elif "jump" not in state.announced:
                 state.announced.add("jump")
                 rec.changes.append((t, "jump parameters changed: NLP building, applies when built"))
-        world = ("obstacles", "robot", "lidar", "shapes")
-        later = [name for name in world if getattr(settings, name) != getattr(old, name)]
+        if settings.shapes != old.shapes:
+            state.waiting["shapes"] = settings.shapes
+        if "shapes" in state.waiting:
+            entry = loop.log[-1]
+            if entry.jump_kind == "precautionary" and entry.jump_success:
+                # A precautionary plan made with the old shapes may still be executed at
+                # the next stride: keep plan and controller on the same shapes until then.
+                if "shapes" not in state.announced:
+                    state.announced.add("shapes")
+                    rec.changes.append((t, "force shapes changed: applied after this jump"))
+            else:
+                loop.jump_shapes = state.waiting.pop("shapes").force_shapes()
+                state.announced.discard("shapes")
+                changed.append("force shapes")
+        if settings.robot != old.robot:
+            changed += self._apply_speed(loop, settings, old, later)
+        if settings.lidar != old.lidar:
+            lidar, before = settings.lidar, old.lidar
+            if (lidar.noise_m, lidar.dropout) != (before.noise_m, before.dropout):
+                loop.sim.lidar.set_noise(lidar.noise_m, lidar.dropout)
+                noise = f"lidar noise {lidar.noise_m * 100:.1f} cm"
+                world.append(f"{noise}, drop-out {lidar.dropout:.0%}")
+            if (lidar.resolution_deg, lidar.seed) != (before.resolution_deg, before.seed):
+                later.append("lidar resolution and seed")
+        if settings.obstacles != old.obstacles:
+            try:
+                world.append(self._apply_course(loop, rec, settings))
+            except ValueError as err:
+                later.append(f"obstacles ({err})")
         if later:
-            rec.changes.append((t, f"{', '.join(later)} changed: applies from the next run"))
-        if changed:
-            text = f"{', '.join(changed)} parameters applied from stride {loop.log[-1].index}"
-            rec.changes.append((t, text))
-            loop.log[-1].note = (loop.log[-1].note + "; " if loop.log[-1].note else "") + text
-            self._on_event(text)
+            rec.changes.append((t, f"{'; '.join(later)}: applies from the next run"))
+        index = loop.log[-1].index
+        for parts, text in (
+            (world, f"in the world from stride {index}"),
+            (changed, f"applied from stride {index + 1}"),
+        ):
+            if parts:
+                text = f"{', '.join(parts)} {text}"
+                rec.changes.append((t, text))
+                loop.log[-1].note = (loop.log[-1].note + "; " if loop.log[-1].note else "") + text
+                self._on_event(text)
+
+    @staticmethod
+    def _apply_speed(
+        loop: Autonomy, settings: StudioSettings, old: StudioSettings, later: list[str]
+    ) -> list[str]:
+        """The panel's v0 becomes the loop's nominal speed (commanded now when it owns it)."""
+        out = []
+        if settings.robot.start_x_m != old.robot.start_x_m:
+            later.append("start position")
+        if settings.robot.speed_mps == old.robot.speed_mps:
+            return out
+        speed = float(np.clip(settings.robot.speed_mps, 1.0, 4.0))  # Scenario's range
+        loop.params = dataclasses.replace(loop.params, nominal_speed_mps=speed)
+        if loop.mode in (Mode.RUNNING, Mode.RECOVERING):
+            loop.sim.set_speed(speed)  # taken up at the next front touchdown
+            out.append(f"speed {speed:.2f} m/s")
+        else:  # the approach MPC commands the speed until the landing
+            out.append(f"nominal speed {speed:.2f} m/s (after the landing)")
+        return out
+
+    @staticmethod
+    def _apply_course(loop: Autonomy, rec: RunRecord, settings: StudioSettings) -> str:
+        """Move and resize the MuJoCo boxes to the panel's obstacles.
+
+        Returns:
+            The log text.
+
+        Raises:
+            ValueError: If the change cannot be made during a run (obstacles added or
+                removed, or a box that would move under or next to the robot).
+        """
+        start = dataclasses.replace(settings.robot, start_x_m=rec.settings.robot.start_x_m)
+        scenario, _ = scenario_from_settings(dataclasses.replace(settings, robot=start))
+        sim = loop.sim
+        new, old = list(scenario.obstacles), list(sim.obstacles)
+        if len(new) != len(old):
+            raise ValueError(f"{len(old)} → {len(new)} boxes: adding or removing needs a new run")
+        x = sim.state().x_m
+        for a, b in zip(old, new, strict=True):
+            for ob in (a, b) if a != b else ():
+                near = sim.obstacle_x0 + ob.distance_m
+                if near < x + CHANGE_AHEAD_M and near + ob.depth_m > x - CHANGE_BEHIND_M:
+                    raise ValueError(
+                        f"the box at {near + rec.x_offset_m:.2f} m is next to the robot: not moved"
+                    )
+        sim.place_obstacles(new, relative_to_x_m=None)
+        track_x0 = sim.obstacle_x0 + rec.x_offset_m  # sim distances → the studio's track x
+        return "obstacles " + ", ".join(
+            f"{ob.height_m * 100:.0f} cm at {track_x0 + ob.distance_m:.2f} m" for ob in new
+        )
 
     def _pace(self, sim_t: float, strides: int) -> None:
         """Hold the sim thread to the playback rate, while paused, and for stop requests."""
@@ -587,8 +689,33 @@ class _HookState:
     next_frame_s: float = 0.0
     scan: LiveScan | None = None
     jump: PlannedJump | None = None
-    jump_waiting: Any = None
+    waiting: dict[str, Any] = field(default_factory=dict)  # changes not applied yet
+    loop: Autonomy | None = None
     announced: set = field(default_factory=set)
+
+
+def _judged_on_final_course(result: EpisodeResult, state: _HookState) -> EpisodeResult:
+    """The outcome judged against the course as it was at the end of the run.
+
+    ``run_episode`` judges each obstacle at the distance its scenario had at the start;
+    when boxes were moved mid-run, the same judgement is redone (by the episode's own
+    rule) on the moved boxes, with the clearances measured on them in MuJoCo.
+    """
+    loop = state.loop
+    if loop is None or tuple(loop.sim.obstacles) == tuple(result.scenario.obstacles):
+        return result
+    from sim.episode import _result as judge
+
+    course = dataclasses.replace(result.scenario, obstacles=tuple(loop.sim.obstacles))
+    monitor = _Clearances(list(result.min_clearance_m))
+    return judge(course, loop.sim, loop, monitor, result.wall_time_s)
+
+
+@dataclass
+class _Clearances:
+    """The episode's clearance monitor as far as the judgement reads it."""
+
+    min_distance: list[float]
 
 
 def _perception(settings: StudioSettings) -> Any:

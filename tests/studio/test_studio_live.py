@@ -186,7 +186,7 @@ def test_pause_step_change_and_reset(runner, finished):
     while not runner.paused and time.monotonic() < deadline:
         time.sleep(0.02)
     assert runner.strides_seen == 2
-    assert any("approach MPC parameters applied from stride" in t for _, t in runner.record.changes)
+    assert any("approach MPC applied from stride" in t for _, t in runner.record.changes)
     runner.resume()
     time.sleep(0.2)
     assert runner.stop(timeout_s=30)  # reset: the thread ends promptly

@@ -1,0 +1,158 @@
+"""Live runs follow the panels: force shapes, and changes made during a run.
+
+A run must plan and execute its jump with the Shapes panel's force shapes,
+and a change made while it runs (obstacles, speed, lidar noise) must act from
+the next stride, in the MuJoCo world itself, and be logged.
+"""
+
+import dataclasses
+import time
+
+import mujoco
+import numpy as np
+import pytest
+from studio_testing import relaxed_defaults
+
+from planner.model import Obstacle
+from sim import constants as C
+from studio.panels.shapes import shape_curve
+from studio.runner import LiveRunner
+from studio.settings import LidarSettings, ObstacleSet, RobotStart, ShapeParams
+
+# A fuller stance shape than the paper's [0 .8 1 1 | 1 1 .8 0]: same peak, more impulse.
+FULL = ((0.0, 0.9, 1.0, 1.0), (1.0, 1.0, 0.9, 0.0))
+PAPER = ((0.0, 0.8, 1.0, 1.0), (1.0, 1.0, 0.8, 0.0))
+
+
+class Holder:
+    """The 'panels': settings the runner polls, changed by the test."""
+
+    def __init__(self, settings):
+        self.settings = settings
+
+    def __call__(self):
+        return self.settings
+
+
+def wait_for(predicate, timeout_s=120.0):
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.01)
+
+
+def step_to(runner, stride):
+    runner.step_stride()
+    wait_for(lambda: runner.paused and runner.strides_seen == stride)
+
+
+def test_run_plans_and_executes_the_panel_shapes():
+    shapes = ShapeParams(FULL, FULL, FULL, FULL)
+    settings = dataclasses.replace(
+        relaxed_defaults(), obstacles=ObstacleSet((Obstacle(4.0, 0.20),)), shapes=shapes
+    )
+    runner = LiveRunner(Holder(settings))
+    runner.set_rate(None)
+    assert runner.start()
+    assert runner.wait(180)
+    rec = runner.record
+    assert rec.error == "" and rec.result.outcome == "cleared", rec.result.reason
+    for channel in ("front_x", "front_z", "hind_x", "hind_z"):
+        np.testing.assert_array_equal(getattr(runner.loop.jump_shapes, channel), FULL)
+
+    # The plan: its front-stance forces are α × the panel's shape (Bézier evaluated
+    # independently), not the paper's shape.
+    executed = next(f.jump for f in rec.frames if f.jump is not None and f.jump.executed)
+    sol = executed.solution
+    t_stance = sol.gait.stance_duration_s
+    s = np.linspace(0.02, 0.98, 25)
+    forces = sol.trajectory.forces(s * t_stance)  # (fx_f, fz_f, fx_h, fz_h)
+    np.testing.assert_allclose(forces[:, 1], sol.alpha_z_front * shape_curve(*FULL, s), rtol=1e-9)
+    np.testing.assert_allclose(forces[:, 0], sol.alpha_x_front * shape_curve(*FULL, s), rtol=1e-9)
+    paper = sol.alpha_z_front * shape_curve(*PAPER, s)
+    assert np.max(np.abs(forces[:, 1] - paper)) > 20.0  # the shapes differ visibly
+
+    # The execution: the controller's profile force on the front feet in the jump stride.
+    td = next(f for f in rec.frames if f.touchdown and f.stride == executed.stride_index)
+    checked = 0
+    for f in rec.frames:
+        sv = (f.time_s - td.time_s) / t_stance
+        if f.stride == executed.stride_index and 0.05 < sv < 0.95 and f.stance[0]:
+            want = sol.alpha_z_front * shape_curve(*FULL, np.array([sv]))[0]
+            assert f.force_profile[0, 1] == pytest.approx(want, rel=1e-6, abs=1e-6)
+            checked += 1
+    assert checked >= 5
+
+
+def test_changes_during_a_run_apply_from_the_next_stride():
+    # A board far ahead, so the robot is still running freely when the changes come.
+    settings = dataclasses.replace(
+        relaxed_defaults(), obstacles=ObstacleSet((Obstacle(10.0, 0.20),))
+    )
+    holder = Holder(settings)
+    runner = LiveRunner(holder)
+    runner.set_rate(None)
+    step_to(runner, 1)
+    sim = runner.loop.sim
+    assert str(runner.loop.mode) == "running"
+    # During stride 0: the board comes to 9 m and grows to 25 cm; faster; noisier lidar.
+    holder.settings = dataclasses.replace(
+        settings,
+        obstacles=ObstacleSet((Obstacle(9.0, 0.25),)),
+        robot=RobotStart(2.5),
+        lidar=LidarSettings(noise_m=0.02, dropout=0.05),
+    )
+    step_to(runner, 2)
+    # At the touchdown that starts stride 1 the MuJoCo box is moved and resized…
+    g = sim.model.geom(C.obstacle_geom(0)).id
+    np.testing.assert_allclose(sim.model.geom_size[g], [0.025, 0.5, 0.125])
+    face_x = sim.obstacle_x0 + 9.0
+    np.testing.assert_allclose(sim.data.geom_xpos[g], [face_x + 0.025, 0.0, 0.125], atol=1e-12)
+    # …and collides where it is drawn: a ray along the ground at 20 cm hits the new face.
+    geomid = np.zeros(1, dtype=np.int32)
+    dist = mujoco.mj_ray(
+        sim.model,
+        sim.data,
+        np.array([face_x - 1.0, 0.0, 0.2]),
+        np.array([1.0, 0, 0]),
+        None,
+        1,
+        -1,
+        geomid,
+    )
+    assert geomid[0] == g and dist == pytest.approx(1.0, abs=1e-9)
+    assert (sim.lidar.params.noise_m, sim.lidar.params.dropout) == (0.02, 0.05)
+    (t_world, world), (t_next, text) = runner.record.changes[-2:]
+    touchdown = runner.record.strides[-1]  # stride 1: the first touchdown after the change
+    assert touchdown.index == 1 and t_world == t_next == touchdown.time_s
+    for part in ("obstacles 25 cm at 9.00 m", "lidar noise 2.0 cm"):
+        assert part in world
+    assert world.endswith("in the world from stride 1") and world in touchdown.note
+    assert text == "speed 2.50 m/s applied from stride 2" and text in touchdown.note
+    # The speed command is taken up at the next touchdown.
+    assert sim.controller.current.index == 1
+    assert sim.controller.current.speed_command_mps == pytest.approx(2.4)
+    step_to(runner, 3)
+    assert sim.controller.current.index == 2
+    assert sim.controller.current.speed_command_mps == pytest.approx(2.5)
+
+    # Adding a box needs a new run: logged as such, and the world is left alone.
+    holder.settings = dataclasses.replace(
+        holder.settings, obstacles=ObstacleSet((Obstacle(9.0, 0.25), Obstacle(20.0, 0.1)))
+    )
+    step_to(runner, 4)
+    assert "applies from the next run" in runner.record.changes[-1][1]
+    assert len(sim.obstacles) == 1
+
+    runner.resume()
+    assert runner.wait(180)
+    rec = runner.record
+    assert rec.error == "", rec.error
+    # The robot saw the moved board, planned for it and cleared it (judged where it now is).
+    out = rec.result.obstacles[0]
+    assert out.obstacle == Obstacle(9.0, 0.25)
+    assert rec.result.outcome == "cleared", rec.result.reason
+    assert out.jumped and out.min_clearance_m > 0
+    armed = next(e for e in rec.strides if "jump armed" in e.note)
+    assert armed.detected_height_m == pytest.approx(0.25, abs=0.03)
+    assert armed.x_m + armed.detected_distance_m == pytest.approx(face_x, abs=0.05)
