@@ -52,6 +52,10 @@ MIN_GAP_M = 0.5  # Scenario's smallest distance from the start CoM to a face
 # behind it: the legs reach ~0.5 m forward, and a box teleported into them is no test.
 CHANGE_AHEAD_M = 1.0
 CHANGE_BEHIND_M = 0.6
+# How far past the course's last face at the start a box may be moved mid-run: the
+# episode ends ~3 m past that face once the robot runs freely, and the lidar sees
+# ~7 m ahead (PerceptionParams.max_distance_m), so a box this far is seen in time.
+MOVE_FARTHER_M = 8.0
 
 
 class _Stopped(Exception):
@@ -294,6 +298,9 @@ class LiveRunner:
             except ValueError as err:
                 self.message = f"cannot run: {err}"
                 return False
+            # Time for boxes moved farther during the run (at most MOVE_FARTHER_M).
+            slack = MOVE_FARTHER_M / scenario.speed_mps
+            scenario = dataclasses.replace(scenario, duration_s=scenario.time_limit_s + slack)
             self._stop = False
             self._paused = paused
             self._step_until = None
@@ -626,6 +633,11 @@ class LiveRunner:
         if len(new) != len(old):
             raise ValueError(f"{len(old)} → {len(new)} boxes: adding or removing needs a new run")
         x = sim.state().x_m
+        at_start = scenario_from_settings(rec.settings)[0].obstacles
+        end = max((ob.far_face_m for ob in at_start), default=0.0) + MOVE_FARTHER_M
+        if any(ob.far_face_m > end for ob in new):
+            far = sim.obstacle_x0 + end + rec.x_offset_m
+            raise ValueError(f"a box beyond {far:.2f} m needs a new run")
         for a, b in zip(old, new, strict=True):
             for ob in (a, b) if a != b else ():
                 near = sim.obstacle_x0 + ob.distance_m

@@ -141,8 +141,16 @@ def test_changes_during_a_run_apply_from_the_next_stride():
         holder.settings, obstacles=ObstacleSet((Obstacle(9.0, 0.25), Obstacle(20.0, 0.1)))
     )
     step_to(runner, 4)
-    assert "applies from the next run" in runner.record.changes[-1][1]
+    assert "adding or removing needs a new run" in runner.record.changes[-1][1]
     assert len(sim.obstacles) == 1
+    # A box is never moved onto the robot.
+    robot_x = sim.state().x_m + runner.record.x_offset_m
+    holder.settings = dataclasses.replace(
+        holder.settings, obstacles=ObstacleSet((Obstacle(robot_x + 0.3, 0.25),))
+    )
+    step_to(runner, 5)
+    assert "next to the robot: not moved" in runner.record.changes[-1][1]
+    assert sim.obstacles[0] == Obstacle(9.0, 0.25)
 
     runner.resume()
     assert runner.wait(180)
