@@ -139,10 +139,55 @@ class StudioPlan:
         return getattr(self.jump, "trajectory", None)
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=256)
 def _bound(speed_mps: float, shapes: ShapeParams) -> PeriodicBound:
-    """Periodic bound at a speed (cached: ~0.1 s to find)."""
+    """Periodic bound at a speed (cached: 15–25 ms to find)."""
     return periodic_bound(speed_mps, RobotParams(), shapes.gait())
+
+
+# Speed step of the cached bounds the jump's start state is interpolated between.
+BOUND_GRID_MPS = 0.05
+
+
+def jump_start_state(speed_mps: float, shapes: ShapeParams) -> BodyState:
+    """The periodic bound's touchdown state at a speed, from cached bounds on a grid.
+
+    The approach ends at a new speed for nearly every edit, and finding the orbit
+    anew costs 15–25 ms; the orbit is smooth in the speed, so (z, θ, ż, θ̇) are
+    interpolated linearly between the two bounds at the neighbouring multiples of
+    ``BOUND_GRID_MPS`` (each found once). The result differs from the orbit solved
+    at that speed by < 1e-5 m in z, < 5e-5 rad in θ and < 2e-3 rad/s in θ̇, which is
+    the scatter of the orbit solve itself (measured: halving the grid step does not
+    shrink it; the orbit is weakly determined along one direction); ẋ is exact.
+
+    Raises:
+        ValueError: If the speed is outside (0, 6] m/s.
+        RuntimeError: If no periodic bound exists at a grid speed.
+    """
+    k = math.floor(speed_mps / BOUND_GRID_MPS + 1e-9)
+    lo, hi = round(k * BOUND_GRID_MPS, 9), round((k + 1) * BOUND_GRID_MPS, 9)
+    if lo <= 0.0 or hi > 6.0 or abs(speed_mps - lo) < 1e-9:
+        return _bound(speed_mps, shapes).state
+    a, b = _bound(lo, shapes).state, _bound(hi, shapes).state
+    w = (speed_mps - lo) / (hi - lo)
+
+    def mix(name: str) -> float:
+        return (1.0 - w) * getattr(a, name) + w * getattr(b, name)
+
+    return BodyState(
+        0.0, mix("z_m"), mix("pitch_rad"), float(speed_mps), mix("vz_mps"), mix("pitch_rate_radps")
+    )
+
+
+def warm_bounds(shapes: ShapeParams, lo_mps: float = 1.0, hi_mps: float = 4.0) -> None:
+    """Find the grid bounds of :func:`jump_start_state` over a speed range ahead of time."""
+    for k in range(math.floor(lo_mps / BOUND_GRID_MPS), math.ceil(hi_mps / BOUND_GRID_MPS) + 1):
+        speed = round(k * BOUND_GRID_MPS, 9)
+        if 0.0 < speed <= 6.0:
+            try:
+                _bound(speed, shapes)
+            except (RuntimeError, ValueError):
+                continue  # no orbit there: jump_start_state reports it when asked
 
 
 _JUMP_PLANNERS: collections.OrderedDict[Any, Any] = collections.OrderedDict()
@@ -189,13 +234,17 @@ def perception_params(settings: StudioSettings) -> Any:
 
 
 def _scan(settings: StudioSettings, state: BodyState, obstacles: tuple[Obstacle, ...]):
+    """The scan from ``state``, reused while its inputs are unchanged (so is its drawing)."""
+    return _scan_cached(settings.lidar, perception_params(settings), state, obstacles)
+
+
+@functools.lru_cache(maxsize=16)
+def _scan_cached(lidar: Any, params: Any, state: BodyState, obstacles: tuple[Obstacle, ...]):
     synthetic_scan = planner_api("perception", "synthetic_scan")
     analyse_scan = planner_api("perception", "analyse_scan")
     sensor_in_world = planner_api("perception", "sensor_in_world")
-    params = perception_params(settings)
     t0 = time.perf_counter()
     sx, sz = sensor_in_world(state.x_m, state.z_m, state.pitch_rad, params)
-    lidar = settings.lidar
     # World boxes (x_near, x_far, height): Obstacle distances here are from the track origin.
     boxes = [(o.distance_m, o.far_face_m, o.height_m) for o in obstacles]
     ranges, angles = synthetic_scan(
@@ -364,14 +413,14 @@ def compute_plan(
         on_stage(result(True, "approach planned; solving the jump NLP…", jump_pending=True, **kw))
     t0 = time.perf_counter()
     try:
-        jump_bound = _bound(jump_speed, settings.shapes)
+        jump_state = jump_start_state(jump_speed, settings.shapes)
     except (RuntimeError, ValueError) as err:
         return result(False, f"no periodic bound at the jump speed {jump_speed:.2f}: {err}", **kw)
     jump_obstacle = Obstacle(jump_d, h0, target.depth_m)
     kw.update(jump_start_x_m=target.distance_m - jump_d, jump_obstacle=jump_obstacle)
     try:
         planner = _jump_planner(settings.jump)
-        jump = planner.solve(jump_bound.state, jump_obstacle, settings.shapes.force_shapes())
+        jump = planner.solve(jump_state, jump_obstacle, settings.shapes.force_shapes())
     except ValueError as err:
         timings["jump"] = time.perf_counter() - t0
         return result(False, f"jump NLP rejected the input: {err}", **kw)

@@ -87,6 +87,9 @@ class PlotsPanel:
 
     def __init__(self) -> None:
         self._n_star: np.ndarray | None = None
+        self._map_version = 0  # counts the grids shown (an id() could be reused)
+        self._map_shown: tuple = ()  # (grid version, start mark) of the image in the browser
+        self._approach_shown: object = None  # the approach plan the chart shows
 
     def build_forces(self, force_gui: viser.GuiApi) -> None:
         """Add the force-profile chart (call inside the tab that should hold it)."""
@@ -155,7 +158,9 @@ class PlotsPanel:
             flag = "" if plan.feasible else " — **INFEASIBLE**, shown for diagnosis"
             self._force_title.content = f"Ground forces per leg pair of the **{what}**{flag}."
         ap = plan.approach
-        if ap is not None and getattr(ap, "feasible", False):
+        if ap is not None and ap is self._approach_shown:
+            pass  # shown already (the stage before the jump solve drew it)
+        elif ap is not None and getattr(ap, "feasible", False):
             d = np.asarray(ap.distances_m, dtype=float)
             v = np.asarray(ap.speeds_mps, dtype=float)
             dv = np.append(np.asarray(ap.speed_changes_mps, dtype=float), 0.0)[: len(d)]
@@ -167,14 +172,23 @@ class PlotsPanel:
             self._approach_note.content = f"**infeasible:** {ap.reason}"
         else:
             self._approach_note.content = plan.notes.get("approach", "")
+        self._approach_shown = ap
         if self._n_star is not None:
-            self._map.image = render_n_star(self._n_star, plan.d0_m, plan.settings.robot.speed_mps)
+            self._show_map_image(plan.d0_m, plan.settings.robot.speed_mps)
+
+    def _show_map_image(self, d0: float | None, v0: float | None) -> None:
+        """Send the map image unless the browser shows this grid with this mark already."""
+        key = (self._map_version, d0, v0)
+        if key != self._map_shown:  # re-encoding the PNG costs ~2 ms per edit
+            self._map.image = render_n_star(self._n_star, d0, v0)
+            self._map_shown = key
 
     def show_map(self, n_star: np.ndarray | None, note: str, plan: StudioPlan | None) -> None:
         """Show a new N* grid (None: unavailable) with the current start marked."""
         self._n_star = n_star
+        self._map_version += 1
         self._map_note.content = note
         if n_star is not None:
             d0 = plan.d0_m if plan is not None else None
             v0 = plan.settings.robot.speed_mps if plan is not None else None
-            self._map.image = render_n_star(n_star, d0, v0)
+            self._show_map_image(d0, v0)

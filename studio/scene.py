@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import viser
 
+from planner.model import FRONT, HIND, shoulder_position
 from planner.params import RobotParams
 from studio.planning import StudioPlan
 from studio.robot_pose import RobotPose, pose_at
@@ -70,6 +71,7 @@ class StudioScene:
         self._pose_label = scene.add_label("/robot/label", "", position=(0.0, 0.0, 0.8))
         self._plan_nodes: dict[str, object] = {}
         self._used: set[str] = set()  # nodes (re)drawn by the current draw_plan
+        self._lidar_scan: object = None  # the scan the lidar nodes show now
 
     # ------------------------------------------------------------------ ground
     def _draw_ground(self) -> None:
@@ -164,11 +166,15 @@ class StudioScene:
             traj = None
         if traj is not None:
             t = np.linspace(0.0, float(traj.duration_s), 90)
-            st, sh, ft = traj.state(t), traj.shoulders(t), traj.feet(t)
+            st, ft = traj.state(t), traj.feet(t)
+            # Shoulders from the state in closed form (traj.shoulders re-evaluates the state).
+            x, z, th = st[:, 0], st[:, 1], st[:, 2]
+            front = np.column_stack(shoulder_position(x, z, th, FRONT, traj.robot))
+            hind = np.column_stack(shoulder_position(x, z, th, HIND, traj.robot))
             off = np.array([x0, 0.0])
             self._line(f"{prefix}/com", st[:, :2] + off, c("com"), 0.015)
-            self._line(f"{prefix}/shoulder_front", sh[:, 0:2] + off, c("shoulder_front"))
-            self._line(f"{prefix}/shoulder_hind", sh[:, 2:4] + off, c("shoulder_hind"))
+            self._line(f"{prefix}/shoulder_front", front + off, c("shoulder_front"))
+            self._line(f"{prefix}/shoulder_hind", hind + off, c("shoulder_hind"))
             self._line(f"{prefix}/foot_front", ft[:, 0:2] + off, c("foot_front"), y=LEG_Y_M)
             self._line(f"{prefix}/foot_hind", ft[:, 2:4] + off, c("foot_hind"), y=LEG_Y_M)
         hobs = clearance_curve(plan)
@@ -233,6 +239,13 @@ class StudioScene:
         scan = plan.scan
         if scan is None:
             return
+        lidar_nodes = [n for n in self._plan_nodes if n.startswith("/plan/lidar/")]
+        if scan is self._lidar_scan and lidar_nodes:
+            # The planner reuses an unchanged scan: its nodes stay as they are (re-sending
+            # them was a third of the redraw when only a jump parameter changed).
+            self._used.update(lidar_nodes)
+            return
+        self._lidar_scan = scan
         sx, sz = scan.sensor_xz_m
         world = scan.angles_rad + scan.pitch_rad
         ok = np.isfinite(scan.ranges_m)
@@ -304,12 +317,43 @@ class StudioScene:
         )
 
     def _add(self, name: str, kind: str, *args, **kwargs) -> None:
-        old = self._plan_nodes.pop(name, None)
+        """Draw a node: update the existing one in place when it can be, else (re)create it.
+
+        Creating a viser node costs ~0.5–1 ms (it introspects the props' type hints)
+        and re-sends every prop; assigning the changed props of the node already there
+        sends only those. Style arguments are the same for a given name here.
+        """
+        self._used.add(name)
+        old = self._plan_nodes.get(name)
+        if old is not None and self._update(old, kind, args, kwargs):
+            return
+        self._plan_nodes.pop(name, None)
         if old is not None:
             old.remove()
         add = getattr(self._scene, f"add_{kind}")
         self._plan_nodes[name] = add(name, *args, **kwargs)
-        self._used.add(name)
+
+    @staticmethod
+    def _update(node: object, kind: str, args: tuple, kwargs: dict) -> bool:
+        """Assign the content props of ``node`` in place; False when it must be re-created."""
+        handle, first = _UPDATABLE.get(kind, (None, ""))
+        if handle is None or not isinstance(node, handle) or len(args) > 1:
+            return False
+        props = dict(kwargs)
+        if args:
+            props[first] = args[0]
+        colors = props.get("colors")
+        if colors is not None and np.ndim(colors) > 1:
+            # Per-point colours must keep their length in step with the points: the two
+            # assignments reach the browser as two messages.
+            if np.shape(colors) != np.shape(node.colors):
+                return False
+        for key, value in props.items():
+            if key == "colors":
+                value = np.asarray(value, dtype=np.uint8)  # viser casts arrays, not tuples
+            if key in _CONTENT_PROPS:
+                setattr(node, key, value)
+        return True
 
     def draw_time(self, plan: StudioPlan, t_s: float, grey: bool = False) -> None:
         """Place the robot on the plan's displayed trajectory at ``t_s``."""
@@ -322,6 +366,16 @@ class StudioScene:
         if grey:
             label = f"last feasible {label}"
         self.draw_pose(pose_at(traj, t, x0, self._robot), grey=grey, label=label)
+
+
+# Node kinds drawn with _add that can be updated in place: (handle, first positional prop).
+_UPDATABLE = {
+    "point_cloud": (viser.PointCloudHandle, "points"),
+    "line_segments": (viser.LineSegmentsHandle, "points"),
+    "label": (viser.LabelHandle, "text"),
+    "box": (viser.BoxHandle, ""),
+}
+_CONTENT_PROPS = {"points", "colors", "text", "position", "wxyz"}  # the rest is style
 
 
 def display_trajectory(plan: StudioPlan):
