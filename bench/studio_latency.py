@@ -3,8 +3,10 @@
 Builds the studio on a free port (no browser needed: the latency ends when the
 drawing messages are queued on the server), makes a series of edits through
 the panels' own entry points, and prints the median and 90th percentile per
-panel, next to the planning pipeline alone (``compute_plan``) timed in the
-same process as the baseline. The latency includes the 10 ms debounce.
+panel (a jump-parameter edit switches between two NLPs built beforehand; a new
+set of jump parameters builds its NLP once, ~1 s), next to the planning
+pipeline alone (``compute_plan``) timed in the same process as the baseline.
+The latency includes the 10 ms debounce. Prints median and 95th percentile.
 
 Run: ``python bench/studio_latency.py [--repeats 8] [--no-jump]``
 """
@@ -13,15 +15,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import socket
 import statistics
 import time
 
-from planner.params import ApproachParams
 from studio import planning
 from studio.app import StudioApp
 from studio.settings import (
-    ApproachSettings,
     LidarSettings,
     RobotStart,
     ShapeParams,
@@ -45,13 +46,18 @@ def edits(app: StudioApp, k: int):
             dataclasses.replace(base, robot=RobotStart(2.2 + 0.05 * (k % 8), 0.0))
         ),
     )
+    # β alone, as its slider does (the goal box stays the robot's).
+    beta = dataclasses.replace(base.approach.params, beta=0.2 + 0.01 * (k % 10))
     yield (
         "approach β",
         lambda: app.apply_settings(
-            dataclasses.replace(
-                base, approach=ApproachSettings(ApproachParams(beta=0.2 + 0.01 * (k % 10)))
-            )
+            dataclasses.replace(base, approach=dataclasses.replace(base.approach, params=beta))
         ),
+    )
+    # Two jump parameter sets whose NLPs were built before timing (a first build takes ~1 s).
+    yield (
+        "jump margin",
+        lambda: app.apply_settings(dataclasses.replace(base, jump=jump_variant(base, k % 2))),
     )
     rise = (0.0, 0.7 + 0.02 * (k % 5), 1.0, 1.0)
     yield (
@@ -68,9 +74,20 @@ def edits(app: StudioApp, k: int):
     )
 
 
+def jump_variant(settings, which: int):
+    """The jump parameters with the safety margin 3 cm (Sec. VI) or 3.5 cm."""
+    return dataclasses.replace(settings.jump, safety_margin_m=(0.03, 0.035)[which])
+
+
+def p95(values: list[float]) -> float:
+    """95th percentile, nearest rank."""
+    ordered = sorted(values)
+    return ordered[max(0, math.ceil(0.95 * len(ordered)) - 1)]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=8)
+    parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument(
         "--no-jump", action="store_true", help="leave the jump NLP out (its share of the latency)"
     )
@@ -84,6 +101,11 @@ def main() -> None:
     try:
         app.wait_idle(120)
         app.map_worker.wait_idle(120)
+        base = app.settings
+        for which in (1, 0):  # build both jump NLPs of the "jump margin" edit
+            app.apply_settings(dataclasses.replace(base, jump=jump_variant(base, which)))
+            app.wait_idle(120)
+        time.sleep(2.0)  # the orbits of the jump start are being found in the background
         rows: dict[str, list[tuple[float, float, float]]] = {}
         for k in range(args.repeats):
             for name, edit in edits(app, k):
@@ -111,32 +133,24 @@ def main() -> None:
                     )
                 time.sleep(0.05)
         print(
-            f"{'edit':<16} {'n':>3} {'latency ms':>11} {'p90 ms':>7} {'pipeline ms':>12} "
+            f"{'edit':<16} {'n':>3} {'median ms':>10} {'p95 ms':>7} {'pipeline ms':>12} "
             f"{'of it jump ms':>14} {'draw+debounce ms':>17} {'first status ms':>16}"
         )
         every = []
-        for name, values in rows.items():
-            every += values
-            lat = sorted(v[0] for v in values)
+        for name, values in [*rows.items(), ("all", None)]:
+            values = every if values is None else values
+            if name != "all":
+                every = every + values
+            lat = [v[0] for v in values]
+            med = statistics.median(lat)
             pipe = statistics.median(v[1] for v in values)
             jump = statistics.median(v[2] for v in values)
             first = statistics.median(v[3] for v in values)
             print(
-                f"{name:<16} {len(values):>3} {1e3 * statistics.median(lat):>11.1f} "
-                f"{1e3 * lat[min(len(lat) - 1, int(0.9 * len(lat)))]:>7.1f} {1e3 * pipe:>12.1f} "
-                f"{1e3 * jump:>14.1f} {1e3 * (statistics.median(lat) - pipe):>17.1f} "
+                f"{name:<16} {len(values):>3} {1e3 * med:>10.1f} {1e3 * p95(lat):>7.1f} "
+                f"{1e3 * pipe:>12.1f} {1e3 * jump:>14.1f} {1e3 * (med - pipe):>17.1f} "
                 f"{1e3 * first:>16.1f}"
             )
-        lat = sorted(v[0] for v in every)
-        pipe = statistics.median(v[1] for v in every)
-        jump = statistics.median(v[2] for v in every)
-        first = statistics.median(v[3] for v in every)
-        print(
-            f"{'all':<16} {len(lat):>3} {1e3 * statistics.median(lat):>11.1f} "
-            f"{1e3 * lat[min(len(lat) - 1, int(0.9 * len(lat)))]:>7.1f} {1e3 * pipe:>12.1f} "
-            f"{1e3 * jump:>14.1f} {1e3 * (statistics.median(lat) - pipe):>17.1f} "
-            f"{1e3 * first:>16.1f}"
-        )
         print(
             "latency = change → plan drawn and queued to the browser (incl. the 10 ms debounce);\n"
             "pipeline = compute_plan in the worker (perception, approach, jump), the baseline;\n"

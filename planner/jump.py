@@ -822,6 +822,10 @@ def box_clearance(
         kx, kz = hx + kdx, hz + kdz
         over = (kx >= near) & (kx <= far)
         out[f"{leg}_knee"] = float(np.min(kz[over]) - h) if np.any(over) else math.inf
+        # Points along a link lie between its ends: only samples whose leg spans part
+        # of [near, far] can have one over the box.
+        span = (np.minimum.reduce([hx, kx, fx]) <= far) & (np.maximum.reduce([hx, kx, fx]) >= near)
+        hx, hz, kx, kz, fx, fz, kdx, kdz = (a[span] for a in (hx, hz, kx, kz, fx, fz, kdx, kdz))
         px = np.concatenate([hx + u * kdx, kx + u * (fx - kx)])
         pz = np.concatenate([hz + u * kdz, kz + u * (fz - kz)])
         over = (px >= near) & (px <= far)

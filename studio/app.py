@@ -36,6 +36,7 @@ from studio.planning import (
     compute_plan,
     jump_planner_ready,
     planner_api,
+    warm_bounds,
 )
 from studio.plots import PlotsPanel, map_grids
 from studio.replan import Job, LatestValueWorker, describe
@@ -201,6 +202,14 @@ class StudioApp:
             self._compute_map, self._publish_map, self._on_map_error, 0.3, name="n-star-map"
         )
         self._on_change()
+        # The approach ends in its goal box, so the jump starts at a speed in v_F: find
+        # the orbits the jump start is interpolated from now, not during the first edits.
+        threading.Thread(
+            target=warm_bounds,
+            args=(settings.shapes, *settings.approach.params.goal_speed_mps),
+            name="warm-bounds",
+            daemon=True,
+        ).start()
 
     # ------------------------------------------------------------------ settings
     @property

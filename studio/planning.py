@@ -139,10 +139,35 @@ class StudioPlan:
         return getattr(self.jump, "trajectory", None)
 
 
-@functools.lru_cache(maxsize=256)
+_ORBITS: collections.OrderedDict[tuple[float, ShapeParams], PeriodicBound] = (
+    collections.OrderedDict()
+)
+_ORBITS_KEPT = 512  # a few shape sets × the speed grid
+_ORBITS_LOCK = threading.Lock()
+_ORBITS_WANTED: set[tuple[float, ShapeParams]] = set()  # being found in the background
+
+
+def _cached_bound(speed_mps: float, shapes: ShapeParams) -> PeriodicBound | None:
+    """The periodic bound at a speed if it has been found already, else None."""
+    key = (float(speed_mps), shapes)
+    with _ORBITS_LOCK:
+        found = _ORBITS.get(key)
+        if found is not None:
+            _ORBITS.move_to_end(key)
+        return found
+
+
 def _bound(speed_mps: float, shapes: ShapeParams) -> PeriodicBound:
     """Periodic bound at a speed (cached: 15–25 ms to find)."""
-    return periodic_bound(speed_mps, RobotParams(), shapes.gait())
+    found = _cached_bound(speed_mps, shapes)
+    if found is not None:
+        return found
+    bound = periodic_bound(speed_mps, RobotParams(), shapes.gait())
+    with _ORBITS_LOCK:
+        _ORBITS[(float(speed_mps), shapes)] = bound
+        while len(_ORBITS) > _ORBITS_KEPT:
+            _ORBITS.popitem(last=False)
+    return bound
 
 
 # Speed step of the cached bounds the jump's start state is interpolated between.
@@ -155,28 +180,53 @@ def jump_start_state(speed_mps: float, shapes: ShapeParams) -> BodyState:
     The approach ends at a new speed for nearly every edit, and finding the orbit
     anew costs 15–25 ms; the orbit is smooth in the speed, so (z, θ, ż, θ̇) are
     interpolated linearly between the two bounds at the neighbouring multiples of
-    ``BOUND_GRID_MPS`` (each found once). The result differs from the orbit solved
-    at that speed by < 1e-5 m in z, < 5e-5 rad in θ and < 2e-3 rad/s in θ̇, which is
-    the scatter of the orbit solve itself (measured: halving the grid step does not
-    shrink it; the orbit is weakly determined along one direction); ẋ is exact.
+    ``BOUND_GRID_MPS``. The result differs from the orbit solved at that speed by
+    < 1e-5 m in z, < 5e-5 rad in θ and < 2e-3 rad/s in θ̇, which is the scatter of
+    the orbit solve itself (measured: halving the grid step does not shrink it; the
+    orbit is weakly determined along one direction); ẋ is exact. While the two grid
+    bounds are not found yet (new shapes), the orbit at the speed itself is solved
+    (one solve instead of two) and the grid pair is found in the background.
 
     Raises:
         ValueError: If the speed is outside (0, 6] m/s.
-        RuntimeError: If no periodic bound exists at a grid speed.
+        RuntimeError: If no periodic bound exists at the speed.
     """
     k = math.floor(speed_mps / BOUND_GRID_MPS + 1e-9)
     lo, hi = round(k * BOUND_GRID_MPS, 9), round((k + 1) * BOUND_GRID_MPS, 9)
     if lo <= 0.0 or hi > 6.0 or abs(speed_mps - lo) < 1e-9:
         return _bound(speed_mps, shapes).state
-    a, b = _bound(lo, shapes).state, _bound(hi, shapes).state
+    a, b = _cached_bound(lo, shapes), _cached_bound(hi, shapes)
+    if a is None or b is None:
+        _find_later(shapes, (lo, hi))
+        return _bound(speed_mps, shapes).state
     w = (speed_mps - lo) / (hi - lo)
 
     def mix(name: str) -> float:
-        return (1.0 - w) * getattr(a, name) + w * getattr(b, name)
+        return (1.0 - w) * getattr(a.state, name) + w * getattr(b.state, name)
 
     return BodyState(
         0.0, mix("z_m"), mix("pitch_rad"), float(speed_mps), mix("vz_mps"), mix("pitch_rate_radps")
     )
+
+
+def _find_later(shapes: ShapeParams, speeds: tuple[float, ...]) -> None:
+    """Find the bounds at these speeds in a background thread (once per key)."""
+    with _ORBITS_LOCK:
+        keys = [(v, shapes) for v in speeds if (v, shapes) not in _ORBITS_WANTED]
+        _ORBITS_WANTED.update(keys)
+    if keys:
+
+        def find() -> None:
+            for v, sh in keys:
+                try:
+                    _bound(v, sh)
+                except (RuntimeError, ValueError):
+                    pass  # no orbit there: jump_start_state solves the speed itself
+                finally:
+                    with _ORBITS_LOCK:
+                        _ORBITS_WANTED.discard((v, sh))
+
+        threading.Thread(target=find, name="find-orbits", daemon=True).start()
 
 
 def warm_bounds(shapes: ShapeParams, lo_mps: float = 1.0, hi_mps: float = 4.0) -> None:

@@ -88,6 +88,7 @@ def test_interpolated_jump_start_is_the_orbit():
     shapes = ShapeParams()
     rng = np.random.default_rng(3)
     for speed in np.r_[rng.uniform(1.0, 3.9, 6), 1.525, 3.325, 2.4, 2.45]:
+        planning.warm_bounds(shapes, speed - 0.05, speed + 0.05)  # the grid neighbours
         got = planning.jump_start_state(float(speed), shapes)
         exact = nominal_touchdown_state(float(speed))
         assert got.vx_mps == speed and got.x_m == 0.0
@@ -95,6 +96,11 @@ def test_interpolated_jump_start_is_the_orbit():
         for name, tol in (("z_m", 1e-5), ("pitch_rad", 5e-5), ("vz_mps", 1e-9)):
             assert getattr(got, name) == pytest.approx(getattr(exact, name), abs=tol)
         assert got.pitch_rate_radps == pytest.approx(exact.pitch_rate_radps, abs=2e-3)
+    # New shapes: the orbit at the speed itself, while the grid is found in the background.
+    rise = (0.0, 0.75, 1.0, 1.0)
+    fuller = ShapeParams(*(((rise, rise[::-1]),) * 4))
+    got = planning.jump_start_state(2.437, fuller)
+    assert got == planning._cached_bound(2.437, fuller).state
     with pytest.raises(ValueError, match="speed"):
         planning.jump_start_state(-1.0, shapes)
 
