@@ -59,11 +59,20 @@ def edits(app: StudioApp, k: int):
         "jump margin",
         lambda: app.apply_settings(dataclasses.replace(base, jump=jump_variant(base, k % 2))),
     )
+    # Five shapes in turn (b1 = 0.70 makes the jump infeasible: the NLP's 1 s budget).
     rise = (0.0, 0.7 + 0.02 * (k % 5), 1.0, 1.0)
     yield (
         "Bézier shape",
         lambda: app.apply_settings(
             dataclasses.replace(base, shapes=ShapeParams(*(((rise, rise[::-1]),) * 4)))
+        ),
+    )
+    # A shape never seen before (a slider being dragged): its periodic orbits are new.
+    fresh = (0.0, 0.8 + 0.004 * k, 1.0, 1.0)
+    yield (
+        "Bézier new",
+        lambda: app.apply_settings(
+            dataclasses.replace(base, shapes=ShapeParams(*(((fresh, fresh[::-1]),) * 4)))
         ),
     )
     yield (

@@ -47,6 +47,7 @@ COLORS = {
     "plan_foot_front": (214, 39, 40),
     "plan_foot_hind": (255, 127, 14),
     "plan_now": (0, 90, 255),
+    "course": (90, 90, 90),
 }
 FOLLOW_LEAD_M = 1.2  # the followed view looks this far ahead of the robot
 FOLLOW_OFFSET_M = np.array([0.0, -4.5, 1.2])  # camera from its look-at point: a side view
@@ -138,6 +139,8 @@ class LiveView:
         self._plan_now = scene.add_icosphere(
             "/live/plan/now", radius=0.035, color=COLORS["plan_now"], visible=False
         )
+        self._course_nodes: list[Any] = []
+        self._shown_course: Any = None
         self._shown_scan: Any = None
         self._shown_detection: Any = "unset"
         self._shown_jump: Any = None
@@ -168,6 +171,7 @@ class LiveView:
         self._label.text = (
             f"t = {frame.time_s:5.2f} s · {phase_label(frame)} · {frame.com[3]:.2f} m/s"
         )
+        self._draw_course(frame)
         self._draw_scan(frame)
         self._draw_detection(frame)
         self._draw_forces(frame)
@@ -175,6 +179,25 @@ class LiveView:
         self._draw_plan(frame, record)
         self.drawn += 1
         self.last_frame = frame
+
+    def _draw_course(self, frame: Frame) -> None:
+        """Outline the boxes where MuJoCo has them (a change moves them at a touchdown)."""
+        course = frame.course
+        if course is self._shown_course:
+            return
+        self._shown_course = course
+        for node in self._course_nodes:
+            node.remove()
+        self._course_nodes = [
+            self._scene.add_box(
+                f"/live/course/box_{k}",
+                dimensions=(depth, 1.02, height),  # a hair wider than the panel's box
+                color=COLORS["course"],
+                wireframe=True,
+                position=(near + 0.5 * depth, 0.0, 0.5 * height),
+            )
+            for k, (near, depth, height) in enumerate(course or ())
+        ]
 
     def _draw_scan(self, frame: Frame) -> None:
         scan = frame.scan

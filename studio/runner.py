@@ -122,6 +122,8 @@ class Frame:
         scan: The latest lidar scan.
         detection: The latest detection (None: no obstacle in that scan).
         jump: The planned (armed or executing) jump, if any.
+        course: The MuJoCo boxes as (near face x in the sim world, depth, height),
+            the same tuple object until a change moves them (None when not recorded).
     """
 
     index: int
@@ -140,6 +142,7 @@ class Frame:
     scan: LiveScan | None = None
     detection: Any = None
     jump: PlannedJump | None = None
+    course: tuple[tuple[float, float, float], ...] | None = None
 
 
 @dataclass
@@ -482,6 +485,12 @@ class LiveRunner:
                 (float(scan.origin_m[0]), float(scan.origin_m[1])),
             )
         jump = self._planned_jump(loop, state)
+        if state.course_of is not sim.obstacles:  # place_obstacles replaces the list
+            state.course_of = sim.obstacles
+            x0 = sim.obstacle_x0
+            state.course = tuple(
+                (x0 + ob.distance_m, ob.depth_m, ob.height_m) for ob in sim.obstacles
+            )
         # Ground force per leg pair from the controller's measured impulse of the last
         # tick (the robot's momentum change split by contact force; grf_x is not kept).
         dt = sim.controller.params.control_period_s
@@ -502,6 +511,7 @@ class LiveRunner:
             scan=state.scan,
             detection=loop.last_detection,
             jump=jump,
+            course=state.course,
         )
 
     def _planned_jump(self, loop: Autonomy, state: _HookState) -> PlannedJump | None:
@@ -703,6 +713,8 @@ class _HookState:
     jump: PlannedJump | None = None
     waiting: dict[str, Any] = field(default_factory=dict)  # changes not applied yet
     loop: Autonomy | None = None
+    course_of: Any = None  # the simulator's obstacle list the course was made from
+    course: tuple[tuple[float, float, float], ...] | None = None
     announced: set = field(default_factory=set)
 
 
@@ -770,8 +782,16 @@ def save_run(rec: RunRecord, path: str | Path) -> Path:
     for f in frames:
         if f.jump is not None and all(j is not f.jump for j in jumps):
             jumps.append(f.jump)
+    courses: list[Any] = []
+    course_index = []
+    for f in frames:
+        if f.course is not None and (not courses or courses[-1] is not f.course):
+            courses.append(f.course)
+        course_index.append(len(courses) - 1 if f.course is not None else -1)
     meta = {
         "format": "cheetah-jump-run/1",
+        "courses": [[list(box) for box in c] for c in courses],
+        "course_index": course_index,
         "settings_toml": to_toml(rec.settings),
         "x_offset_m": rec.x_offset_m,
         "body_names": rec.body_names,
@@ -901,6 +921,8 @@ def load_run(path: str | Path) -> RunRecord:
         )
     rec = RunRecord(settings, float(meta["x_offset_m"]), list(meta["body_names"]))
     modes = meta["modes"]
+    courses = [tuple(tuple(box) for box in c) for c in meta.get("courses", [])]
+    course_index = meta.get("course_index", [-1] * len(z["time_s"]))  # older files: none
     for i in range(len(z["time_s"])):
         si, ji = int(z["scan_index"][i]), int(z["jump_index"][i])
         rec.frames.append(
@@ -921,6 +943,7 @@ def load_run(path: str | Path) -> RunRecord:
                 scan=scans[si] if si >= 0 else None,
                 detection=None,
                 jump=jumps[ji] if ji >= 0 else None,
+                course=courses[course_index[i]] if course_index[i] >= 0 else None,
             )
         )
     rec.strides = list(meta["strides"])

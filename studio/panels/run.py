@@ -110,8 +110,10 @@ def banner_html(record: RunRecord | None, runner: LiveRunner, frame: Frame | Non
                 f"stride {frame.stride}"
             )
     if record.changes:
-        t, text = record.changes[-1]
-        lines.append(f"<small>t = {t:.2f} s: {html.escape(text)}</small>")
+        t_last = record.changes[-1][0]
+        # Everything applied at the last change's touchdown (world and decisions).
+        texts = [text for t, text in record.changes if t == t_last]
+        lines.append(f"<small>t = {t_last:.2f} s: {html.escape('; '.join(texts))}</small>")
     if runner.message:
         lines.append(f"<small style='color:#9a6700'>{html.escape(runner.message)}</small>")
     return (

@@ -145,6 +145,7 @@ def test_save_and_load(runner, finished, tmp_path):
     assert len(loaded.frames) == len(finished.frames)
     for a, b in zip(loaded.frames[::9], finished.frames[::9], strict=False):
         assert a.time_s == b.time_s and a.mode == b.mode and a.stride == b.stride
+        assert a.course == b.course and b.course is not None
         np.testing.assert_array_equal(a.xpos, b.xpos)
         np.testing.assert_array_equal(a.force_applied, b.force_applied)
         if b.scan is not None:

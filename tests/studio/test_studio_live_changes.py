@@ -11,10 +11,12 @@ import time
 import mujoco
 import numpy as np
 import pytest
-from studio_testing import relaxed_defaults
+import viser
+from studio_testing import free_port, relaxed_defaults
 
 from planner.model import Obstacle
 from sim import constants as C
+from studio.live import LiveView
 from studio.panels.shapes import shape_curve
 from studio.runner import LiveRunner
 from studio.settings import LidarSettings, ObstacleSet, RobotStart, ShapeParams
@@ -161,6 +163,20 @@ def test_changes_during_a_run_apply_from_the_next_stride():
     assert out.obstacle == Obstacle(9.0, 0.25)
     assert rec.result.outcome == "cleared", rec.result.reason
     assert out.jumped and out.min_clearance_m > 0
+    # The frames carry the MuJoCo course: the old one up to the change, then the moved box.
+    x0 = sim.obstacle_x0
+    change = next(f for f in rec.frames if f.touchdown and f.stride == 1)
+    assert all(f.course == ((x0 + 10.0, 0.05, 0.2),) for f in rec.frames if f.index < change.index)
+    assert all(f.course == ((face_x, 0.05, 0.25),) for f in rec.frames if f.index >= change.index)
+    server = viser.ViserServer(port=free_port(), verbose=False)
+    try:
+        view = LiveView(server.scene)
+        view.draw(rec.frames[-1], rec)
+        (box,) = view._course_nodes
+        np.testing.assert_allclose(box.position, (face_x + 0.025, 0.0, 0.125), atol=1e-6)
+        np.testing.assert_allclose(box.dimensions, (0.05, 1.02, 0.25), atol=1e-6)
+    finally:
+        server.stop()
     armed = next(e for e in rec.strides if "jump armed" in e.note)
     assert armed.detected_height_m == pytest.approx(0.25, abs=0.03)
     assert armed.x_m + armed.detected_distance_m == pytest.approx(face_x, abs=0.05)
