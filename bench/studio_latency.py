@@ -8,7 +8,7 @@ set of jump parameters builds its NLP once, ~1 s), next to the planning
 pipeline alone (``compute_plan``) timed in the same process as the baseline.
 The latency includes the 10 ms debounce. Prints median and 95th percentile.
 
-Run: ``python bench/studio_latency.py [--repeats 8] [--no-jump]``
+Run: ``python bench/studio_latency.py [--repeats 20] [--no-jump] [--only "robot v0,Bézier new"]``
 """
 
 from __future__ import annotations
@@ -100,7 +100,9 @@ def main() -> None:
     parser.add_argument(
         "--no-jump", action="store_true", help="leave the jump NLP out (its share of the latency)"
     )
+    parser.add_argument("--only", default="", help="comma-separated edit names to time")
     args = parser.parse_args()
+    only = {name.strip() for name in args.only.split(",") if name.strip()}
 
     if args.no_jump:
         # The pipeline without its jump stage: what the studio itself adds.
@@ -118,6 +120,8 @@ def main() -> None:
         rows: dict[str, list[tuple[float, float, float]]] = {}
         for k in range(args.repeats):
             for name, edit in edits(app, k):
+                if only and name not in only:
+                    continue
                 n_before = len(app.latencies_s)
                 n_first = len(app.first_response_s)
                 edit()

@@ -145,6 +145,7 @@ _ORBITS: collections.OrderedDict[tuple[float, ShapeParams], PeriodicBound] = (
 _ORBITS_KEPT = 512  # a few shape sets × the speed grid
 _ORBITS_LOCK = threading.Lock()
 _ORBITS_WANTED: set[tuple[float, ShapeParams]] = set()  # being found in the background
+_SHAPES_MISSED: set[ShapeParams] = set()  # shapes whose grid bounds were missing once
 
 
 def _cached_bound(speed_mps: float, shapes: ShapeParams) -> PeriodicBound | None:
@@ -185,7 +186,10 @@ def jump_start_state(speed_mps: float, shapes: ShapeParams) -> BodyState:
     the orbit solve itself (measured: halving the grid step does not shrink it; the
     orbit is weakly determined along one direction); ẋ is exact. While the two grid
     bounds are not found yet (new shapes), the orbit at the speed itself is solved
-    (one solve instead of two) and the grid pair is found in the background.
+    (one solve instead of two); from the second such miss with the same shapes the
+    grid pair is found in a background thread (a shape slider being dragged passes
+    through shapes that are never used again: finding their grids would only slow
+    the next edit down).
 
     Raises:
         ValueError: If the speed is outside (0, 6] m/s.
@@ -197,7 +201,11 @@ def jump_start_state(speed_mps: float, shapes: ShapeParams) -> BodyState:
         return _bound(speed_mps, shapes).state
     a, b = _cached_bound(lo, shapes), _cached_bound(hi, shapes)
     if a is None or b is None:
-        _find_later(shapes, (lo, hi))
+        with _ORBITS_LOCK:
+            again = shapes in _SHAPES_MISSED
+            _SHAPES_MISSED.add(shapes)
+        if again:  # shapes in use, not a slider passing by: worth a grid in the background
+            _find_later(shapes, (lo, hi))
         return _bound(speed_mps, shapes).state
     w = (speed_mps - lo) / (hi - lo)
 
