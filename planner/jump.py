@@ -737,7 +737,7 @@ def box_clearance(
 
     Only the samples of the grid at which some part of the robot can be over the
     box are evaluated (``near_box_samples`` below); the others cannot change a
-    minimum over the box, so the result is that of the whole grid, ~3× faster.
+    minimum over the box, so the result is that of the whole grid, ~2× faster.
 
     Args:
         traj: Numeric stride.
