@@ -108,6 +108,10 @@ def test_changes_during_a_run_apply_from_the_next_stride():
     # At the touchdown that starts stride 1 the MuJoCo box is moved and resized…
     g = sim.model.geom(C.obstacle_geom(0)).id
     np.testing.assert_allclose(sim.model.geom_size[g], [0.025, 0.5, 0.125])
+    # Broad- and mid-phase bounds of the collision pipeline follow the new size.
+    half = np.array([0.025, 0.5, 0.125])
+    assert sim.model.geom_rbound[g] == pytest.approx(np.linalg.norm(half))
+    np.testing.assert_allclose(sim.model.geom_aabb[g], [0, 0, 0, *half])
     face_x = sim.obstacle_x0 + 9.0
     np.testing.assert_allclose(sim.data.geom_xpos[g], [face_x + 0.025, 0.0, 0.125], atol=1e-12)
     # …and collides where it is drawn: a ray along the ground at 20 cm hits the new face.
