@@ -104,17 +104,36 @@ class Lidar:
 
     def __init__(self, model: mujoco.MjModel, params: LidarParams = LidarParams()):
         self.model = model
-        self.params = params
         self.site_id = model.site(C.LIDAR_SITE).id
-        self.angles = params.angles_rad
+        self._groups = np.zeros(6, dtype=np.uint8)
+        self._groups[C.WORLD_GROUP] = 1
+        self._rng = np.random.default_rng(0)
+        self.params = params
+        self._set_beams()
+
+    def _set_beams(self) -> None:
+        self.angles = self.params.angles_rad
         n = self.angles.size
         # Sensor-frame directions in the x-z plane (site frame = body frame).
         self._dirs_sensor = np.column_stack((np.cos(self.angles), np.zeros(n), np.sin(self.angles)))
-        self._groups = np.zeros(6, dtype=np.uint8)
-        self._groups[C.WORLD_GROUP] = 1
         self._geomid = np.zeros(n, dtype=np.int32)
         self._dist = np.zeros(n)
-        self._rng = np.random.default_rng(0)
+
+    def configure(self, params: LidarParams) -> None:
+        """New scanner settings (beams, noise, drop-outs) from the next scan on.
+
+        The random stream is not restarted.
+
+        Raises:
+            ValueError: If ``params`` is not a :class:`LidarParams`.
+        """
+        if not isinstance(params, LidarParams):
+            raise ValueError(f"params must be a LidarParams, got {params!r}")
+        beams = (params.angle_max_deg, params.angle_min_deg, params.n_beams)
+        old = (self.params.angle_max_deg, self.params.angle_min_deg, self.params.n_beams)
+        self.params = params
+        if beams != old:
+            self._set_beams()
 
     def seed(self, seed: int) -> None:
         """Restart the noise generator."""
@@ -129,7 +148,7 @@ class Lidar:
         Raises:
             ValueError: If a value is outside :class:`LidarParams`' ranges.
         """
-        self.params = dataclasses.replace(self.params, noise_m=noise_m, dropout=dropout)
+        self.configure(dataclasses.replace(self.params, noise_m=noise_m, dropout=dropout))
 
     def scan(self, data: mujoco.MjData) -> LidarScan:
         """Cast all beams from the current state and add noise and drop-outs."""

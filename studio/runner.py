@@ -16,7 +16,7 @@ jump's force shapes at the next decision, a new jump NLP as soon as it is built
 in the background, the speed as the next stride's command, the lidar noise and
 drop-outs in the simulated scanner, and the obstacles' distance, height and
 depth by moving and resizing the MuJoCo boxes. Adding or removing obstacles,
-the start position, the lidar resolution and seed apply from the next run.
+the start position and the lidar seed apply from the next run.
 
 A finished run can be saved to, and loaded from, an ``.npz`` file with the
 frames, the stride log, the outcome and the parameters (TOML).
@@ -42,8 +42,9 @@ from sim import constants as C
 from sim.autonomy import Autonomy, AutonomyParams, JumpRecord, Mode
 from sim.bounding import STANCE
 from sim.episode import EpisodeResult, Scenario, run_episode
+from sim.lidar import LidarParams
 from studio.presets import from_toml, to_toml
-from studio.settings import StudioSettings
+from studio.settings import LidarSettings, StudioSettings
 
 RATES = (0.1, 0.25, 0.5, 1.0, 2.0, 4.0)  # playback rates offered, × real time
 FRAME_PERIOD_S = 0.01  # simulated time between recorded frames (100 Hz of sim time)
@@ -445,6 +446,9 @@ class LiveRunner:
             self._setup_record(rec, loop)
             state.loop = self.loop = loop
             loop.jump_shapes = state.settings.shapes.force_shapes()
+            # The scenario carries noise and drop-outs; the beam step is set here (the
+            # scan at t = 0 was taken already, with the scanner's default 0.25°).
+            sim.lidar.configure(lidar_params(state.settings.lidar, sim.lidar.params))
         state.steps += 1
         new_stride = len(loop.log) > state.strides
         if new_stride:
@@ -582,12 +586,15 @@ class LiveRunner:
             changed += self._apply_speed(loop, settings, old, later)
         if settings.lidar != old.lidar:
             lidar, before = settings.lidar, old.lidar
-            if (lidar.noise_m, lidar.dropout) != (before.noise_m, before.dropout):
-                loop.sim.lidar.set_noise(lidar.noise_m, lidar.dropout)
-                noise = f"lidar noise {lidar.noise_m * 100:.1f} cm"
-                world.append(f"{noise}, drop-out {lidar.dropout:.0%}")
-            if (lidar.resolution_deg, lidar.seed) != (before.resolution_deg, before.seed):
-                later.append("lidar resolution and seed")
+            scanner = lidar_params(lidar, loop.sim.lidar.params)
+            if scanner != loop.sim.lidar.params:
+                loop.sim.lidar.configure(scanner)
+                world.append(
+                    f"lidar noise {lidar.noise_m * 100:.1f} cm, drop-out {lidar.dropout:.0%}, "
+                    f"{scanner.n_beams} beams"
+                )
+            if lidar.seed != before.seed:
+                later.append("lidar seed")
         if settings.obstacles != old.obstacles:
             try:
                 world.append(self._apply_course(loop, rec, settings))
@@ -718,6 +725,17 @@ class _HookState:
     announced: set = field(default_factory=set)
 
 
+def lidar_params(lidar: LidarSettings, base: LidarParams) -> LidarParams:
+    """The simulated scanner the Lidar panel describes: its noise, drop-outs and beam step.
+
+    The field of view stays ``base``'s; the beam count is the one of
+    ``PerceptionParams.n_beams`` for the same step (541 at 0.25° over 135°).
+    """
+    span = base.angle_max_deg - base.angle_min_deg
+    n_beams = max(2, round(span / lidar.resolution_deg) + 1)
+    return dataclasses.replace(base, noise_m=lidar.noise_m, dropout=lidar.dropout, n_beams=n_beams)
+
+
 def _judged_on_final_course(result: EpisodeResult, state: _HookState) -> EpisodeResult:
     """The outcome judged against the course as it was at the end of the run.
 
@@ -846,8 +864,10 @@ def save_run(rec: RunRecord, path: str | Path) -> Path:
         touchdown=np.array([f.touchdown for f in frames], dtype=bool),
         scan_index=np.array(scan_index, dtype=int),
         scan_time_s=np.array([s.time_s for s in scans]),
-        scan_ranges_m=np.array([s.ranges_m for s in scans]).reshape(len(scans), -1),
-        scan_angles_rad=scans[0].angles_rad if scans else np.zeros(0),
+        # Flat, with each scan's beam count: the resolution may change during a run.
+        scan_lengths=np.array([s.ranges_m.size for s in scans], dtype=int),
+        scan_ranges_m=np.concatenate([s.ranges_m for s in scans]) if scans else np.zeros(0),
+        scan_angles_rad=np.concatenate([s.angles_rad for s in scans]) if scans else np.zeros(0),
         scan_pitch_rad=np.array([s.pitch_rad for s in scans]),
         scan_origin_m=np.array([s.origin_m for s in scans]).reshape(len(scans), 2),
         jump_index=np.array(jump_of_frame, dtype=int),
@@ -901,15 +921,23 @@ def load_run(path: str | Path) -> RunRecord:
     if meta.get("format") != "cheetah-jump-run/1":
         raise ValueError(f"{path} is not a saved studio run (format {meta.get('format')!r})")
     settings = from_toml(meta["settings_toml"])
+    n_scans = len(z["scan_time_s"])
+    if "scan_lengths" in z:
+        cuts = np.cumsum(z["scan_lengths"])[:-1]
+        ranges = np.split(z["scan_ranges_m"], cuts)
+        angles = np.split(z["scan_angles_rad"], cuts)
+    else:  # files from before the per-scan beam counts: one beam set for all scans
+        ranges = list(z["scan_ranges_m"])
+        angles = [z["scan_angles_rad"]] * n_scans
     scans = [
         LiveScan(
             float(z["scan_time_s"][k]),
-            z["scan_ranges_m"][k],
-            z["scan_angles_rad"],
+            ranges[k],
+            angles[k],
             float(z["scan_pitch_rad"][k]),
             (float(z["scan_origin_m"][k][0]), float(z["scan_origin_m"][k][1])),
         )
-        for k in range(len(z["scan_time_s"]))
+        for k in range(n_scans)
     ]
     jumps = []
     for k, j in enumerate(meta["jumps"]):

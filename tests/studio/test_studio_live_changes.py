@@ -18,7 +18,7 @@ from planner.model import Obstacle
 from sim import constants as C
 from studio.live import LiveView
 from studio.panels.shapes import shape_curve
-from studio.runner import LiveRunner
+from studio.runner import LiveRunner, load_run
 from studio.settings import LidarSettings, ObstacleSet, RobotStart, ShapeParams
 
 # A fuller stance shape than the paper's [0 .8 1 1 | 1 1 .8 0]: same peak, more impulse.
@@ -86,7 +86,7 @@ def test_run_plans_and_executes_the_panel_shapes():
     assert checked >= 5
 
 
-def test_changes_during_a_run_apply_from_the_next_stride():
+def test_changes_during_a_run_apply_from_the_next_stride(tmp_path):
     # A board far ahead, so the robot is still running freely when the changes come.
     settings = dataclasses.replace(
         relaxed_defaults(), obstacles=ObstacleSet((Obstacle(10.0, 0.20),))
@@ -102,7 +102,7 @@ def test_changes_during_a_run_apply_from_the_next_stride():
         settings,
         obstacles=ObstacleSet((Obstacle(9.0, 0.25),)),
         robot=RobotStart(2.5),
-        lidar=LidarSettings(noise_m=0.02, dropout=0.05),
+        lidar=LidarSettings(noise_m=0.02, dropout=0.05, resolution_deg=0.5),
     )
     step_to(runner, 2)
     # At the touchdown that starts stride 1 the MuJoCo box is moved and resized…
@@ -128,13 +128,15 @@ def test_changes_during_a_run_apply_from_the_next_stride():
     )
     assert geomid[0] == g and dist == pytest.approx(1.0, abs=1e-9)
     assert (sim.lidar.params.noise_m, sim.lidar.params.dropout) == (0.02, 0.05)
+    assert sim.lidar.params.n_beams == 271  # 0.5° over 135°
     (t_world, world), (t_next, text) = runner.record.changes[-2:]
     touchdown = runner.record.strides[-1]  # stride 1: the first touchdown after the change
     assert touchdown.index == 1 and t_world == t_next == touchdown.time_s
-    for part in ("obstacles 25 cm at 9.00 m", "lidar noise 2.0 cm"):
+    for part in ("obstacles 25 cm at 9.00 m", "lidar noise 2.0 cm, drop-out 5%, 271 beams"):
         assert part in world
     assert world.endswith("in the world from stride 1") and world in touchdown.note
-    assert text == "speed 2.50 m/s applied from stride 2" and text in touchdown.note
+    # (the beam step is also a perception parameter)
+    assert text == "perception, speed 2.50 m/s applied from stride 2" and text in touchdown.note
     # The speed command is taken up at the next touchdown.
     assert sim.controller.current.index == 1
     assert sim.controller.current.speed_command_mps == pytest.approx(2.4)
@@ -167,6 +169,15 @@ def test_changes_during_a_run_apply_from_the_next_stride():
     assert out.obstacle == Obstacle(9.0, 0.25)
     assert rec.result.outcome == "cleared", rec.result.reason
     assert out.jumped and out.min_clearance_m > 0
+    # Scans after the change have the new beam step; a saved run keeps both kinds.
+    scans = [f.scan for f in rec.frames if f.scan is not None]
+    assert {s.ranges_m.size for s in scans} == {541, 271}
+    assert all(s.ranges_m.size == 271 for s in scans if s.time_s > t_world)
+    loaded = load_run(runner.save(tmp_path / "changed"))
+    for a, b in zip(loaded.frames[::5], rec.frames[::5], strict=True):
+        if b.scan is not None:
+            np.testing.assert_array_equal(a.scan.ranges_m, b.scan.ranges_m)
+            np.testing.assert_array_equal(a.scan.angles_rad, b.scan.angles_rad)
     # The frames carry the MuJoCo course: the old one up to the change, then the moved box.
     x0 = sim.obstacle_x0
     change = next(f for f in rec.frames if f.touchdown and f.stride == 1)
