@@ -13,10 +13,10 @@ waits for a GUI callback.
 Parameter changes made while a run is going are applied at the next stride
 and logged in :attr:`RunRecord.changes`: the approach MPC, perception and the
 jump's force shapes at the next decision, a new jump NLP as soon as it is built
-in the background, the speed as the next stride's command, the lidar noise and
-drop-outs in the simulated scanner, and the obstacles' distance, height and
-depth by moving and resizing the MuJoCo boxes. Adding or removing obstacles,
-the start position and the lidar seed apply from the next run.
+in the background, the speed as the next stride's command, the lidar noise,
+drop-outs and beam step in the simulated scanner, and the obstacles' distance,
+height and depth by moving and resizing the MuJoCo boxes. Adding or removing
+obstacles, the start position and the lidar seed apply from the next run.
 
 A finished run can be saved to, and loaded from, an ``.npz`` file with the
 frames, the stride log, the outcome and the parameters (TOML).
@@ -597,7 +597,9 @@ class LiveRunner:
                 later.append("lidar seed")
         if settings.obstacles != old.obstacles:
             try:
-                world.append(self._apply_course(loop, rec, settings))
+                moved = self._apply_course(loop, rec, settings)
+                if moved:
+                    world.append(moved)
             except ValueError as err:
                 later.append(f"obstacles ({err})")
         if later:
@@ -637,7 +639,7 @@ class LiveRunner:
         """Move and resize the MuJoCo boxes to the panel's obstacles.
 
         Returns:
-            The log text.
+            The log text ("" when the boxes are already there).
 
         Raises:
             ValueError: If the change cannot be made during a run (obstacles added or
@@ -647,6 +649,8 @@ class LiveRunner:
         scenario, _ = scenario_from_settings(dataclasses.replace(settings, robot=start))
         sim = loop.sim
         new, old = list(scenario.obstacles), list(sim.obstacles)
+        if new == old:
+            return ""  # e.g. a refused change undone in the panel
         if len(new) != len(old):
             raise ValueError(f"{len(old)} → {len(new)} boxes: adding or removing needs a new run")
         x = sim.state().x_m
