@@ -139,18 +139,18 @@ class StudioPlan:
         return getattr(self.jump, "trajectory", None)
 
 
-_ORBITS: collections.OrderedDict[tuple[float, ShapeParams], PeriodicBound] = (
-    collections.OrderedDict()
-)
+# Keyed by (speed, front z shape): the bound's gait takes its common shape from front_z
+# (ShapeParams.gait), so edits of the other channels reuse it.
+_ORBITS: collections.OrderedDict[tuple[float, Any], PeriodicBound] = collections.OrderedDict()
 _ORBITS_KEPT = 512  # a few shape sets × the speed grid
 _ORBITS_LOCK = threading.Lock()
-_ORBITS_WANTED: set[tuple[float, ShapeParams]] = set()  # being found in the background
-_SHAPES_MISSED: set[ShapeParams] = set()  # shapes whose grid bounds were missing once
+_ORBITS_WANTED: set[tuple[float, Any]] = set()  # being found in the background
+_SHAPES_MISSED: set[Any] = set()  # front z shapes whose grid bounds were missing once
 
 
 def _cached_bound(speed_mps: float, shapes: ShapeParams) -> PeriodicBound | None:
     """The periodic bound at a speed if it has been found already, else None."""
-    key = (float(speed_mps), shapes)
+    key = (float(speed_mps), shapes.front_z)
     with _ORBITS_LOCK:
         found = _ORBITS.get(key)
         if found is not None:
@@ -165,7 +165,7 @@ def _bound(speed_mps: float, shapes: ShapeParams) -> PeriodicBound:
         return found
     bound = periodic_bound(speed_mps, RobotParams(), shapes.gait())
     with _ORBITS_LOCK:
-        _ORBITS[(float(speed_mps), shapes)] = bound
+        _ORBITS[(float(speed_mps), shapes.front_z)] = bound
         while len(_ORBITS) > _ORBITS_KEPT:
             _ORBITS.popitem(last=False)
     return bound
@@ -202,8 +202,8 @@ def jump_start_state(speed_mps: float, shapes: ShapeParams) -> BodyState:
     a, b = _cached_bound(lo, shapes), _cached_bound(hi, shapes)
     if a is None or b is None:
         with _ORBITS_LOCK:
-            again = shapes in _SHAPES_MISSED
-            _SHAPES_MISSED.add(shapes)
+            again = shapes.front_z in _SHAPES_MISSED
+            _SHAPES_MISSED.add(shapes.front_z)
         if again:  # shapes in use, not a slider passing by: worth a grid in the background
             _find_later(shapes, (lo, hi))
         return _bound(speed_mps, shapes).state
@@ -220,19 +220,20 @@ def jump_start_state(speed_mps: float, shapes: ShapeParams) -> BodyState:
 def _find_later(shapes: ShapeParams, speeds: tuple[float, ...]) -> None:
     """Find the bounds at these speeds in a background thread (once per key)."""
     with _ORBITS_LOCK:
-        keys = [(v, shapes) for v in speeds if (v, shapes) not in _ORBITS_WANTED]
+        keys = [(v, shapes.front_z) for v in speeds]
+        keys = [key for key in keys if key not in _ORBITS_WANTED]
         _ORBITS_WANTED.update(keys)
     if keys:
 
         def find() -> None:
-            for v, sh in keys:
+            for key in keys:
                 try:
-                    _bound(v, sh)
+                    _bound(key[0], shapes)
                 except (RuntimeError, ValueError):
                     pass  # no orbit there: jump_start_state solves the speed itself
                 finally:
                     with _ORBITS_LOCK:
-                        _ORBITS_WANTED.discard((v, sh))
+                        _ORBITS_WANTED.discard(key)
 
         threading.Thread(target=find, name="find-orbits", daemon=True).start()
 
