@@ -791,8 +791,13 @@ def box_clearance(
 def _solver_options(params: JumpParams, solver: str | None = None) -> tuple[str, dict[str, Any]]:
     """Plugin name and options of ``solver`` (default: the one ``params`` selects)."""
     solver = solver or params.solver
+    # Common-subexpression elimination in the NLP's functions: the 1800 constraint rows
+    # share the stride's polynomials; it halves the Jacobian evaluation (measured 10.5 →
+    # 5.7 ms per SQP solve), which dominates the solve time.
+    oracle = {"cse": True}
     if solver == "ipopt":
         return "ipopt", {
+            "oracle_options": oracle,
             "print_time": False,
             "ipopt.print_level": 0,
             "ipopt.sb": "yes",
@@ -803,6 +808,7 @@ def _solver_options(params: JumpParams, solver: str | None = None) -> tuple[str,
             "ipopt.hessian_approximation": params.hessian_approximation,
         }
     return "sqpmethod", {
+        "oracle_options": oracle,
         "print_time": False,
         "print_header": False,
         "print_iteration": False,
@@ -880,7 +886,7 @@ class JumpPlanner:
             plugin, options = _solver_options(params, "ipopt")
             options["ipopt.hessian_approximation"] = "limited-memory"
             self._robust = ca.nlpsol("jump_fallback", plugin, problem, options)
-        self._g = ca.Function("g", [self.nlp.x, self.nlp.p], [self.nlp.g])
+        self._g = ca.Function("g", [self.nlp.x, self.nlp.p], [self.nlp.g], {"cse": True})
         self._lbg, self._ubg = self.nlp.lbg, self.nlp.ubg
         self._n = int(self.nlp.x.shape[0])
         self._last: dict[str, np.ndarray] | None = None

@@ -23,9 +23,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from planner.model import (
     FRONT,
     BodyState,
+    ForceShapes,
     StanceScalings,
     build_stride,
     periodic_bound,
@@ -102,6 +105,8 @@ def plan_landing(
     gait: GaitParams = GaitParams(),
     speed_mps: float | None = None,
     impact_angular_momentum_nms: float = 0.0,
+    shapes: ForceShapes | None = None,
+    max_force_n: float | None = None,
 ) -> LandingProfile:
     """Scale the landing front-stance force profiles (Sec. V-D, eq. 35).
 
@@ -112,6 +117,11 @@ def plan_landing(
         speed_mps: Speed of the reference bound; the landing state's ẋ when None.
         impact_angular_momentum_nms: Extra angular momentum from the foot impact, e.g.
             :func:`impact_angular_momentum` (the massless-leg model has none).
+        shapes: Force shapes of the landing stance; the gait's when None. Only the
+            front ones are used (the impulse factor is their coefficient mean).
+        max_force_n: Peak force the leg pair can give; α_z is capped so the peak of
+            the vertical profile stays below it (then ż is only partly restored, and
+            α_x is solved for the capped α_z). None: no cap.
 
     Returns:
         The :class:`LandingProfile`.
@@ -124,6 +134,13 @@ def plan_landing(
     speed = landing_state.vx_mps if speed_mps is None else speed_mps
     speed = check_range("speed_mps", speed, 0.5, 6.0)
     impact = check_range("impact_angular_momentum_nms", impact_angular_momentum_nms, -100, 100)
+    if max_force_n is not None:
+        check_range("max_force_n", max_force_n, 0.0, 1e5, low_open=True)
+    shapes = shapes or ForceShapes.from_gait(gait)
+    if not isinstance(shapes, ForceShapes):
+        raise ValueError(f"shapes must be a ForceShapes, got {shapes!r}")
+    channels = (shapes.front_x, shapes.front_z, shapes.hind_x, shapes.hind_z)
+    shapes = ForceShapes(*(tuple(np.asarray(h, dtype=float) for h in ch) for ch in channels))
     m, g, inertia = robot.mass_kg, robot.gravity_mps2, robot.pitch_inertia_kgm2
     t_stance = gait.stance_duration_s
 
@@ -136,19 +153,22 @@ def plan_landing(
 
     # Eq. 35: vertical impulse from the mean of the Bézier coefficients.
     impulse_z = target_vz - landing_state.vz_mps + g * t_stance  # ∫ u_z dt, m/s
-    factor_z = gait.stance_impulse_factor  # mean of the rise and fall coefficients
+    factor_z = _impulse_factor(shapes.front_z)  # mean of the rise and fall coefficients
     alpha_z = m * impulse_z / (t_stance * factor_z)
+    if max_force_n is not None:
+        peak = max(float(np.max(shapes.front_z[0])), float(np.max(shapes.front_z[1])), 1e-9)
+        alpha_z = min(alpha_z, max_force_n / peak)
 
     # Horizontal: θ̇(t1) is affine in α_x; two closed-form evaluations give it exactly.
     def rate_at_liftoff(alpha_x: float) -> float:
         traj = build_stride(
-            landing_state, StanceScalings(alpha_x, alpha_z, 0.0, 0.0), 0.0, robot, gait
+            landing_state, StanceScalings(alpha_x, alpha_z, 0.0, 0.0), 0.0, robot, gait, shapes
         )
         return float(traj.pieces[1].end_state()[5])
 
     r0, r1 = rate_at_liftoff(0.0), rate_at_liftoff(1.0)
     alpha_x = (target_rate - r0) / (r1 - r0)
-    factor_x = factor_z  # common shape (Sec. V-C)
+    factor_x = _impulse_factor(shapes.front_x)
     extra = inertia * (landing_state.pitch_rate_radps - bound.state.pitch_rate_radps) + impact
     return LandingProfile(
         alpha_x_front=float(alpha_x),
@@ -160,3 +180,8 @@ def plan_landing(
         extra_angular_momentum_nms=float(extra),
         speed_mps=speed,
     )
+
+
+def _impulse_factor(shape: tuple) -> float:
+    """∫ profile dt / (α T) of a two-half shape: the mean of all its Bézier coefficients."""
+    return 0.5 * (float(np.mean(shape[0])) + float(np.mean(shape[1])))

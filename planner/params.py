@@ -577,7 +577,7 @@ class JumpParams:
     hessian_approximation: str = "limited-memory"  # or "exact"; measured, see bench_jump.py
     tolerance: float = 1e-6  # estimate
     max_iterations: int = 40  # estimate: SQP converges in < 20 when it converges
-    max_solve_time_s: float = 1.0  # estimate: well inside the 330 ms stride plus retries
+    max_solve_time_s: float = 0.3  # the stride budget: a plan must be ready at the next touchdown
     max_clearance_bonus_m: float = 0.2  # estimate
     leg_window_m: float = 0.10  # estimate: h_obs at full height over the slab (pad + 3/σ)
     leg_pad_m: float = 0.02  # sim: thigh capsule radius (shank 1.2 cm, foot 2 cm)

@@ -32,7 +32,7 @@ ahead, so the paper's N* is the MPC's horizon plus one).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 from typing import Any
 
@@ -49,17 +49,22 @@ from planner.params import (
     PerceptionParams,
     RobotParams,
     check_range,
+    check_vector,
 )
 from planner.perception import ObstacleEstimate, ObstacleEstimator, detect_obstacle
 from sim.bounding import StrideOverride
 from sim.simulator import Simulator
 
 # Goal box of the approach for this robot: where the knee-aware jump NLP is feasible from
-# the CoM at the jump stride's touchdown (measured: 0.7–0.9 m up to 37 cm, 0.8–0.9 m at
-# 40 cm), less the ~8 cm the simulated robot runs ahead of the stride model. Table I's
-# 0.5–0.9 m (ApproachParams' default) is the paper's box for its own reference point.
-ROBOT_GOAL_DISTANCE_M = (0.8, 0.9)
-ROBOT_APPROACH = ApproachParams(goal_distance_m=ROBOT_GOAL_DISTANCE_M)
+# the nominal bound's touchdown state for every height 27.5–40 cm (+3 cm margin). Measured
+# on a grid (d step 2.5 cm): at 2.4 m/s the 40 cm box is feasible from 0.725 to 0.875 m, at
+# 2.6 m/s from 0.75 to 0.975 m; below 2.3 m/s the reach collapses (2.2 m/s: 0.70–0.75 m).
+# Table I's box (0.5–0.9 m, 1.8–3.2 m/s) is the paper's, for its robot and reference point.
+ROBOT_GOAL_DISTANCE_M = (0.76, 0.86)
+ROBOT_GOAL_SPEED_MPS = (2.4, 2.65)
+ROBOT_APPROACH = ApproachParams(
+    goal_distance_m=ROBOT_GOAL_DISTANCE_M, goal_speed_mps=ROBOT_GOAL_SPEED_MPS
+)
 
 
 class Mode(StrEnum):
@@ -87,6 +92,13 @@ class AutonomyParams:
             still be applied at the next stride.
         min_jump_distance_m: Shortest jump-stride distance (CoM to the near face)
             at which an emergency jump is still attempted; closer is "seen too late".
+        recovery_speed_step_mps: Largest speed-command step per stride on the way back
+            to the nominal speed after a landing.
+        max_jump_distance_m: Farthest jump-stride distance at which a jump is tried
+            when the approach cannot reach the goal box (too close to brake into it).
+        fallback_goal_distance_m: Wider goal box (d lower, upper) the approach aims for
+            when the goal box is out of reach; None: no fallback.
+        fallback_goal_speed_mps: Speed box (v lower, upper) of the fallback.
     """
 
     nominal_speed_mps: float = 2.4  # Sec. VI
@@ -95,6 +107,12 @@ class AutonomyParams:
     min_detections: int = 3  # estimate: ~75 ms of scans
     plan_budget_fraction: float = 0.9  # estimate: finish before the next touchdown
     min_jump_distance_m: float = 0.35  # estimate: the front foot stands in the window below
+    recovery_speed_step_mps: float = 0.6  # tuned in MuJoCo; ~βv of Table I at 2 m/s
+    max_jump_distance_m: float = 1.1  # measured: the NLP's reach at 3 m/s ends near 1.05 m
+    # Measured reach (see ROBOT_GOAL_DISTANCE_M): 0.70–0.95 m holds at 2.6–3.0 m/s up to
+    # 37 cm; the jump NLP decides whether the actual obstacle is feasible.
+    fallback_goal_distance_m: tuple[float, float] | None = (0.70, 0.95)
+    fallback_goal_speed_mps: tuple[float, float] = (2.3, 3.0)
 
     def __post_init__(self) -> None:
         check_range("nominal_speed_mps", self.nominal_speed_mps, 0.5, 4.0)
@@ -103,6 +121,17 @@ class AutonomyParams:
         check_range("min_detections", self.min_detections, 1, 100)
         check_range("plan_budget_fraction", self.plan_budget_fraction, 0.0, 1.0, low_open=True)
         check_range("min_jump_distance_m", self.min_jump_distance_m, 0.0, 5.0)
+        check_range("max_jump_distance_m", self.max_jump_distance_m, 0.0, 5.0)
+        check_range(
+            "recovery_speed_step_mps", self.recovery_speed_step_mps, 0.0, 6.0, low_open=True
+        )
+        for name in ("fallback_goal_distance_m", "fallback_goal_speed_mps"):
+            value = getattr(self, name)
+            if value is None and name == "fallback_goal_distance_m":
+                continue
+            lo, hi = check_vector(name, value, 2)
+            check_range(f"{name}[0]", lo, 0.0, 6.0)
+            check_range(f"{name}[1]", hi, lo, 6.0)
 
 
 @dataclass
@@ -124,12 +153,18 @@ class StrideLog:
         speed_command_mps: Speed commanded for the next stride.
         approach_solve_s: Wall time of the approach MPC.
         approach_reason: Why the approach was infeasible, if it was.
-        jump_kind: "final", "precautionary" or "emergency" when a jump was planned.
+        jump_kind: "final", "precautionary", "emergency" (inside the goal box's near edge) or
+            "stretch" (beyond its far edge, too close to approach) when a jump was planned.
         jump_success: Whether the jump NLP succeeded.
         jump_status: Solver status.
         jump_reason: Why the jump failed, if it did.
         jump_solve_s: Wall time of the jump NLP.
         jump_distance_m: Obstacle distance the jump was planned for (from the jump stride's CoM).
+        predicted_travel_m: Distance the robot is predicted to run until the next
+            touchdown (eq. 2).
+        start_distance_error_m: On the jump stride: its actual CoM-to-face distance at
+            touchdown minus the planned one (the one-stride prediction's error).
+        start_speed_error_mps: On the jump stride: actual minus planned touchdown speed.
         note: Free-text event (e.g. "landing profiles armed", "plan late").
     """
 
@@ -153,6 +188,9 @@ class StrideLog:
     jump_reason: str = ""
     jump_solve_s: float | None = None
     jump_distance_m: float | None = None
+    predicted_travel_m: float | None = None
+    start_distance_error_m: float | None = None
+    start_speed_error_mps: float | None = None
     note: str = ""
 
 
@@ -199,34 +237,37 @@ def landing_override(
         (override, landing profile).
     """
     landing_state = BodyState(*(float(v) for v in solution.trajectory.final_state()))
+    # The legs cannot push harder than F_max, and the running shape [0 .8 1 1] delivers
+    # only 0.7 F_max·T per stance. The landing stance therefore uses a fuller shape
+    # (LANDING_SHAPE: the same impulse at a lower peak, and force from the first instant
+    # of the impact), scaled to the impulses of eq. 35 and capped at F_max. α_x is the
+    # one that balances the *uncapped* α_z's moment: solving it for the capped α_z
+    # (less braking) tipped the robot forward after 3 of 8 landings that had been clean.
+    running = (tuple(gait.shape_rise), tuple(gait.shape_fall))
+    shapes = ForceShapes(LANDING_SHAPE, LANDING_SHAPE, running, running)
+    f_max = robot.max_leg_force_n
     profile = plan_landing(
         landing_state,
         robot,
         gait,
         speed_mps=speed_mps,
         impact_angular_momentum_nms=impact_angular_momentum(landing_state, robot, solution.gait),
+        shapes=shapes,
     )
-    # The legs cannot push harder than F_max, and the running shape [0 .8 1 1] delivers
-    # only 0.7 F_max·T per stance. The landing stance therefore uses a fuller shape
-    # (LANDING_SHAPE: the same impulse at a lower peak, and force from the first instant
-    # of the impact), scaled to the impulses of eq. 35; what it still cannot supply of
-    # the stride's vertical balance m(ż_nom − ż(t4) + g T*) goes to the hind stance.
-    f_max = robot.max_leg_force_n
+    alpha_z = min(profile.alpha_z_front, f_max / max(*LANDING_SHAPE[0], *LANDING_SHAPE[1]))
+    alpha_x = float(np.clip(profile.alpha_x_front, -0.8 * alpha_z, 0.8 * alpha_z))
+    impulse_z = profile.vertical_impulse_ns * alpha_z / max(profile.alpha_z_front, 1e-9)
+    # What the front stance cannot supply of the stride's vertical balance
+    # m(ż_nom − ż(t4) + g T*) goes to the hind stance.
     t_st = gait.stance_duration_s
-    land_factor = 0.5 * (float(np.mean(LANDING_SHAPE[0])) + float(np.mean(LANDING_SHAPE[1])))
-    rescale = gait.stance_impulse_factor / land_factor  # same impulse with the fuller shape
-    alpha_z = min(profile.alpha_z_front * rescale, f_max)
-    alpha_x = float(np.clip(profile.alpha_x_front * rescale, -0.8 * alpha_z, 0.8 * alpha_z))
     bound = nominal_touchdown_state(speed_mps, robot, gait)
     needed = robot.mass_kg * (
         bound.vz_mps - landing_state.vz_mps + robot.gravity_mps2 * gait.stride_period_s
     )
     per_newton_hind = t_st * gait.stance_impulse_factor
-    alpha_z_hind = (needed - alpha_z * t_st * land_factor) / per_newton_hind
+    alpha_z_hind = (needed - impulse_z) / per_newton_hind
     nominal_hind = gait.nominal_vertical_scaling_n(robot)
     hind = min(f_max, alpha_z_hind) if alpha_z_hind > nominal_hind else None
-    running = (tuple(gait.shape_rise), tuple(gait.shape_fall))
-    shapes = ForceShapes(LANDING_SHAPE, LANDING_SHAPE, running, running)
     override = StrideOverride(
         alpha_x_front=alpha_x, alpha_z_front=alpha_z, alpha_z_hind=hind, shapes=shapes
     )
@@ -292,6 +333,15 @@ class Autonomy:
         self._precaution: tuple[JumpSolution, float] | None = None  # (plan, face x)
         self._armed_jump: JumpRecord | None = None
         self._recover_left = 0
+        self._fallback_approach = (
+            None
+            if params.fallback_goal_distance_m is None
+            else replace(
+                approach,
+                goal_distance_m=params.fallback_goal_distance_m,
+                goal_speed_mps=params.fallback_goal_speed_mps,
+            )
+        )
         self.stop_reason = ""
         sim.set_speed(params.nominal_speed_mps)
 
@@ -351,6 +401,7 @@ class Autonomy:
         )
         self.log.append(entry)
         command = sim.controller.speed_command if record is None else record.speed_command_mps
+        travel = self._predict_travel(state, command)
 
         if self._armed_jump is not None:  # this touchdown starts the jump stride
             self.mode = Mode.JUMPING
@@ -363,12 +414,13 @@ class Autonomy:
             entry.mode = str(self.mode)
             entry.note = "landed; landing stance profiles applied"
             return
+        if self.mode in (Mode.LANDING, Mode.RECOVERING, Mode.RUNNING):
+            self._ramp_to_nominal(entry, state)
         if self.mode == Mode.LANDING:
             self.mode = Mode.RECOVERING
             entry.mode = str(self.mode)
             self._recover_left = self.params.recover_strides
-            entry.speed_command_mps = self.params.nominal_speed_mps
-            entry.note = "recovering at nominal speed"
+            entry.note = "recovering towards the nominal speed"
             return
         if self.mode == Mode.RECOVERING:
             self._recover_left -= 1
@@ -385,7 +437,6 @@ class Autonomy:
         est = self._estimate()
         if est is None:
             return
-        entry.detected_distance_m = est.distance_m
         entry.detected_height_m = est.height_m
         entry.height_spread_m = est.height_spread_m
         entry.detections = est.count
@@ -393,13 +444,13 @@ class Autonomy:
 
         # Predict the next stride's start (eq. 2 with the speed already commanded).
         period = self.approach_params.step_period_s
-        # The speed at the next stride: the command, as far as one stride's change |Δv| ≤ βv
-        # of the MPC model lets the robot get there from its measured speed (after a landing
-        # the command is far from the speed).
-        beta = self.approach_params.beta
-        v_now = max(state.vx_mps, 0.1)
-        v_next = float(np.clip(command, (1.0 - beta) * v_now, (1.0 + beta) * v_now))
-        d_next = est.distance_m - period * 0.5 * (state.vx_mps + v_next)
+        v_next, travel_m = travel
+        # From the CoM now: the estimate's distance_m is from the CoM at the last scan, up
+        # to a scan period (~6 cm at 2.6 m/s) ago; that lag put every jump stride too close.
+        d_now = est.face_x_m - state.x_m
+        entry.detected_distance_m = d_now
+        d_next = d_now - travel_m
+        entry.predicted_travel_m = travel_m
         deadline = period * self.params.plan_budget_fraction
         t_wall = time.perf_counter()
         lo, hi = self.approach_params.goal_distance_m
@@ -416,6 +467,15 @@ class Autonomy:
 
         plan = plan_approach(d_next, max(v_next, 1e-3), self.approach_params)
         entry.approach_solve_s = plan.solve_time_s
+        if not plan.feasible and self._fallback_approach is not None:
+            # The robot drifted off the plan (it tracks a speed step to ~90 % in one
+            # stride) and the goal box is out of reach: aim for the wider box where the
+            # jump is still feasible at some heights instead of giving up.
+            wide = plan_approach(d_next, max(v_next, 1e-3), self._fallback_approach)
+            entry.approach_solve_s += wide.solve_time_s
+            if wide.feasible:
+                entry.approach_reason = f"goal box out of reach ({plan.reason}); wide box"
+                plan = wide
         if plan.feasible:
             entry.n_star = plan.n_steps + 1
             entry.speed_change_mps = float(plan.speed_changes_mps[0])
@@ -435,7 +495,39 @@ class Autonomy:
                     self._precaution = None
             return
         entry.approach_reason = plan.reason
-        # Farther than any horizon reaches: keep running; it comes into range.
+        if d_next <= self.params.max_jump_distance_m:
+            # Too close for any approach into the goal box (the next stride would start
+            # inside its near edge), yet maybe within the jump's reach beyond its far edge
+            # (which grows with speed): jump now, or stop before the obstacle.
+            self._plan_final_jump(entry, est, d_next, v_next, t_wall, deadline, "stretch")
+        # Otherwise farther than any horizon reaches: keep running; it comes into range.
+
+    def _ramp_to_nominal(self, entry: StrideLog, state: BodyState) -> None:
+        """Command the nominal speed, at most ``recovery_speed_step_mps`` from the speed now.
+
+        The landing stance brakes hard (it cancels the landing's angular momentum);
+        asking the bound for the whole 1–1.5 m/s back in one stride took large
+        horizontal forces that tipped the robot after some landings.
+        """
+        nominal, step = self.params.nominal_speed_mps, self.params.recovery_speed_step_mps
+        if abs(self.sim.controller.speed_command - nominal) < 1e-9 and self.mode == Mode.RUNNING:
+            return
+        cmd = float(np.clip(nominal, state.vx_mps - step, state.vx_mps + step))
+        cmd = max(cmd, 0.1)
+        self.sim.set_speed(cmd)
+        entry.speed_command_mps = cmd
+
+    def _predict_travel(self, state: BodyState, command: float) -> tuple[float, float]:
+        """Speed at the next touchdown and distance run until then (eq. 2).
+
+        The travel is T*·(v + v_next)/2, with v_next the command as far as one
+        stride's change |Δv| ≤ βv lets the robot get there from its measured speed
+        (after a landing the command is far from the speed).
+        """
+        beta = self.approach_params.beta
+        v_now = max(state.vx_mps, 0.1)
+        v_next = float(np.clip(command, (1.0 - beta) * v_now, (1.0 + beta) * v_now))
+        return v_next, self.approach_params.step_period_s * 0.5 * (state.vx_mps + v_next)
 
     def _solve_jump(
         self,
@@ -500,14 +592,18 @@ class Autonomy:
         jump = self._armed_jump
         if jump is not None:
             jump.stride_index = entry.index
+            planned = jump.solution.obstacle.distance_m
+            entry.start_distance_error_m = jump.face_x_m - entry.x_m - planned
+            entry.start_speed_error_mps = entry.speed_mps - jump.solution.state.vx_mps
             self.jumps.append(jump)
-            override, profile = landing_override(
+            override, _ = landing_override(
                 jump.solution, self.robot, self.gait, self.params.nominal_speed_mps
             )
             self.sim.override_next_stride(override)
+            hind = "nominal" if override.alpha_z_hind is None else f"{override.alpha_z_hind:.0f} N"
             entry.note = (
                 f"jump stride; landing armed (α_x^f = {override.alpha_x_front:.0f} N, "
-                f"α_z^f = {override.alpha_z_front:.0f} N of {profile.alpha_z_front:.0f} N asked)"
+                f"α_z^f = {override.alpha_z_front:.0f} N, α_z^h = {hind})"
             )
         self._armed_jump = None
         self.sim.set_speed(self.params.nominal_speed_mps)  # from the landing stride on

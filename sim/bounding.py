@@ -85,7 +85,8 @@ class BoundingParams:
         swing_kd_nspm: Cartesian damping of the swing foot PD (x, z).
         pitch_kp_per_s2: Pitch PD stiffness: commanded θ̈ per rad of pitch error.
         pitch_kd_per_s: Pitch PD damping: commanded θ̈ per rad/s of pitch-rate error.
-        speed_gain: Fraction of the speed error removed per stride by the horizontal impulse.
+        speed_gain: Share of the speed error each stance targets, doubled (1: half the error
+            per stance; 2: the front stance targets all of it).
         friction_coefficient: Friction limit |F_x| ≤ μ F_z the controller respects.
         min_swing_fraction: A contact before this fraction of the expected flight is ignored.
         search_speed_mps: Rate at which a late foot keeps extending downward.
@@ -117,7 +118,7 @@ class BoundingParams:
     swing_kd_nspm: tuple[float, float] = (100.0, 100.0)  # tuned (ζ ≈ 0.55 with the leg pair)
     pitch_kp_per_s2: float = 100.0  # estimate, tuned in MuJoCo
     pitch_kd_per_s: float = 10.0  # estimate, tuned in MuJoCo
-    speed_gain: float = 1.0  # tuned in MuJoCo (speed steps 2.4→1.8→3.0)
+    speed_gain: float = 1.7  # tuned in MuJoCo: 90 % of a speed step in one stride (eq. 2)
     friction_coefficient: float = 0.8  # below the MJCF's 1.0 for margin
     min_swing_fraction: float = 0.5  # estimate
     search_speed_mps: float = 0.3  # tuned: a late foot extends slowly
@@ -147,7 +148,7 @@ class BoundingParams:
             object.__setattr__(self, name, vals)
         check_range("pitch_kp_per_s2", self.pitch_kp_per_s2, 0.0, 1e4)
         check_range("pitch_kd_per_s", self.pitch_kd_per_s, 0.0, 1e3)
-        check_range("speed_gain", self.speed_gain, 0.0, 1.0)
+        check_range("speed_gain", self.speed_gain, 0.0, 2.0)
         check_range("friction_coefficient", self.friction_coefficient, 0.0, 2.0, low_open=True)
         check_range("min_swing_fraction", self.min_swing_fraction, 0.0, 1.0)
         check_positive("search_speed_mps", self.search_speed_mps)

@@ -272,7 +272,8 @@ def run_episode(
             sim.fell = True  # tipped over in the air: a fall, whatever touches the ground
         if sim.fell or loop.mode == Mode.STOPPED:
             break
-        done = sim.state().x_m > last_far + CLEAR_PAST_M + 3.0 * scenario.speed_mps * 0.33
+        # Five strides past the last obstacle: the recovery after the landing is measured too.
+        done = sim.state().x_m > last_far + CLEAR_PAST_M + 5.0 * scenario.speed_mps * 0.33
         if done and loop.mode in (Mode.RUNNING, Mode.RECOVERING):
             break
     return _result(scenario, sim, loop, monitor, time.perf_counter() - wall0)

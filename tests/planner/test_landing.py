@@ -105,3 +105,41 @@ def test_landing_bad_input(landing_state):
         plan_landing(landing_state, impact_angular_momentum_nms=math.inf)
     with pytest.raises(ValueError, match="landing_state"):
         plan_landing((0, 0.4, 0, 2.4, -1, 0))
+
+
+def test_capped_landing_with_other_shapes_still_cancels_the_pitch_rate(landing_state):
+    """With a fuller shape and an F_max cap: the peak stays at the cap and θ̇ is nominal."""
+    from planner.model import ForceShapes
+
+    full = ((0.6, 1.0, 1.0, 1.0), (1.0, 1.0, 1.0, 0.6))
+    running = (GAIT.shape_rise, GAIT.shape_fall)
+    shapes = ForceShapes(full, full, running, running)
+    free = plan_landing(landing_state, ROBOT, GAIT, shapes=shapes)
+    cap = 0.8 * free.alpha_z_front  # binding
+    capped = plan_landing(landing_state, ROBOT, GAIT, shapes=shapes, max_force_n=cap)
+    assert capped.alpha_z_front == pytest.approx(cap, rel=1e-12)
+    # Independent check: solve_ivp with the full shape (both halves' maximum is 1).
+    m, g, alpha = ROBOT.mass_kg, ROBOT.gravity_mps2, ROBOT.inertia_ratio
+    s0 = landing_state
+    foot_x = s0.x_m + 0.3 * math.cos(s0.pitch_rad)
+    foot_x += 0.5 * GAIT.stance_duration_s * s0.vx_mps + GAIT.swing_front.x_m[-1]
+    half = GAIT.stance_duration_s / 2
+
+    def shape(t):
+        s = t / GAIT.stance_duration_s
+        return bernstein(full[0], 2 * s) if s < 0.5 else bernstein(full[1], 2 * s - 1)
+
+    def rhs(t, y):
+        ux = capped.alpha_x_front * shape(t) / m
+        uz = capped.alpha_z_front * shape(t) / m
+        return [y[3], y[4], y[5], ux, uz - g, alpha * (-(y[0] - foot_x) * uz + y[1] * ux)]
+
+    y = s0.as_array()
+    for a, b in ((0.0, half), (half, 2 * half)):
+        y = solve_ivp(rhs, (a, b), y, rtol=1e-12, atol=1e-13, method="DOP853").y[:, -1]
+    assert y[5] == pytest.approx(capped.target_pitch_rate_radps, abs=1e-6)
+    # Less vertical impulse than eq. 35 asks: ż stays below the target, by the missing share.
+    missing = (free.vertical_impulse_ns - capped.vertical_impulse_ns) / m
+    assert y[4] == pytest.approx(capped.target_vz_mps - missing, abs=1e-6)
+    with pytest.raises(ValueError, match="max_force_n"):
+        plan_landing(landing_state, ROBOT, GAIT, max_force_n=-1.0)

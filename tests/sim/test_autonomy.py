@@ -51,11 +51,6 @@ def test_paper_obstacles_are_cleared(paper_runs, height):
     assert abs(ob.simulated_apex_m - ob.predicted_apex_m) < 0.05
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known: the landing stance brakes to ~1.1 m/s to cancel the landing's angular "
-    "momentum; the speed is back to ~2.0 m/s three strides later, not yet 2.4 ± 0.2",
-)
 @pytest.mark.parametrize("height", [0.275, 0.34, 0.40])
 def test_speed_recovers_within_three_strides(paper_runs, height):
     assert _speeds_recover(paper_runs[height].obstacles[0])
@@ -96,13 +91,15 @@ def test_flat_ground_keeps_running():
 
 def test_approach_decisions_follow_the_paper(planner):
     """N* counts down one per stride; jump planned at N* = 2 (precaution) and N* = 1."""
-    result = run_episode(Scenario([Obstacle(5.0, 0.30)], seed=6), jump_planner=planner)
+    planner.reset()  # a cold first solve, as in a fresh run (the warm start is history)
+    result = run_episode(Scenario([Obstacle(6.5, 0.32)], seed=22), jump_planner=planner)
+    assert result.cleared, result.reason
     plans = [e for e in result.strides if e.n_star is not None]
     n = [e.n_star for e in plans]
     assert n == sorted(n, reverse=True) and n[-1] == 1
     assert all(a - b == 1 for a, b in itertools.pairwise(n))
     kinds = [e.jump_kind for e in result.strides if e.jump_kind]
-    assert kinds[-1] in ("final", "emergency")
+    assert kinds[-2:] == ["precautionary", "final"]
     assert all(e.approach_solve_s < 0.05 for e in plans if e.approach_solve_s is not None)
 
 

@@ -72,8 +72,13 @@ def test_box_at_three_metres_hits_agree_with_geometry(bounding_sim):
     pts = scan.origin_m + scan.true_ranges_m[:, None] * np.column_stack(
         (np.cos(scan.angles_rad + scan.pitch_rad), np.sin(scan.angles_rad + scan.pitch_rad))
     )
-    face = pts[on_box]
-    assert face[:, 0] == pytest.approx(np.full(len(face), x0), abs=1e-6)
+    # Each point on the box lies on its near face (x = x0) or, when the robot pitches
+    # nose-down enough for the top beam to reach it, on its top (z = 0.3, within the depth).
+    on_face = np.abs(pts[:, 0] - x0) <= 1e-6
+    on_top = (np.abs(pts[:, 1] - 0.3) <= 1e-6) & (pts[:, 0] >= x0 - 1e-6)
+    on_top &= pts[:, 0] <= x0 + 0.05 + 1e-6
+    assert np.all((on_face | on_top)[on_box])
+    face = pts[on_box & on_face]
     assert 0.3 - 0.02 <= face[:, 1].max() <= 0.3 + 1e-9
     # Everything else is the floor: the robot never sees itself.
     floor = sim.model.geom(C.FLOOR_GEOM).id
