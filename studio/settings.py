@@ -89,8 +89,9 @@ class ApproachSettings:
 
     Attributes:
         params: The MPC parameters: Table I, but with the goal box of this robot
-            (``sim.autonomy.ROBOT_APPROACH``: 0.8–0.9 m from the CoM, where its
-            knee-aware jump is feasible; Table I's 0.5–0.9 m is for the paper's robot).
+            (``sim.autonomy.ROBOT_APPROACH``: 0.76–0.86 m from the CoM at 2.4–2.65 m/s,
+            where its knee-aware jump is feasible for 27.5–40 cm; Table I's 0.5–0.9 m and
+            1.8–3.2 m/s are for the paper's robot).
         search: "window" (N̂ ± 1, eq. 9), "estimate" (that window, extended until it
             brackets the optimum) or "exhaustive" (every feasible horizon, eq. 8).
     """
