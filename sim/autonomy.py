@@ -325,6 +325,9 @@ class Autonomy:
         self.perception = perception
         self.params = params
         self.planner = jump_planner or make_jump_planner(robot, gait, jump)
+        # Each run starts cold: a warm start from another run's last jump made outcomes
+        # depend on which runs came before (the feasibility NLP has many solutions).
+        self.planner.reset()
         self.estimator = ObstacleEstimator(perception)
         self.mode = Mode.RUNNING
         self.log: list[StrideLog] = []

@@ -109,6 +109,9 @@ class SlowPlanner:
     def __init__(self, planner, delay_s):
         self.planner, self.delay_s = planner, delay_s
 
+    def reset(self):
+        self.planner.reset()
+
     def solve(self, *args, **kwargs):
         time.sleep(self.delay_s)
         return self.planner.solve(*args, **kwargs)
