@@ -2,7 +2,7 @@
 
 Random obstacles (heights 0.25-0.43 m, distances 0.5-1.2 m from the CoM at
 touchdown, start speeds 1.8-3.2 m/s: the nominal bound's touchdown state). A
-"feasible" obstacle is one that some solver solved; statistics are over those.
+"feasible" obstacle is one that a closed-form solver solved; statistics are over those.
 Warm: solved in sequence with the planner's warm start from the previous
 obstacle; cold: ``warm_start=False``. The baseline is the same NLP with the
 stride integrated by RK4 (one step per constraint sample) instead of the
@@ -14,7 +14,9 @@ Run: ``python bench/bench_jump.py [--n 100] [--seed 0] [--skip-rk4]``.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -76,6 +78,7 @@ def main() -> None:
             results[(name, warm)] = run(planner, cases, warm)
         print(f"built {name} in {build:.2f} s", flush=True)
     if not args.skip_rk4:
+        sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run as a script
         from bench.rk4_jump import RK4JumpPlanner
 
         t0 = time.perf_counter()
@@ -84,9 +87,11 @@ def main() -> None:
         for warm in (True, False):
             results[("rk4-sqpmethod", warm)] = run(planner, cases, warm)
 
-    feasible = [any(r[i][0] for r in results.values()) for i in range(len(cases))]
+    # Feasible: solved by a closed-form solver (the RK4 NLP is a different, approximate problem).
+    closed = [v for k, v in results.items() if not k[0].startswith("rk4")]
+    feasible = [any(r[i][0] for r in closed) for i in range(len(cases))]
     n_feas = sum(feasible)
-    print(f"\n{len(cases)} random obstacles, {n_feas} feasible (solved by some solver)\n")
+    print(f"\n{len(cases)} random obstacles, {n_feas} feasible (solved by a closed-form solver)\n")
     print(
         f"{'solver':16s} {'start':5s} {'solved':>8s} {'median ms':>10s} "
         f"{'p95 ms':>8s} {'mean ms':>8s}"

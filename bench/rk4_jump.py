@@ -14,7 +14,14 @@ from typing import Any
 import numpy as np
 
 from planner import bezier, jump
-from planner.model import FRONT, HIND, PIECES, shoulder_position
+from planner.model import (
+    FRONT,
+    HIND,
+    PIECES,
+    StrideTrajectory,
+    shoulder_position,
+    touchdown_offset_x,
+)
 from planner.params import GaitParams, JumpParams, RobotParams
 
 
@@ -27,11 +34,23 @@ class _Piece:
     x: list
     z: list
     pitch: list
+    vx: list
     states: list  # (x, z, θ, ẋ, ż, θ̇) at each sample
 
 
 class RK4Stride:
-    """Duck-typed stand-in for StrideTrajectory whose samples come from RK4."""
+    """Duck-typed stand-in for StrideTrajectory whose samples come from RK4.
+
+    Only the state samples differ: feet, shoulders and body corners use
+    StrideTrajectory's own geometry on them, so both NLPs have the same constraints.
+    """
+
+    symbolic = True
+    _swing = StrideTrajectory._swing
+    sample_time = StrideTrajectory.sample_time
+    sample_shoulder = StrideTrajectory.sample_shoulder
+    sample_foot = StrideTrajectory.sample_foot
+    sample_body_corners = StrideTrajectory.sample_body_corners
 
     def __init__(self, state, scalings, flight, robot, gait, shapes, grid):
         self.robot, self.gait = robot, gait
@@ -42,7 +61,6 @@ class RK4Stride:
             FRONT: (scalings.alpha_x_front, scalings.alpha_z_front, shapes.front_x, shapes.front_z),
             HIND: (scalings.alpha_x_hind, scalings.alpha_z_hind, shapes.hind_x, shapes.hind_z),
         }
-        touchdown_dx = {FRONT: gait.swing_front.x_m[-1], HIND: gait.swing_hind.x_m[-1]}
         self.pieces = []
         q = list(state)
         t_start = 0.0
@@ -54,7 +72,9 @@ class RK4Stride:
                 ax, az, sx, sz = channel[leg]
                 half_index = 0 if PIECES[k - 1][1] != leg else 1
                 if half_index == 0:
-                    foot_x = shoulder_position(q[0], q[1], q[2], leg, robot)[0] + touchdown_dx[leg]
+                    # The neutral-point placement of the closed form (planner.model).
+                    foot_x = shoulder_position(q[0], q[1], q[2], leg, robot)[0]
+                    foot_x = foot_x + touchdown_offset_x(q[3], leg, gait)
                 cx = [sx[half_index][i] for i in range(4)]
                 cz = [sz[half_index][i] for i in range(4)]
 
@@ -93,6 +113,7 @@ class RK4Stride:
                     [s[0] for s in states],
                     [s[1] for s in states],
                     [s[2] for s in states],
+                    [s[3] for s in states],
                     states,
                 )
             )
@@ -122,35 +143,6 @@ class RK4Stride:
         """State at grid samples s of piece k."""
         return tuple(self._column(k, s, j) for j in range(6))
 
-    def sample_foot(self, k, s, leg):
-        """Foot (x, z) at grid samples s of piece k."""
-        import casadi as ca
-
-        p = self.pieces[k]
-        x, z, th = (self._column(k, s, j) for j in range(3))
-        if p.leg == leg:
-            return p.foot_x_m + 0.0 * x, 0.0 * x
-        curve = self.gait.swing_front if leg == FRONT else self.gait.swing_hind
-        t1, t2, t3, t4 = self.phase_times
-        t = p.t_start_s + ca.DM(np.atleast_1d(s)) * p.duration_s
-        if leg == FRONT:
-            e = self.pieces[1]
-            xs, zs = shoulder_position(e.x[-1], e.z[-1], e.pitch[-1], FRONT, self.robot)
-            t_lift, t_land, dx0, dz0 = t1, t4, self.pieces[0].foot_x_m - xs, -zs
-        elif k >= 5:
-            e = self.pieces[4]
-            xs, zs = shoulder_position(e.x[-1], e.z[-1], e.pitch[-1], HIND, self.robot)
-            t_lift, dx0, dz0 = t3, self.pieces[3].foot_x_m - xs, -zs
-            t_land = t4 + self.gait.stance_duration_s + self.gait.aerial_duration_s
-        else:
-            t_lift, t_land = -self.gait.aerial_duration_s, t2
-            dx0, dz0 = -curve.x_m[-1], curve.z_m[-1]
-        tau = ca.fmax(ca.fmin((t - t_lift) / (self.gait.swing_fraction * (t_land - t_lift)), 1), 0)
-        dx = bezier.evaluate_at((dx0, *curve.x_m), tau)
-        dz = bezier.evaluate_at((dz0, *curve.z_m), tau)
-        xs, zs = shoulder_position(x, z, th, leg, self.robot)
-        return xs + dx, zs + dz
-
 
 class RK4JumpPlanner(jump.JumpPlanner):
     """JumpPlanner whose NLP integrates the stride with RK4 (benchmark baseline only)."""
@@ -162,8 +154,18 @@ class RK4JumpPlanner(jump.JumpPlanner):
             grid = jump.SampleGrid.uniform(params.samples_per_phase)
             return RK4Stride(state, scalings, flight, robot_, gait_, shapes, grid)
 
-        jump.build_stride = rk4_build  # only while the NLP is formulated
+        original_nlp = jump.build_jump_nlp
+
+        def rk4_nlp(*args):
+            jump.build_stride = rk4_build  # only while the NLP is formulated
+            try:
+                return original_nlp(*args)
+            finally:
+                jump.build_stride = original
+
+        # Solutions (and the planner's warm-up solve) are still evaluated in closed form.
+        jump.build_jump_nlp = rk4_nlp
         try:
             super().__init__(robot, gait, params)
         finally:
-            jump.build_stride = original
+            jump.build_jump_nlp = original_nlp
