@@ -35,12 +35,12 @@ from planner.params import GaitParams, JumpParams, RobotParams
 ROBOT, GAIT, PARAMS = RobotParams(), GaitParams(), JumpParams()
 F_MAX = ROBOT.max_leg_force_n
 SPEED = 2.4
-# Grid of the issue, within the reach of the knee-aware jump (legs block, jump swing curves):
-# the landing front shank and the tucked hind leg must pass the box too, which needs d >= 0.7 m
-# (0.8 m at 40 cm; 0.6 m and 40 cm at 0.7 m are infeasible). 0.9-1.1 m are feasible (found by
-# continuation) but the SQP does not reach them reliably from these starts. Ordered so each cell
-# warm-starts from a solved neighbour.
-GRID = [(h, d) for h in (0.275, 0.30, 0.34) for d in (0.8, 0.7)] + [(0.40, 0.8)]
+# Grid of the issue at its four heights, over the distances where the knee-aware jump (legs
+# block, jump swing curves) is feasible for all of them at 2.4 m/s: measured on a 2.5 cm grid,
+# 0.625-0.975 m at 27.5 cm, 0.725-0.875 m at 40 cm (the landing front shank and the tucked hind
+# leg must pass the box too; the issue's 0.6-1.1 m is the feet-only reach). Ordered so each
+# cell warm-starts from a solved neighbour.
+GRID = [(h, d) for h in (0.275, 0.30, 0.34, 0.40) for d in (0.8, 0.75, 0.85)]
 
 
 def bernstein(points, s):
