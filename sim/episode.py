@@ -19,7 +19,7 @@ import itertools
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -195,11 +195,18 @@ class ClearanceMonitor:
 
     def __init__(self, sim: Simulator):
         self.sim = sim
+        self._course = sim.obstacles
         self.min_distance = [math.inf] * len(sim.obstacles)
 
     def update(self) -> None:
         """Measure the current distances (skipped when far from every obstacle)."""
         sim = self.sim
+        if sim.obstacles is not self._course:
+            # The course changed mid-run (the studio): unchanged boxes keep their record,
+            # moved or new ones start afresh.
+            old = dict(zip(self._course, self.min_distance, strict=True))
+            self._course = sim.obstacles
+            self.min_distance = [old.get(ob, math.inf) for ob in sim.obstacles]
         x = float(sim.data.qpos[0])
         near = [
             sim.obstacle_x0 + ob.distance_m - NEAR_WINDOW_M
@@ -260,7 +267,6 @@ def run_episode(
     loop = Autonomy(sim, robot, gait, approach, jump, perception, params, jump_planner)
     monitor = ClearanceMonitor(sim)
     limit = scenario.time_limit_s
-    last_far = max((sim.obstacle_x0 + o.far_face_m for o in scenario.obstacles), default=-math.inf)
     steps = 0
     while sim.time_s < limit:
         loop.step()
@@ -273,9 +279,14 @@ def run_episode(
         if sim.fell or loop.mode == Mode.STOPPED:
             break
         # Five strides past the last obstacle: the recovery after the landing is measured too.
+        # (From the simulator's boxes: the studio may move, add or remove them mid-run.)
+        last_far = max((sim.obstacle_x0 + o.far_face_m for o in sim.obstacles), default=-math.inf)
         done = sim.state().x_m > last_far + CLEAR_PAST_M + 5.0 * scenario.speed_mps * 0.33
         if done and loop.mode in (Mode.RUNNING, Mode.RECOVERING):
             break
+    monitor.update()  # follow a course changed in the last step
+    if tuple(sim.obstacles) != tuple(scenario.obstacles):
+        scenario = replace(scenario, obstacles=tuple(sim.obstacles))  # judged as it ended
     return _result(scenario, sim, loop, monitor, time.perf_counter() - wall0)
 
 

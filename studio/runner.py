@@ -15,8 +15,9 @@ and logged in :attr:`RunRecord.changes`: the approach MPC, perception and the
 jump's force shapes at the next decision, a new jump NLP as soon as it is built
 in the background, the speed as the next stride's command, the lidar noise,
 drop-outs and beam step in the simulated scanner, and the obstacles' distance,
-height and depth by moving and resizing the MuJoCo boxes. Adding or removing
-obstacles, the start position and the lidar seed apply from the next run.
+height and depth by moving and resizing the MuJoCo boxes, added or removed
+ones through the scene's pool of boxes (never under or next to the robot). The
+start position and the lidar seed apply from the next run.
 
 A finished run can be saved to, and loaded from, an ``.npz`` file with the
 frames, the stride log, the outcome and the parameters (TOML).
@@ -642,8 +643,9 @@ class LiveRunner:
             The log text ("" when the boxes are already there).
 
         Raises:
-            ValueError: If the change cannot be made during a run (obstacles added or
-                removed, or a box that would move under or next to the robot).
+            ValueError: If the change cannot be made during a run (a box that would
+                move, appear or vanish under or next to the robot, one too far past the
+                course, or more boxes than the MuJoCo pool holds).
         """
         start = dataclasses.replace(settings.robot, start_x_m=rec.settings.robot.start_x_m)
         scenario, _ = scenario_from_settings(dataclasses.replace(settings, robot=start))
@@ -651,22 +653,20 @@ class LiveRunner:
         new, old = list(scenario.obstacles), list(sim.obstacles)
         if new == old:
             return ""  # e.g. a refused change undone in the panel
-        if len(new) != len(old):
-            raise ValueError(f"{len(old)} → {len(new)} boxes: adding or removing needs a new run")
         x = sim.state().x_m
         at_start = scenario_from_settings(rec.settings)[0].obstacles
         end = max((ob.far_face_m for ob in at_start), default=0.0) + MOVE_FARTHER_M
         if any(ob.far_face_m > end for ob in new):
             far = sim.obstacle_x0 + end + rec.x_offset_m
             raise ValueError(f"a box beyond {far:.2f} m needs a new run")
-        for a, b in zip(old, new, strict=True):
-            for ob in (a, b) if a != b else ():
-                near = sim.obstacle_x0 + ob.distance_m
-                if near < x + CHANGE_AHEAD_M and near + ob.depth_m > x - CHANGE_BEHIND_M:
-                    raise ValueError(
-                        f"the box at {near + rec.x_offset_m:.2f} m is next to the robot: not moved"
-                    )
-        sim.place_obstacles(new, relative_to_x_m=None)
+        # Boxes moved, added or removed: none of them may be under or next to the robot.
+        for ob in [o for o in old if o not in new] + [o for o in new if o not in old]:
+            near = sim.obstacle_x0 + ob.distance_m
+            if near < x + CHANGE_AHEAD_M and near + ob.depth_m > x - CHANGE_BEHIND_M:
+                raise ValueError(
+                    f"the box at {near + rec.x_offset_m:.2f} m is next to the robot: not changed"
+                )
+        sim.place_obstacles(new, relative_to_x_m=None)  # ValueError past the pool's size
         track_x0 = sim.obstacle_x0 + rec.x_offset_m  # sim distances → the studio's track x
         return "obstacles " + ", ".join(
             f"{ob.height_m * 100:.0f} cm at {track_x0 + ob.distance_m:.2f} m" for ob in new

@@ -58,8 +58,9 @@ def test_speed_recovers_within_three_strides(paper_runs, height):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="known: after the first landing the robot runs at ~1 m/s and speeds up faster "
-    "than the approach model predicts; the second obstacle, 4 m on, is reached too close",
+    reason="known: the landing stride brakes to ~1 m/s; the second obstacle, 4 m on, is "
+    "tracked from ~2.4 m while the robot is still slow, and no approach reaches the goal "
+    "box's speed (≥ 2.4 m/s) in time: stopped as infeasible before it",
 )
 def test_two_obstacles_four_metres_apart(planner):
     result = run_episode(

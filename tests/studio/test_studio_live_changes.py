@@ -144,21 +144,33 @@ def test_changes_during_a_run_apply_from_the_next_stride(tmp_path):
     assert sim.controller.current.index == 2
     assert sim.controller.current.speed_command_mps == pytest.approx(2.5)
 
-    # Adding a box needs a new run: logged as such, and the world is left alone.
+    # A box added during the run is in MuJoCo from the next touchdown (a free pool slot)…
     holder.settings = dataclasses.replace(
-        holder.settings, obstacles=ObstacleSet((Obstacle(9.0, 0.25), Obstacle(20.0, 0.1)))
+        holder.settings, obstacles=ObstacleSet((Obstacle(9.0, 0.25), Obstacle(14.0, 0.1)))
     )
     step_to(runner, 4)
-    assert "adding or removing needs a new run" in runner.record.changes[-1][1]
-    assert len(sim.obstacles) == 1
-    # A box is never moved onto the robot.
+    assert sim.obstacles == [Obstacle(9.0, 0.25), Obstacle(14.0, 0.1)]
+    g1 = sim.model.geom(C.obstacle_geom(1)).id
+    np.testing.assert_allclose(
+        sim.data.geom_xpos[g1], [sim.obstacle_x0 + 14.025, 0.0, 0.05], atol=1e-12
+    )
+    assert sim.model.geom_rgba[g1, 3] == 1.0
+    assert "10 cm at 14.00 m in the world from stride 3" in runner.record.changes[-1][1]
+    # …and one removed is parked out of the way (invisible, off the track).
+    holder.settings = dataclasses.replace(
+        holder.settings, obstacles=ObstacleSet((Obstacle(9.0, 0.25),))
+    )
+    step_to(runner, 5)
+    assert sim.obstacles == [Obstacle(9.0, 0.25)]
+    assert sim.model.geom_rgba[g1, 3] == 0.0 and sim.data.geom_xpos[g1][0] < -100.0
+    # A box never appears or moves onto the robot.
     robot_x = sim.state().x_m + runner.record.x_offset_m
     holder.settings = dataclasses.replace(
         holder.settings, obstacles=ObstacleSet((Obstacle(robot_x + 0.3, 0.25),))
     )
-    step_to(runner, 5)
-    assert "next to the robot: not moved" in runner.record.changes[-1][1]
-    assert sim.obstacles[0] == Obstacle(9.0, 0.25)
+    step_to(runner, 6)
+    assert "next to the robot: not changed" in runner.record.changes[-1][1]
+    assert sim.obstacles == [Obstacle(9.0, 0.25)]
 
     runner.resume()
     assert runner.wait(180)
@@ -182,7 +194,10 @@ def test_changes_during_a_run_apply_from_the_next_stride(tmp_path):
     x0 = sim.obstacle_x0
     change = next(f for f in rec.frames if f.touchdown and f.stride == 1)
     assert all(f.course == ((x0 + 10.0, 0.05, 0.2),) for f in rec.frames if f.index < change.index)
-    assert all(f.course == ((face_x, 0.05, 0.25),) for f in rec.frames if f.index >= change.index)
+    after = [f.course for f in rec.frames if f.index >= change.index]
+    assert all(c[0] == (face_x, 0.05, 0.25) for c in after)
+    added = ((face_x, 0.05, 0.25), (x0 + 14.0, 0.05, 0.1))
+    assert added in after and after[-1] == ((face_x, 0.05, 0.25),)  # added, then removed
     server = viser.ViserServer(port=free_port(), verbose=False)
     try:
         view = LiveView(server.scene)
