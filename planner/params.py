@@ -570,8 +570,8 @@ class JumpParams:
     samples_per_phase: int = 50  # Sec. V-C: 50-100 per phase
     swing_front: SwingCurve | None = JUMP_SWING_FRONT  # estimate, Fig. 6 with a deeper tuck
     swing_hind: SwingCurve | None = JUMP_SWING_HIND  # estimate, "similar pattern"
-    # bench/bench_jump.py, 100 random obstacles: SQP solved 79/80 feasible ones warm (median
-    # 38 ms), IPOPT 76/80 (median 537 ms, 14x slower).
+    # bench/bench_jump.py, 100 random obstacles: SQP solved 45/45 feasible ones warm (median
+    # 8.5 ms), IPOPT 42/45 within the 0.3 s budget (median 99 ms, 12x slower).
     solver: str = "sqpmethod"
     objective: str = "none"  # Sec. V-C: zero objective
     hessian_approximation: str = "limited-memory"  # or "exact"; measured, see bench_jump.py
