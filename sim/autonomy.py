@@ -240,7 +240,7 @@ def landing_override(
     landing_state = BodyState(*(float(v) for v in solution.trajectory.final_state()))
     # The legs cannot push harder than F_max, and the running shape [0 .8 1 1] delivers
     # only 0.7 F_max·T per stance. The landing stance therefore uses a fuller shape
-    # (LANDING_SHAPE: the same impulse at a lower peak, and force from the first instant
+    # (LANDING_SHAPE: more impulse at the same peak, and force from the first instant
     # of the impact), scaled to the impulses of eq. 35 and capped at F_max. α_x is the
     # one that balances the *uncapped* α_z's moment: solving it for the capped α_z
     # (less braking) tipped the robot forward after 3 of 8 landings that had been clean.

@@ -787,6 +787,22 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def _runs_of(frames: list[Any], attr: str) -> tuple[list[Any], list[int]]:
+    """The distinct consecutive values of a frame attribute, and each frame's index into them.
+
+    Frames share one object while it does not change (a scan, the course), so it is
+    stored once; -1 marks frames without one.
+    """
+    values: list[Any] = []
+    index = []
+    for f in frames:
+        v = getattr(f, attr)
+        if v is not None and (not values or values[-1] is not v):
+            values.append(v)
+        index.append(len(values) - 1 if v is not None else -1)
+    return values, index
+
+
 def save_run(rec: RunRecord, path: str | Path) -> Path:
     """Write a run to ``path`` (``.npz``): frame arrays, scans, log, outcome and parameters."""
     path = Path(path)
@@ -794,22 +810,12 @@ def save_run(rec: RunRecord, path: str | Path) -> Path:
         path = path.with_suffix(".npz")
     path.parent.mkdir(parents=True, exist_ok=True)
     frames = rec.frames
-    scans: list[LiveScan] = []
-    scan_index = []
-    for f in frames:
-        if f.scan is not None and (not scans or scans[-1] is not f.scan):
-            scans.append(f.scan)
-        scan_index.append(len(scans) - 1 if f.scan is not None else -1)
+    scans, scan_index = _runs_of(frames, "scan")
     jumps: list[PlannedJump] = []
     for f in frames:
         if f.jump is not None and all(j is not f.jump for j in jumps):
             jumps.append(f.jump)
-    courses: list[Any] = []
-    course_index = []
-    for f in frames:
-        if f.course is not None and (not courses or courses[-1] is not f.course):
-            courses.append(f.course)
-        course_index.append(len(courses) - 1 if f.course is not None else -1)
+    courses, course_index = _runs_of(frames, "course")
     meta = {
         "format": "cheetah-jump-run/1",
         "courses": [[list(box) for box in c] for c in courses],
