@@ -584,7 +584,7 @@ def build_jump_nlp(
     ubx = [mu, mu, 1.0, 1.0, params.flight_time_bounds_s[1]]
     names = list(VARIABLE_NAMES)
     extra = None
-    if params.objective != "none":
+    if params.objective not in ("none", "nominal_landing"):
         extra = ca.SX.sym("objective_variable")
         w = ca.vertcat(w, extra)
         if params.objective == "min_peak_force":
@@ -645,6 +645,11 @@ def build_jump_nlp(
         peaks = constraint_32_vertical_force(scalings, shapes, force_max).expr / force_max
         blocks.append(_block("objective", "peak force epigraph", [extra - peaks], 0.0, np.inf))
         f = extra
+    elif params.objective == "nominal_landing":
+        # The start is a front touchdown of the bound and so is the landing: land in the
+        # start's pitch and pitch rate (scaled by the landing pitch bound and 1 rad/s).
+        end = traj.final_state()
+        f = ((end[2] - state[2]) / 0.1) ** 2 + (end[5] - state[5]) ** 2
     else:
         f = -extra / 0.01  # centimetres of extra clearance
     return JumpNLP(w, p, f, blocks, np.array(lbx), np.array(ubx), force_max, tuple(names))

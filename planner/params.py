@@ -474,7 +474,7 @@ class PerceptionParams:
 # --------------------------------------------------------------------------- jump
 
 JUMP_SOLVERS = ("sqpmethod", "ipopt")
-JUMP_OBJECTIVES = ("none", "min_peak_force", "max_clearance")
+JUMP_OBJECTIVES = ("none", "min_peak_force", "max_clearance", "nominal_landing")
 
 # Jump swing curves (Fig. 6, estimate). Both knees of the robot point backward, so a foot
 # tucked close under the hip folds the leg and hangs the knee ~25 cm below the hip: the curves
@@ -535,8 +535,10 @@ class JumpParams:
         solver: "sqpmethod" (CasADi SQP with qpOASES) or "ipopt".
         hessian_approximation: "exact" (CasADi's second derivatives) or "limited-memory" (BFGS).
         objective: "none" (the paper's feasibility problem), "min_peak_force"
-            (least largest vertical scaling) or "max_clearance" (largest extra
-            clearance over the obstacle).
+            (least largest vertical scaling), "max_clearance" (largest extra
+            clearance over the obstacle) or "nominal_landing" (land in the pitch
+            and pitch rate the jump started from: a front touchdown of the bound,
+            so the landing stride starts as close to the gait as the jump allows).
         tolerance: Solver tolerance on constraint violation and optimality.
         max_iterations: Iteration limit of the solver.
         max_solve_time_s: Wall-clock budget of one ``solve`` call, all starts.

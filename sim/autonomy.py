@@ -66,6 +66,12 @@ ROBOT_APPROACH = ApproachParams(
     goal_distance_m=ROBOT_GOAL_DISTANCE_M, goal_speed_mps=ROBOT_GOAL_SPEED_MPS
 )
 
+# The loop's jump NLP: the paper's constraints with the "nominal_landing" objective (land in
+# the pitch and pitch rate the jump started from). On the same 100 episodes (with the landing
+# below): 84 cleared, against 71 with the paper's zero objective, whose arbitrary feasible
+# point landed 0.1–0.2 rad more nose-down and pitching 0.7 rad/s slower than the bound.
+ROBOT_JUMP = JumpParams(objective="nominal_landing")
+
 
 class Mode(StrEnum):
     """States of the autonomy state machine."""
@@ -99,6 +105,14 @@ class AutonomyParams:
         fallback_goal_distance_m: Wider goal box (d lower, upper) the approach aims for
             when the goal box is out of reach; None: no fallback.
         fallback_goal_speed_mps: Speed box (v lower, upper) of the fallback.
+        hind_reach_margin_m: How much deeper than the planned hind shoulder height at t2
+            the hind foot reaches in the jump stride.
+        touchdown_bias: Prior of the (z, θ, ż, θ̇) offset of the measured touchdown state
+            from the model's periodic orbit, added to the jump plan's start state.
+        bias_window_strides: Strides of the exponential mean that refines the bias from
+            steady running strides; 0 keeps the prior.
+        landing_front_share: Share of the landing stride's vertical impulse pushed by the
+            front stance (the hind stance gives the rest).
     """
 
     nominal_speed_mps: float = 2.4  # Sec. VI
@@ -113,6 +127,15 @@ class AutonomyParams:
     # 37 cm; the jump NLP decides whether the actual obstacle is feasible.
     fallback_goal_distance_m: tuple[float, float] | None = (0.70, 0.95)
     fallback_goal_speed_mps: tuple[float, float] = (2.3, 3.0)
+    hind_reach_margin_m: float = 0.02  # estimate: the foot lands a little before t2
+    # Measured in MuJoCo over 41 steady strides at 2.0–2.6 m/s (std 0.012, 0.02, 0.09, 0.13):
+    # the simulated bound touches down higher and pitching down slower than the model's orbit
+    # (legs with mass, the foot PD). Without it the optimised jump hit the box in 48 of 100.
+    touchdown_bias: tuple[float, float, float, float] = (0.011, 0.009, 0.076, 0.38)
+    bias_window_strides: int = 8  # estimate: ~8 strides average out the scatter; 0: fixed
+    # Tuned in MuJoCo (100 episodes): 0.42 → 35 cleared, 0.5 → 80, 0.58 → 84, 0.62 → 84,
+    # 0.66 → 80, 0.70 → 81; the front pair lands first and takes the impact.
+    landing_front_share: float = 0.6
 
     def __post_init__(self) -> None:
         check_range("nominal_speed_mps", self.nominal_speed_mps, 0.5, 4.0)
@@ -122,6 +145,14 @@ class AutonomyParams:
         check_range("plan_budget_fraction", self.plan_budget_fraction, 0.0, 1.0, low_open=True)
         check_range("min_jump_distance_m", self.min_jump_distance_m, 0.0, 5.0)
         check_range("max_jump_distance_m", self.max_jump_distance_m, 0.0, 5.0)
+        check_range("hind_reach_margin_m", self.hind_reach_margin_m, -0.1, 0.1)
+        check_range("bias_window_strides", self.bias_window_strides, 0, 1000)
+        bias = check_vector("touchdown_bias", self.touchdown_bias, 4)
+        limits = (("z", 0.1), ("pitch", 0.3), ("vz", 1.0), ("pitch rate", 3.0))
+        for (name, limit), value in zip(limits, bias, strict=True):
+            check_range(f"touchdown_bias ({name})", value, -limit, limit)
+        object.__setattr__(self, "touchdown_bias", tuple(float(v) for v in bias))
+        check_range("landing_front_share", self.landing_front_share, 0.0, 1.0)
         check_range(
             "recovery_speed_step_mps", self.recovery_speed_step_mps, 0.0, 6.0, low_open=True
         )
@@ -213,72 +244,68 @@ class JumpRecord:
     obstacle_index: int | None = None
 
 
-# Landing front-stance force shape (rise, fall): the whole stance at full force, the most
-# impulse the legs can give (mean 1.0 instead of the running shape's 0.7). Measured over the
-# same 2 × 100 episodes: 74 and 74 cleared, against 70 and 72 with a [0.6 1 1 1] rise.
+# Landing force shape (rise, fall) of both stances of the landing stride: the whole stance at
+# full force, the most impulse the legs can give (mean 1.0 instead of the running shape's 0.7).
 LANDING_SHAPE = ((1.0, 1.0, 1.0, 1.0), (1.0, 1.0, 1.0, 1.0))
 
 
 def landing_override(
-    solution: JumpSolution, robot: RobotParams, gait: GaitParams, speed_mps: float
+    solution: JumpSolution,
+    robot: RobotParams,
+    gait: GaitParams,
+    speed_mps: float,
+    front_share: float = 0.6,
 ) -> tuple[StrideOverride, Any]:
-    """Controller override for the landing stride from a jump plan (Sec. V-D).
+    """Controller override for the landing stride from a jump plan (Sec. V-D, adapted).
 
-    The front stance's scalings return ż to the bound's and cancel the extra
-    angular momentum of the landing (including the held foot's impact); the
-    hind stance is left to the nominal controller, with its feedback.
+    The paper returns ż to the bound's with the front stance alone (eq. 35).
+    Here that needs up to 1.6 F_max: a landing at ż ≈ −1.7 m/s asks the stride
+    for m(ż_nom − ż(t4) + g T*) ≈ 150 N·s, and a front pair pushing it alone at
+    F_max pitched the nose up by 0.5 rad at the next touchdown. So the vertical
+    impulse is shared by both stances of the landing stride, both at the full
+    :data:`LANDING_SHAPE`, the front taking ``front_share`` of it; the
+    horizontal forces are left to the controller's pitch and speed feedback.
+    The front-only profile of :func:`planner.landing.plan_landing` is still
+    computed and returned (the studio draws it).
 
     Args:
         solution: The executed jump plan.
         robot: Robot parameters.
         gait: Running gait.
         speed_mps: Speed of the bound to return to.
+        front_share: Share of the stride's vertical impulse given to the front stance.
 
     Returns:
-        (override, landing profile).
+        (override, front-only landing profile of eq. 35).
     """
+    check_range("front_share", front_share, 0.0, 1.0)
     landing_state = BodyState(*(float(v) for v in solution.trajectory.final_state()))
-    # The legs cannot push harder than F_max, and the running shape [0 .8 1 1] delivers
-    # only 0.7 F_max·T per stance. The landing stance therefore uses a fuller shape
-    # (LANDING_SHAPE: more impulse at the same peak, and force from the first instant
-    # of the impact), scaled to the impulses of eq. 35 and capped at F_max. α_x is the
-    # one that balances the *uncapped* α_z's moment: solving it for the capped α_z
-    # (less braking) tipped the robot forward after 3 of 8 landings that had been clean.
     running = (tuple(gait.shape_rise), tuple(gait.shape_fall))
-    shapes = ForceShapes(LANDING_SHAPE, LANDING_SHAPE, running, running)
-    f_max = robot.max_leg_force_n
     profile = plan_landing(
         landing_state,
         robot,
         gait,
         speed_mps=speed_mps,
         impact_angular_momentum_nms=impact_angular_momentum(landing_state, robot, solution.gait),
-        shapes=shapes,
+        shapes=ForceShapes(LANDING_SHAPE, LANDING_SHAPE, running, running),
     )
-    alpha_z = min(profile.alpha_z_front, f_max / max(*LANDING_SHAPE[0], *LANDING_SHAPE[1]))
-    alpha_x = float(np.clip(profile.alpha_x_front, -0.8 * alpha_z, 0.8 * alpha_z))
-    impulse_z = profile.vertical_impulse_ns * alpha_z / max(profile.alpha_z_front, 1e-9)
-    # What the front stance cannot supply of the stride's vertical balance
-    # m(ż_nom − ż(t4) + g T*) goes to the hind stance.
-    t_st = gait.stance_duration_s
+    f_max = robot.max_leg_force_n
     bound = nominal_touchdown_state(speed_mps, robot, gait)
     needed = robot.mass_kg * (
         bound.vz_mps - landing_state.vz_mps + robot.gravity_mps2 * gait.stride_period_s
     )
-    per_newton_hind = t_st * gait.stance_impulse_factor
-    alpha_z_hind = (needed - impulse_z) / per_newton_hind
-    nominal_hind = gait.nominal_vertical_scaling_n(robot)
-    hind = min(f_max, alpha_z_hind) if alpha_z_hind > nominal_hind else None
-    override = StrideOverride(
-        alpha_x_front=alpha_x, alpha_z_front=alpha_z, alpha_z_hind=hind, shapes=shapes
-    )
+    total = needed / gait.stance_duration_s  # Σ α: the full shape's impulse is α·T_stance
+    alpha_front = float(np.clip(front_share * total, 0.0, f_max))
+    alpha_hind = float(np.clip(total - alpha_front, 0.0, f_max))
+    shapes = ForceShapes(LANDING_SHAPE, LANDING_SHAPE, LANDING_SHAPE, LANDING_SHAPE)
+    override = StrideOverride(alpha_z_front=alpha_front, alpha_z_hind=alpha_hind, shapes=shapes)
     return override, profile
 
 
 def make_jump_planner(
     robot: RobotParams = RobotParams(),
     gait: GaitParams = GaitParams(),
-    params: JumpParams = JumpParams(),
+    params: JumpParams = ROBOT_JUMP,
 ) -> JumpPlanner:
     """Build the jump NLP once and warm it up on a nominal jump.
 
@@ -312,7 +339,7 @@ class Autonomy:
         robot: RobotParams = RobotParams(),
         gait: GaitParams = GaitParams(),
         approach: ApproachParams = ROBOT_APPROACH,
-        jump: JumpParams = JumpParams(),
+        jump: JumpParams = ROBOT_JUMP,
         perception: PerceptionParams = PerceptionParams(),
         params: AutonomyParams = AutonomyParams(),
         jump_planner: JumpPlanner | None = None,
@@ -341,6 +368,8 @@ class Autonomy:
         self._precaution: tuple[JumpSolution, float] | None = None  # (plan, face x)
         self._armed_jump: JumpRecord | None = None
         self._recover_left = 0
+        # Deviation of the measured touchdown state from the model's orbit (z, θ, ż, θ̇).
+        self.touchdown_bias = np.array(params.touchdown_bias, dtype=float)
         self._fallback_approach = (
             None
             if params.fallback_goal_distance_m is None
@@ -410,6 +439,12 @@ class Autonomy:
         self.log.append(entry)
         command = sim.controller.speed_command if record is None else record.speed_command_mps
         travel = self._predict_travel(state, command)
+        if (
+            len(self.log) >= 3  # the first strides settle from the start
+            and self.log[-2].mode == Mode.RUNNING
+            and self.mode == Mode.RUNNING
+        ):
+            self._learn_touchdown_bias(state)
 
         if self._armed_jump is not None:  # this touchdown starts the jump stride
             self.mode = Mode.JUMPING
@@ -492,7 +527,7 @@ class Autonomy:
             sim.set_speed(cmd)
             if plan.n_steps == 1:
                 # Paper's N* = 2: precautionary plan for the stride after next.
-                state_j = nominal_touchdown_state(cmd, self.robot, self.gait)
+                state_j = self._jump_start_state(cmd)
                 self._precaution = self._solve_jump(
                     entry, est, state_j, float(plan.distances_m[1]), est.height_m, "precautionary"
                 )
@@ -524,6 +559,39 @@ class Autonomy:
         cmd = max(cmd, 0.1)
         self.sim.set_speed(cmd)
         entry.speed_command_mps = cmd
+
+    def _learn_touchdown_bias(self, state: BodyState) -> None:
+        """Update the touchdown-state bias after a normal running stride.
+
+        An exponential mean over ``bias_window_strides`` strides, started from the
+        measured prior ``AutonomyParams.touchdown_bias`` (an episode seldom runs
+        more than two or three steady strides before it sees the obstacle).
+        """
+        if not self.params.bias_window_strides:
+            return
+        orbit = nominal_touchdown_state(max(state.vx_mps, 0.5), self.robot, self.gait)
+        dev = np.array(
+            [
+                state.z_m - orbit.z_m,
+                state.pitch_rad - orbit.pitch_rad,
+                state.vz_mps - orbit.vz_mps,
+                state.pitch_rate_radps - orbit.pitch_rate_radps,
+            ]
+        )
+        if np.all(np.isfinite(dev)):
+            self.touchdown_bias += (dev - self.touchdown_bias) / self.params.bias_window_strides
+
+    def _jump_start_state(self, speed_mps: float) -> BodyState:
+        """Predicted touchdown state of the jump stride: the orbit at that speed plus the bias."""
+        s = nominal_touchdown_state(max(speed_mps, 0.5), self.robot, self.gait)
+        b = self.touchdown_bias
+        return replace(
+            s,
+            z_m=s.z_m + b[0],
+            pitch_rad=s.pitch_rad + b[1],
+            vz_mps=s.vz_mps + b[2],
+            pitch_rate_radps=s.pitch_rate_radps + b[3],
+        )
 
     def _predict_travel(self, state: BodyState, command: float) -> tuple[float, float]:
         """Speed at the next touchdown and distance run until then (eq. 2).
@@ -566,7 +634,7 @@ class Autonomy:
         deadline: float,
         kind: str,
     ) -> None:
-        state_j = nominal_touchdown_state(max(v_next, 0.5), self.robot, self.gait)
+        state_j = self._jump_start_state(v_next)
         found = self._solve_jump(entry, est, state_j, d_next, est.height_m, kind)
         elapsed = time.perf_counter() - t_wall
         if found is not None and elapsed > deadline:
@@ -582,6 +650,10 @@ class Autonomy:
         traj = sol.trajectory
         apex = float(np.max(traj.state(np.linspace(0, float(traj.duration_s), 400))[:, 1]))
         self._armed_jump = JumpRecord(entry.index + 1, sol, face_x, apex)
+        # The model's hind foot is on the ground at t2 wherever the shoulder is: reach
+        # that deep (plus a margin, an early foot waits for t2), not the curve's 0.40 m.
+        t2 = float(traj.phase_times[1])
+        hind_shoulder_z = float(traj.shoulders(np.array([t2]))[0, 3])
         self.sim.override_next_stride(
             StrideOverride.from_scalings(
                 sol.scalings,
@@ -589,6 +661,7 @@ class Autonomy:
                 shapes=self.jump_shapes,
                 swing_front=sol.swing_front,
                 swing_hind=sol.swing_hind,
+                hind_reach_m=hind_shoulder_z + self.params.hind_reach_margin_m,
             )
         )
         self._precaution = None
@@ -606,13 +679,16 @@ class Autonomy:
             entry.start_speed_error_mps = entry.speed_mps - jump.solution.state.vx_mps
             self.jumps.append(jump)
             override, _ = landing_override(
-                jump.solution, self.robot, self.gait, self.params.nominal_speed_mps
+                jump.solution,
+                self.robot,
+                self.gait,
+                self.params.nominal_speed_mps,
+                self.params.landing_front_share,
             )
             self.sim.override_next_stride(override)
-            hind = "nominal" if override.alpha_z_hind is None else f"{override.alpha_z_hind:.0f} N"
             entry.note = (
-                f"jump stride; landing armed (α_x^f = {override.alpha_x_front:.0f} N, "
-                f"α_z^f = {override.alpha_z_front:.0f} N, α_z^h = {hind})"
+                f"jump stride; landing armed (α_z^f = {override.alpha_z_front:.0f} N, "
+                f"α_z^h = {override.alpha_z_hind:.0f} N, α_x by feedback)"
             )
         self._armed_jump = None
         self.sim.set_speed(self.params.nominal_speed_mps)  # from the landing stride on

@@ -185,6 +185,11 @@ class StrideOverride:
         swing_front: Swing curve of the front flight that starts in this stride, or None.
         swing_hind: Swing curve of the hind flight that starts in this stride, or None.
         feedback: Add the nominal pitch/speed/vertical feedback to given channels too.
+        hind_reach_m: Depth below the hind shoulder that the hind foot reaches for at
+            this stride's hind touchdown, or None for the swing curve's end. The
+            planner's model has the hind foot on the ground at t2 whatever the shoulder
+            height; a foot that only reaches the curve's 0.40 m lands late under a
+            higher shoulder and the hind stance starts late.
     """
 
     alpha_x_front: float | None = None
@@ -196,6 +201,7 @@ class StrideOverride:
     swing_front: SwingCurve | None = None
     swing_hind: SwingCurve | None = None
     feedback: bool = False
+    hind_reach_m: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("alpha_x_front", "alpha_x_hind"):
@@ -211,6 +217,10 @@ class StrideOverride:
                 self,
                 "flight_time_s",
                 check_range("flight_time_s", self.flight_time_s, 0.0, 2.0, low_open=True),
+            )
+        if self.hind_reach_m is not None:
+            object.__setattr__(
+                self, "hind_reach_m", check_range("hind_reach_m", self.hind_reach_m, 0.05, 1.0)
             )
         if self.shapes is not None and not isinstance(self.shapes, ForceShapes):
             raise ValueError(f"shapes must be a ForceShapes, got {self.shapes!r}")
@@ -733,6 +743,14 @@ class BoundingController:
                 else:
                     self.speed_command += math.copysign(self._speed_ramp, step)
         self.override, self._pending_override = self._pending_override, None
+        hind = self.legs[HIND]
+        if self.override is not None and self.override.hind_reach_m is not None:
+            if hind.phase == SWING and hind.curve_z:
+                # Mid-swing (about a third through): moving the end point shifts the
+                # target by u³ of the change, a few millimetres now.
+                reach = min(self.override.hind_reach_m, self.robot.leg_length_m - 0.02)
+                hind.curve_z = (*hind.curve_z[:-1], -reach)
+                self._prepare_swing(hind)
         self.nominal = nominal_stride(
             max(self.speed_command, 0.1), self.robot, self.gait, self.params.speed_grid_mps
         )

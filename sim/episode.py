@@ -34,7 +34,7 @@ from planner.params import (
     RobotParams,
     check_range,
 )
-from sim.autonomy import ROBOT_APPROACH, Autonomy, AutonomyParams, Mode, StrideLog
+from sim.autonomy import ROBOT_APPROACH, ROBOT_JUMP, Autonomy, AutonomyParams, Mode, StrideLog
 from sim.lidar import LidarParams
 from sim.simulator import Simulator
 
@@ -228,7 +228,7 @@ def run_episode(
     robot: RobotParams = RobotParams(),
     gait: GaitParams = GaitParams(),
     approach: ApproachParams = ROBOT_APPROACH,
-    jump: JumpParams = JumpParams(),
+    jump: JumpParams = ROBOT_JUMP,
     perception: PerceptionParams = PerceptionParams(),
     autonomy: AutonomyParams | None = None,
     jump_planner: JumpPlanner | None = None,
