@@ -406,8 +406,11 @@ class Autonomy:
     def _scan(self) -> None:
         scan = self.sim.scan()
         self.last_scan = scan
-        if self.mode in (Mode.JUMPING, Mode.LANDING, Mode.STOPPED):
-            return  # pitching hard over the obstacle: the scans are not used
+        if self.mode in (Mode.JUMPING, Mode.STOPPED):
+            # Over the obstacle: the scans would see the box being passed. From the
+            # landing on it is behind the fan (+45° to −90°), and the next one may be
+            # only 4 m on: the landing stride's scans count.
+            return
         try:
             detection = detect_obstacle(
                 scan.ranges_m, scan.angles_rad, scan.pitch_rad, self.perception
@@ -464,8 +467,10 @@ class Autonomy:
             entry.mode = str(self.mode)
             self._recover_left = self.params.recover_strides
             entry.note = "recovering towards the nominal speed"
-            return
-        if self.mode == Mode.RECOVERING:
+            if self._estimate() is None:
+                return
+            # The next obstacle is already tracked (seen during the landing stride).
+        elif self.mode == Mode.RECOVERING:
             self._recover_left -= 1
             if self._recover_left <= 0:
                 self.mode = Mode.RUNNING
