@@ -296,6 +296,43 @@ def test_fig7_character(start):
     check_independently(start, obstacle, sol)
 
 
+def _landing_deviation(sol) -> float:
+    end = sol.trajectory.final_state()
+    return float(
+        ((end[2] - sol.state.pitch_rad) / 0.1) ** 2 + (end[5] - sol.state.pitch_rate_radps) ** 2
+    )
+
+
+@pytest.mark.parametrize("objective", ["min_peak_force", "max_clearance", "nominal_landing"])
+def test_objectives_improve_on_the_feasibility_solution(planner, start, objective):
+    """Each objective's optimum is feasible (re-simulated) and no worse than the zero objective's.
+
+    The reference is the paper's feasibility solution of the same problem: a feasible
+    point, so an optimiser that returns a worse value has failed.
+    """
+    from dataclasses import replace
+
+    obstacle = Obstacle(0.80, 0.33)
+    planner.reset()
+    plain = planner.solve(start, obstacle, warm_start=False)
+    assert plain.success, plain.reason
+    # An optimum sits on its active constraints, where the smooth ones dip between samples:
+    # 100 samples per phase (the paper's upper end) keep the dip within the check's 5 mm.
+    best = JumpPlanner(ROBOT, GAIT, replace(PARAMS, objective=objective, samples_per_phase=100))
+    sol = best.solve(start, obstacle, warm_start=False)
+    assert sol.success, sol.reason
+    check_independently(start, obstacle, sol)
+    if objective == "min_peak_force":
+        peak = max(sol.alpha_z_front, sol.alpha_z_hind)
+        assert peak <= max(plain.alpha_z_front, plain.alpha_z_hind) + 1e-3
+    elif objective == "max_clearance":
+        assert sol.clearance_m >= plain.clearance_m - 1e-4
+    else:
+        assert _landing_deviation(sol) <= _landing_deviation(plain) + 1e-6
+        # It lands near the start's pitch (the bound's touchdown), within 0.05 rad.
+        assert abs(sol.trajectory.final_state()[2] - start.pitch_rad) < 0.05
+
+
 @pytest.mark.parametrize(("height", "distance"), [(1.0, 1.0), (0.3, 0.1)])
 def test_impossible_obstacle_is_a_status(start, height, distance):
     planner = JumpPlanner(ROBOT, GAIT, PARAMS)

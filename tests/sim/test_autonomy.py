@@ -8,6 +8,7 @@ clearances and speeds are measured in MuJoCo.
 import itertools
 import time
 
+import numpy as np
 import pytest
 
 from planner.model import Obstacle
@@ -32,9 +33,14 @@ def paper_runs(planner):
         planner.reset()
         out[height] = run_episode(
             Scenario([Obstacle(5.0, height)], speed_mps=2.4, lidar_noise_m=0.01, seed=1),
+            lambda loop, h=height: PAPER_LOOPS.__setitem__(h, loop),
             jump_planner=planner,
+            step_every=500,
         )
     return out
+
+
+PAPER_LOOPS = {}  # height -> the Autonomy of its paper run (simulator records, jumps)
 
 
 @pytest.mark.parametrize("height", [0.275, 0.34, 0.40])
@@ -47,8 +53,10 @@ def test_paper_obstacles_are_cleared(paper_runs, height):
     # The detected height matches the box (the paper: 28.1 ± 1.6 cm for 27.5 cm).
     heights = [e.detected_height_m for e in result.strides if e.detected_height_m is not None]
     assert abs(heights[-1] - height) < 0.02
-    # Planned and simulated apex agree (the model is what the plan means).
-    assert abs(ob.simulated_apex_m - ob.predicted_apex_m) < 0.05
+    # Planned and simulated apex agree (the model is what the plan means): within 3 cm
+    # once the plan starts from the orbit plus the measured touchdown bias (8.5 cm
+    # apart at the 95th percentile when it started from the orbit alone).
+    assert abs(ob.simulated_apex_m - ob.predicted_apex_m) < 0.03
 
 
 @pytest.mark.parametrize("height", [0.275, 0.34, 0.40])
@@ -58,9 +66,9 @@ def test_speed_recovers_within_three_strides(paper_runs, height):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="known: the landing stride brakes to ~1 m/s; the second obstacle, 4 m on, is "
-    "tracked from ~2.4 m while the robot is still slow, and no approach reaches the goal "
-    "box's speed (≥ 2.4 m/s) in time: stopped as infeasible before it",
+    reason="known: the second box is tracked during the landing stride and jumped, but "
+    "from 2.0 m/s after the landing no approach reaches the goal box in one stride; the "
+    "stretch jump (1.08 m at 2.7 m/s) clears it and the robot falls after that landing",
 )
 def test_two_obstacles_four_metres_apart(planner):
     result = run_episode(
@@ -139,3 +147,75 @@ def test_bad_scenarios_raise():
         Scenario([Obstacle(0.1, 0.3)])
     with pytest.raises(ValueError, match="scenario"):
         run_episode("not a scenario")  # type: ignore[arg-type]
+
+
+def test_landing_shares_the_vertical_impulse_between_both_stances(paper_runs):
+    """The landing stride's two stances give m(ż_nom − ż(t4) + g T*), front share 0.6.
+
+    Independent check: the impulse of each stance is integrated from the force
+    profile with scipy's quad, not from the Bézier coefficient means.
+    """
+    from scipy.integrate import quad
+
+    from planner.bezier import evaluate
+    from planner.model import BodyState, nominal_touchdown_state
+    from planner.params import GaitParams, RobotParams
+    from sim.autonomy import landing_override
+
+    robot, gait = RobotParams(), GaitParams()
+    solution = PAPER_LOOPS[0.34].jumps[0].solution  # the plan the run executed
+    assert paper_runs[0.34].obstacles[0].jumped and solution.success
+    override, _ = landing_override(solution, robot, gait, 2.4, front_share=0.6)
+    land = BodyState(*(float(v) for v in solution.trajectory.final_state()))
+    bound = nominal_touchdown_state(2.4, robot, gait)
+    g_stride = robot.gravity_mps2 * gait.stride_period_s
+    needed = robot.mass_kg * (bound.vz_mps - land.vz_mps + g_stride)
+    ts = gait.stance_duration_s
+
+    def impulse(alpha, shape):
+        halves = [np.asarray(c, dtype=float) for c in shape]
+        total = sum(
+            quad(lambda u, c=c: float(np.squeeze(evaluate(c, u))), 0.0, 1.0)[0] for c in halves
+        )
+        return alpha * 0.5 * ts * total
+
+    shapes = override.shapes
+    front = impulse(override.alpha_z_front, shapes.front_z)
+    hind = impulse(override.alpha_z_hind, shapes.hind_z)
+    assert override.alpha_z_front <= robot.max_leg_force_n + 1e-9
+    assert front + hind == pytest.approx(needed, rel=1e-6)
+    assert front / (front + hind) == pytest.approx(0.6, rel=1e-6)
+    assert override.alpha_x_front is None and override.alpha_x_hind is None  # by feedback
+
+
+@pytest.mark.parametrize("height", [0.275, 0.34, 0.40])
+def test_jump_plan_starts_closer_to_the_simulated_touchdown_than_the_orbit(paper_runs, height):
+    """The jump stride's planned start (orbit + touchdown bias) against MuJoCo's state there.
+
+    The simulated bound pitches down about 0.4 rad/s slower at touchdown than the
+    model's orbit (stride-to-stride scatter 0.13 rad/s); the plan's start has it.
+    """
+    from planner.model import nominal_touchdown_state
+    from planner.params import GaitParams, RobotParams
+
+    assert paper_runs[height].obstacles[0].jumped
+    loop = PAPER_LOOPS[height]
+    jump = loop.jumps[0]
+    simulated = next(r for r in loop.sim.strides if r.index == jump.stride_index).state
+    planned = jump.solution.state
+    orbit = nominal_touchdown_state(planned.vx_mps, RobotParams(), GaitParams())
+    err_plan = abs(planned.pitch_rate_radps - simulated.pitch_rate_radps)
+    err_orbit = abs(orbit.pitch_rate_radps - simulated.pitch_rate_radps)
+    assert err_plan < err_orbit
+    assert err_plan < 0.3
+
+
+def test_autonomy_params_reject_bad_bias_and_share():
+    with pytest.raises(ValueError, match="touchdown_bias"):
+        AutonomyParams(touchdown_bias=(0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="pitch rate"):
+        AutonomyParams(touchdown_bias=(0.0, 0.0, 0.0, 9.0))
+    with pytest.raises(ValueError, match="landing_front_share"):
+        AutonomyParams(landing_front_share=1.5)
+    with pytest.raises(ValueError, match="hind_reach_margin_m"):
+        AutonomyParams(hind_reach_margin_m=float("nan"))

@@ -113,6 +113,47 @@ def test_overridden_stride_matches_the_planner_model(scalings, flight_time_s):
     assert not sim.fell
 
 
+def test_hind_reach_lands_the_hind_foot_by_t2_and_the_jump_reaches_the_model_apex():
+    """A hard front push leaves the hind shoulder 0.43 m up at t2, above the swing's 0.40 m.
+
+    Reaching for the model's shoulder height (+2 cm) lands the hind foot before t2
+    (it waits for t2, limp) and the apex comes within 3 cm of planner.model; with
+    the swing curve's own depth it lands ~30 ms late and the apex falls short.
+    """
+    sc, flight = StanceScalings(-100.0, 1000.0, 300.0, 1000.0), 0.25
+    runs = {}
+    for reach in (False, True):
+        sim = Simulator()
+        sim.reset(2.4)
+        sim.run(2.0)
+        depth = None
+        if reach:  # from the last touchdown state, as the autonomy loop plans ahead
+            traj = build_stride(sim.strides[-1].state, sc, flight)
+            s2 = traj.state(traj.phase_times[1])[0]
+            depth = shoulder_position(s2[0], s2[1], s2[2], "hind", RobotParams())[1] + 0.02
+        sim.override_next_stride(StrideOverride.from_scalings(sc, flight, hind_reach_m=depth))
+        rec = _run_until_override_done(sim, len(sim.strides))
+        while rec.apex_height_m is None or rec.duration_s is None:
+            sim.step()
+            assert not sim.fell
+        traj = build_stride(rec.state, sc, flight)
+        t2 = float(traj.phase_times[1])
+        apex = float(np.max(traj.state(np.linspace(0.0, float(traj.duration_s), 400))[:, 1]))
+        runs[reach] = (rec.hind_touchdown_s - rec.t_start_s - t2, rec.apex_height_m - apex)
+    late, short = runs[False]
+    assert late > 0.015 and short < -0.04
+    late, short = runs[True]
+    assert late <= 0.002
+    assert abs(short) < 0.03
+
+
+def test_hind_reach_is_validated():
+    with pytest.raises(ValueError, match="hind_reach_m"):
+        StrideOverride(hind_reach_m=0.0)
+    with pytest.raises(ValueError, match="hind_reach_m"):
+        StrideOverride(hind_reach_m=float("nan"))
+
+
 def test_same_seed_gives_bit_identical_trajectories():
     def run(seed):
         sim = Simulator(seed=seed)
