@@ -22,7 +22,7 @@ from planner.params import (
     check_range,
     check_vector,
 )
-from sim.autonomy import ROBOT_APPROACH
+from sim.autonomy import ROBOT_APPROACH, ROBOT_JUMP
 
 try:  # The jump and perception parameter sets land with their own issues.
     from planner.params import JumpParams
@@ -229,7 +229,8 @@ class StudioSettings:
     obstacles: ObstacleSet = field(default_factory=ObstacleSet)
     robot: RobotStart = field(default_factory=RobotStart)
     approach: ApproachSettings = field(default_factory=ApproachSettings)
-    jump: Any = field(default_factory=lambda: JumpParams() if JumpParams is not None else None)
+    # The loop's jump NLP (nominal-landing objective), so preview and run agree.
+    jump: Any = field(default_factory=lambda: ROBOT_JUMP if JumpParams is not None else None)
     shapes: ShapeParams = field(default_factory=ShapeParams)
     lidar: LidarSettings = field(default_factory=LidarSettings)
     perception: Any = field(

@@ -155,9 +155,11 @@ def test_save_and_load(runner, finished, tmp_path):
     assert [e["index"] for e in loaded.strides] == [e.index for e in finished.strides]
     executed = next(f.jump for f in finished.frames if f.jump is not None and f.jump.executed)
     back = next(f.jump for f in loaded.frames if f.jump is not None and f.jump.executed)
+    # The file keeps the plan sampled; read back it is interpolated between samples, off by
+    # up to ~2.5e-3 in θ̇ where the stance forces switch.
     t = np.linspace(0, executed.solution.trajectory.duration_s, 7)
     np.testing.assert_allclose(
-        back.solution.trajectory.state(t), executed.solution.trajectory.state(t), atol=2e-3
+        back.solution.trajectory.state(t), executed.solution.trajectory.state(t), atol=5e-3
     )
     with pytest.raises(ValueError, match="not a saved studio run"):
         (tmp_path / "junk.npz").write_bytes(b"junk")
