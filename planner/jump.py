@@ -756,7 +756,7 @@ def box_clearance(
         Dict with "front_foot", "hind_foot", "body", "front_knee", "hind_knee",
         "front_leg" and "hind_leg" clearances (inf when never over the box).
     """
-    near, far, h = obstacle_near_m, obstacle_near_m + obstacle.depth_m, obstacle.height_m
+    near, far = obstacle_near_m, obstacle_near_m + obstacle.depth_m
     n = int(check_range("n", n, 2, 10**6))
     robot = traj.robot
 
@@ -794,6 +794,35 @@ def box_clearance(
         return t[keep]
 
     t = near_box_samples(np.linspace(0.0, float(traj.duration_s), n))
+    return clearance_at_times(
+        traj, t, obstacle_near_m, obstacle, front_knee_backward, hind_knee_backward
+    )
+
+
+def clearance_at_times(
+    traj: StrideTrajectory,
+    t: np.ndarray,
+    obstacle_near_m: float,
+    obstacle: Obstacle,
+    front_knee_backward: bool = True,
+    hind_knee_backward: bool = True,
+):
+    """The clearances of :func:`box_clearance` over the given sample times only.
+
+    Args:
+        traj: Numeric stride.
+        t: Sample times (s from the stride start).
+        obstacle_near_m: World x of the near face.
+        obstacle: The obstacle (height and depth).
+        front_knee_backward: Front knees point backward (:func:`knee_offset`).
+        hind_knee_backward: Hind knees point backward.
+
+    Returns:
+        The dict of :func:`box_clearance`.
+    """
+    near, far, h = obstacle_near_m, obstacle_near_m + obstacle.depth_m, obstacle.height_m
+    robot = traj.robot
+    t = np.asarray(t, dtype=float)
     out = dict.fromkeys(
         ("front_foot", "hind_foot", "body", "front_knee", "front_leg", "hind_knee", "hind_leg"),
         math.inf,

@@ -40,7 +40,6 @@ import numpy as np
 
 from planner.approach import plan_approach
 from planner.jump import JumpPlanner, JumpSolution
-from planner.landing import impact_angular_momentum, plan_landing
 from planner.model import BodyState, ForceShapes, Obstacle, nominal_touchdown_state
 from planner.params import (
     ApproachParams,
@@ -67,9 +66,9 @@ ROBOT_APPROACH = ApproachParams(
 )
 
 # The loop's jump NLP: the paper's constraints with the "nominal_landing" objective (land in
-# the pitch and pitch rate the jump started from). On the same 100 episodes (with the landing
-# below): 84 cleared, against 71 with the paper's zero objective, whose arbitrary feasible
-# point landed 0.1–0.2 rad more nose-down and pitching 0.7 rad/s slower than the bound.
+# the pitch and pitch rate the jump started from). On the same 100 episodes, with the landing
+# below: 83 cleared, against 71 with the paper's zero objective (and no touchdown bias), whose
+# arbitrary feasible point landed 0.1–0.2 rad more nose-down than the bound.
 ROBOT_JUMP = JumpParams(objective="nominal_landing")
 
 
@@ -255,18 +254,17 @@ def landing_override(
     gait: GaitParams,
     speed_mps: float,
     front_share: float = 0.6,
-) -> tuple[StrideOverride, Any]:
+) -> StrideOverride:
     """Controller override for the landing stride from a jump plan (Sec. V-D, adapted).
 
-    The paper returns ż to the bound's with the front stance alone (eq. 35).
-    Here that needs up to 1.6 F_max: a landing at ż ≈ −1.7 m/s asks the stride
-    for m(ż_nom − ż(t4) + g T*) ≈ 150 N·s, and a front pair pushing it alone at
-    F_max pitched the nose up by 0.5 rad at the next touchdown. So the vertical
-    impulse is shared by both stances of the landing stride, both at the full
-    :data:`LANDING_SHAPE`, the front taking ``front_share`` of it; the
-    horizontal forces are left to the controller's pitch and speed feedback.
-    The front-only profile of :func:`planner.landing.plan_landing` is still
-    computed and returned (the studio draws it).
+    The paper returns ż to the bound's with the front stance alone (eq. 35,
+    :func:`planner.landing.plan_landing`). Here that needs up to 1.6 F_max: a
+    landing at ż ≈ −1.7 m/s asks the stride for m(ż_nom − ż(t4) + g T*) ≈ 150 N·s,
+    and a front pair pushing it alone at F_max pitched the nose up by 0.5 rad at
+    the next touchdown. So the vertical impulse is shared by both stances of the
+    landing stride, both at the full :data:`LANDING_SHAPE`, the front taking
+    ``front_share`` of it; the horizontal forces are left to the controller's
+    pitch and speed feedback.
 
     Args:
         solution: The executed jump plan.
@@ -276,30 +274,18 @@ def landing_override(
         front_share: Share of the stride's vertical impulse given to the front stance.
 
     Returns:
-        (override, front-only landing profile of eq. 35).
+        The override of the landing stride.
     """
     check_range("front_share", front_share, 0.0, 1.0)
-    landing_state = BodyState(*(float(v) for v in solution.trajectory.final_state()))
-    running = (tuple(gait.shape_rise), tuple(gait.shape_fall))
-    profile = plan_landing(
-        landing_state,
-        robot,
-        gait,
-        speed_mps=speed_mps,
-        impact_angular_momentum_nms=impact_angular_momentum(landing_state, robot, solution.gait),
-        shapes=ForceShapes(LANDING_SHAPE, LANDING_SHAPE, running, running),
-    )
-    f_max = robot.max_leg_force_n
+    landing_vz = float(solution.trajectory.final_state()[4])
     bound = nominal_touchdown_state(speed_mps, robot, gait)
-    needed = robot.mass_kg * (
-        bound.vz_mps - landing_state.vz_mps + robot.gravity_mps2 * gait.stride_period_s
-    )
+    needed = robot.mass_kg * (bound.vz_mps - landing_vz + robot.gravity_mps2 * gait.stride_period_s)
     total = needed / gait.stance_duration_s  # Σ α: the full shape's impulse is α·T_stance
+    f_max = robot.max_leg_force_n
     alpha_front = float(np.clip(front_share * total, 0.0, f_max))
     alpha_hind = float(np.clip(total - alpha_front, 0.0, f_max))
     shapes = ForceShapes(LANDING_SHAPE, LANDING_SHAPE, LANDING_SHAPE, LANDING_SHAPE)
-    override = StrideOverride(alpha_z_front=alpha_front, alpha_z_hind=alpha_hind, shapes=shapes)
-    return override, profile
+    return StrideOverride(alpha_z_front=alpha_front, alpha_z_hind=alpha_hind, shapes=shapes)
 
 
 def make_jump_planner(
@@ -683,7 +669,7 @@ class Autonomy:
             entry.start_distance_error_m = jump.face_x_m - entry.x_m - planned
             entry.start_speed_error_mps = entry.speed_mps - jump.solution.state.vx_mps
             self.jumps.append(jump)
-            override, _ = landing_override(
+            override = landing_override(
                 jump.solution,
                 self.robot,
                 self.gait,

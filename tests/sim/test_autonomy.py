@@ -165,7 +165,7 @@ def test_landing_shares_the_vertical_impulse_between_both_stances(paper_runs):
     robot, gait = RobotParams(), GaitParams()
     solution = PAPER_LOOPS[0.34].jumps[0].solution  # the plan the run executed
     assert paper_runs[0.34].obstacles[0].jumped and solution.success
-    override, _ = landing_override(solution, robot, gait, 2.4, front_share=0.6)
+    override = landing_override(solution, robot, gait, 2.4, front_share=0.6)
     land = BodyState(*(float(v) for v in solution.trajectory.final_state()))
     bound = nominal_touchdown_state(2.4, robot, gait)
     g_stride = robot.gravity_mps2 * gait.stride_period_s

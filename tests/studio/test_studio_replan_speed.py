@@ -14,7 +14,7 @@ import pytest
 import viser
 from studio_testing import free_port, relaxed_defaults
 
-from planner.jump import JumpPlanner, box_clearance, knee_offset
+from planner.jump import JumpPlanner, box_clearance, clearance_at_times
 from planner.model import Obstacle, nominal_touchdown_state
 from studio import planning
 from studio.scene import StudioScene
@@ -22,37 +22,9 @@ from studio.settings import ObstacleSet, ShapeParams
 
 
 def dense_box_clearance(traj, near, obstacle, n=4000):
-    """The clearance on every sample of the grid (the pre-window algorithm)."""
-    far, h = near + obstacle.depth_m, obstacle.height_m
+    """The clearance on every sample of the grid, without the near-box window."""
     t = np.linspace(0.0, float(traj.duration_s), n)
-    feet, state, shoulders = traj.feet(t), traj.state(t), traj.shoulders(t)
-    out = {}
-    for name, (ix, iz) in (("front_foot", (0, 1)), ("hind_foot", (2, 3))):
-        over = (feet[:, ix] >= near) & (feet[:, ix] <= far)
-        out[name] = float(np.min(feet[over, iz]) - h) if np.any(over) else math.inf
-    x, z, th = state[:, 0], state[:, 1], state[:, 2]
-    half_l, half_h = 0.5 * traj.robot.body_length_m, 0.5 * traj.robot.body_height_m
-    bx, bz = x + half_h * np.sin(th), z - half_h * np.cos(th)
-    gaps = []
-    for face in (near, far):
-        lam = (face - bx) / np.cos(th)
-        inside = np.abs(lam) <= half_l
-        gaps.append(bz[inside] + lam[inside] * np.sin(th[inside]) - h)
-    gaps = np.concatenate(gaps)
-    out["body"] = float(np.min(gaps)) if gaps.size else math.inf
-    u = np.linspace(0.0, 1.0, 26)[:, None]
-    for leg, cols in (("front", (0, 1)), ("hind", (2, 3))):
-        hx, hz = shoulders[:, cols[0]], shoulders[:, cols[1]]
-        fx, fz = feet[:, cols[0]], feet[:, cols[1]]
-        kdx, kdz = knee_offset(fx - hx, fz - hz, traj.robot, True)
-        kx, kz = hx + kdx, hz + kdz
-        over = (kx >= near) & (kx <= far)
-        out[f"{leg}_knee"] = float(np.min(kz[over]) - h) if np.any(over) else math.inf
-        px = np.concatenate([hx + u * kdx, kx + u * (fx - kx)])
-        pz = np.concatenate([hz + u * kdz, kz + u * (fz - kz)])
-        over = (px >= near) & (px <= far)
-        out[f"{leg}_leg"] = float(np.min(pz[over]) - h) if np.any(over) else math.inf
-    return out
+    return clearance_at_times(traj, t, near, obstacle)
 
 
 @pytest.fixture(scope="module")
