@@ -112,6 +112,11 @@ class AutonomyParams:
             steady running strides; 0 keeps the prior.
         landing_front_share: Share of the landing stride's vertical impulse pushed by the
             front stance (the hind stance gives the rest).
+        decide_mid_stride: When a touchdown finds no confirmed track and the track is
+            confirmed later in that stride, take the stride's decision then (for the
+            next stride, as at a touchdown) instead of a stride later.
+        min_mid_stride_budget_s: Least stride time left for a mid-stride decision; later
+            the next touchdown decides.
     """
 
     nominal_speed_mps: float = 2.4  # Sec. VI
@@ -135,6 +140,10 @@ class AutonomyParams:
     # Tuned in MuJoCo (100 episodes): 0.42 → 35 cleared, 0.5 → 80, 0.58 → 84, 0.62 → 84,
     # 0.66 → 80, 0.70 → 81; the front pair lands first and takes the impact.
     landing_front_share: float = 0.6
+    # Ours (the paper decides at touchdowns only): a start 3.5 m from the box was first
+    # planned a stride late, 1.9 m from it, where no approach reaches the goal box.
+    decide_mid_stride: bool = True
+    min_mid_stride_budget_s: float = 0.1  # estimate: a jump plan's p95 with margin
 
     def __post_init__(self) -> None:
         check_range("nominal_speed_mps", self.nominal_speed_mps, 0.5, 4.0)
@@ -152,6 +161,9 @@ class AutonomyParams:
             check_range(f"touchdown_bias ({name})", value, -limit, limit)
         object.__setattr__(self, "touchdown_bias", tuple(float(v) for v in bias))
         check_range("landing_front_share", self.landing_front_share, 0.0, 1.0)
+        if not isinstance(self.decide_mid_stride, bool):
+            raise ValueError(f"decide_mid_stride must be a bool, got {self.decide_mid_stride!r}")
+        check_range("min_mid_stride_budget_s", self.min_mid_stride_budget_s, 0.0, 1.0)
         check_range(
             "recovery_speed_step_mps", self.recovery_speed_step_mps, 0.0, 6.0, low_open=True
         )
@@ -195,6 +207,8 @@ class StrideLog:
         start_distance_error_m: On the jump stride: its actual CoM-to-face distance at
             touchdown minus the planned one (the one-stride prediction's error).
         start_speed_error_mps: On the jump stride: actual minus planned touchdown speed.
+        decision_delay_s: Time after the touchdown the decision was taken: 0, or when
+            the track was confirmed mid-stride (``AutonomyParams.decide_mid_stride``).
         note: Free-text event (e.g. "landing profiles armed", "plan late").
     """
 
@@ -221,6 +235,7 @@ class StrideLog:
     predicted_travel_m: float | None = None
     start_distance_error_m: float | None = None
     start_speed_error_mps: float | None = None
+    decision_delay_s: float = 0.0
     note: str = ""
 
 
@@ -354,6 +369,9 @@ class Autonomy:
         self._precaution: tuple[JumpSolution, float] | None = None  # (plan, face x)
         self._armed_jump: JumpRecord | None = None
         self._recover_left = 0
+        # A touchdown that found no confirmed track: (entry, state, travel, time), decided
+        # when the track is confirmed later in the same stride.
+        self._pending: tuple[StrideLog, BodyState, tuple[float, float], float] | None = None
         # Deviation of the measured touchdown state from the model's orbit (z, θ, ż, θ̇).
         self.touchdown_bias = np.array(params.touchdown_bias, dtype=float)
         self._fallback_approach = (
@@ -380,6 +398,8 @@ class Autonomy:
         if sim.time_s + 1e-12 >= self._next_scan_s:
             self._scan()
             self._next_scan_s += self.params.scan_period_s
+            if self._pending is not None and self._estimate() is not None:
+                self._decide_mid_stride()
         sim.step()
         record = sim.controller.current
         if record is not None and record is not self._current_record:
@@ -415,6 +435,7 @@ class Autonomy:
 
     def _on_touchdown(self) -> None:
         """Decide at the front touchdown that starts a stride."""
+        self._pending = None
         sim = self.sim
         record = sim.controller.current
         state = sim.state()
@@ -453,23 +474,54 @@ class Autonomy:
             entry.mode = str(self.mode)
             self._recover_left = self.params.recover_strides
             entry.note = "recovering towards the nominal speed"
-            if self._estimate() is None:
-                return
-            # The next obstacle is already tracked (seen during the landing stride).
+            # The next obstacle may already be tracked (seen during the landing stride).
         elif self.mode == Mode.RECOVERING:
             self._recover_left -= 1
             if self._recover_left <= 0:
                 self.mode = Mode.RUNNING
                 entry.note = "recovered"
-            if self._estimate() is None:
-                return
-            # The next obstacle is already in view: plan its approach now (a course of
-            # obstacles 4 m apart leaves no stride to spare).
+            # An obstacle already in view is planned now (a course of obstacles 4 m apart
+            # leaves no stride to spare).
         if self.mode == Mode.STOPPED:
             return
+        period = self.approach_params.step_period_s
+        self._decide(entry, state, travel, period * self.params.plan_budget_fraction)
 
+    def _decide_mid_stride(self) -> None:
+        """Take the decision a touchdown could not: the track was confirmed since.
+
+        The plan is for the next stride, as at a touchdown, and from the same
+        touchdown state; only its wall-time budget is what is left of the stride.
+        """
+        entry, state, travel, t_touchdown = self._pending
+        self._pending = None
+        period = self.approach_params.step_period_s
+        left_s = period - (self.sim.time_s - t_touchdown)
+        if left_s < self.params.min_mid_stride_budget_s:
+            return  # too late in the stride: the next touchdown decides
+        entry.decision_delay_s = self.sim.time_s - t_touchdown
+        self._event(f"track confirmed {entry.decision_delay_s * 1e3:.0f} ms into the stride")
+        self._decide(entry, state, travel, left_s * self.params.plan_budget_fraction)
+
+    def _decide(
+        self,
+        entry: StrideLog,
+        state: BodyState,
+        travel: tuple[float, float],
+        deadline: float,
+    ) -> None:
+        """The stride's decision: approach MPC, jump plans or stop (Sec. VI-B).
+
+        Args:
+            entry: The stride's log entry, filled in here.
+            state: The measured state at the stride's front touchdown.
+            travel: Predicted speed at the next touchdown and the distance run until then.
+            deadline: Wall-time budget of the jump plan, s.
+        """
         est = self._estimate()
         if est is None:
+            if self.params.decide_mid_stride and self.mode != Mode.STOPPED:
+                self._pending = (entry, state, travel, self.sim.time_s)
             return
         entry.detected_height_m = est.height_m
         entry.height_spread_m = est.height_spread_m
@@ -477,7 +529,6 @@ class Autonomy:
         self.mode = Mode.APPROACHING
 
         # Predict the next stride's start (eq. 2 with the speed already commanded).
-        period = self.approach_params.step_period_s
         v_next, travel_m = travel
         # From the CoM now: the estimate's distance_m is from the CoM at the last scan, up
         # to a scan period (~6 cm at 2.6 m/s) ago; that lag put every jump stride too close.
@@ -485,7 +536,6 @@ class Autonomy:
         entry.detected_distance_m = d_now
         d_next = d_now - travel_m
         entry.predicted_travel_m = travel_m
-        deadline = period * self.params.plan_budget_fraction
         t_wall = time.perf_counter()
         lo, hi = self.approach_params.goal_distance_m
         jump_lo = self.params.min_jump_distance_m
@@ -515,7 +565,7 @@ class Autonomy:
             entry.speed_change_mps = float(plan.speed_changes_mps[0])
             cmd = float(plan.speeds_mps[0] + plan.speed_changes_mps[0])
             entry.speed_command_mps = cmd
-            sim.set_speed(cmd)
+            self.sim.set_speed(cmd)
             if plan.n_steps == 1:
                 # Paper's N* = 2: precautionary plan for the stride after next.
                 state_j = self._jump_start_state(cmd)
@@ -523,7 +573,10 @@ class Autonomy:
                     entry, est, state_j, float(plan.distances_m[1]), est.height_m, "precautionary"
                 )
                 elapsed = time.perf_counter() - t_wall
-                if self._precaution is not None and elapsed > 2.0 * deadline:
+                budget = deadline + self.approach_params.step_period_s * (
+                    self.params.plan_budget_fraction
+                )
+                if self._precaution is not None and elapsed > budget:
                     # Applied two strides later at the earliest: two strides of budget.
                     entry.note = f"precautionary plan late ({elapsed * 1e3:.0f} ms)"
                     self._precaution = None
