@@ -176,12 +176,13 @@ def _template(params: ApproachParams, n_steps: int) -> _Template:
     v_min, v_max = params.speed_bounds_mps
 
     # States at stride starts 0…N: v_i = v0 + Σ_{j<i} Δv_j and
-    # d_i = d0 − T* i v0 − T* Σ_{j<i} (i − j − ½) Δv_j (eq. 2 unrolled).
+    # d_i = d0 − T* i v0 − T* Σ_{j<i} (i − j − 1 + κ) Δv_j (eq. 2 unrolled; paper κ = ½).
+    kappa = params.speed_change_travel
     i = np.arange(n + 1, dtype=float)[:, None]
     j = np.arange(n, dtype=float)[None, :]
     below = j < i
     speed_gain = below.astype(float)
-    distance_gain = np.where(below, -t * (i - j - 0.5), 0.0)
+    distance_gain = np.where(below, -t * (i - j - 1.0 + kappa), 0.0)
     distance_map = np.column_stack([np.ones(n + 1), -t * i[:, 0], np.zeros(n + 1)])
     speed_map = np.column_stack([np.zeros(n + 1), np.ones(n + 1), np.zeros(n + 1)])
 
@@ -465,11 +466,13 @@ def horizon_range(
     speeds_ok = np.all((low <= high + 1e-12) | ~valid, axis=1)
     low = np.where(valid, low, 0.0)
     high = np.where(valid, high, 0.0)
-    # Σ_{k<N} (v_k + v_{k+1})/2 = Σ_{k≤N} v_k − (v_0 + v_N)/2.
+    # Σ_{k<N} ((1 − κ) v_k + κ v_{k+1}) = Σ_{k≤N} v_k − κ v_0 − (1 − κ) v_N; with
+    # 0 ≤ κ ≤ 1 every weight is ≥ 0, so the bounds of the speeds bound the distance.
+    kappa = params.speed_change_travel
     v_n_low = low[np.arange(n_max), np.arange(1, n_max + 1)]
     v_n_high = high[np.arange(n_max), np.arange(1, n_max + 1)]
-    shortest = t * (low.sum(axis=1) - 0.5 * (v0 + v_n_low))
-    longest = t * (high.sum(axis=1) - 0.5 * (v0 + v_n_high))
+    shortest = t * (low.sum(axis=1) - kappa * v0 - (1.0 - kappa) * v_n_low)
+    longest = t * (high.sum(axis=1) - kappa * v0 - (1.0 - kappa) * v_n_high)
     tol = 1e-9
     not_too_close = shortest <= d0 - d_lo + tol
     not_too_far = longest >= d0 - d_hi - tol
@@ -505,6 +508,7 @@ def horizon_possible(n_steps: int, d0: float, v0: float, params: ApproachParams)
     t, beta = params.step_period_s, params.beta
     (d_lo, d_hi), (vf_lo, vf_hi) = params.goal_distance_m, params.goal_speed_mps
     v_min, v_max = params.speed_bounds_mps
+    kappa = params.speed_change_travel
     shortest = longest = 0.0
     prev_low = prev_high = v0
     for i in range(1, n_steps + 1):
@@ -515,8 +519,8 @@ def horizon_possible(n_steps: int, d0: float, v0: float, params: ApproachParams)
             low, high = max(low, vf_lo), min(high, vf_hi)
         if low > high + 1e-12:
             return False
-        shortest += 0.5 * (prev_low + low)
-        longest += 0.5 * (prev_high + high)
+        shortest += (1.0 - kappa) * prev_low + kappa * low
+        longest += (1.0 - kappa) * prev_high + kappa * high
         prev_low, prev_high = low, high
     return t * shortest <= d0 - d_lo + 1e-9 and t * longest >= d0 - d_hi - 1e-9
 
@@ -604,16 +608,16 @@ def predict_next_state(
     speed_change_mps: float,
     params: ApproachParams = ApproachParams(),
 ) -> tuple[float, float]:
-    """One stride of eq. (2): (d0 − T*(v0 + Δv/2), v0 + Δv).
+    """One stride of eq. (2): (d0 − T*(v0 + κ Δv), v0 + Δv), κ = ``speed_change_travel``.
 
     This is the state the jump planner starts from (Sec. V-C passes
-    d0 − v0 T* − ½ Δv0* T*); ``ApproachPlan.next_distance_m`` is the same number.
+    d0 − v0 T* − ½ Δv0* T*, κ = ½); ``ApproachPlan.next_distance_m`` is the same number.
     """
     d0 = check_finite("distance_m", distance_m)
     v0 = check_finite("speed_mps", speed_mps)
     dv = check_finite("speed_change_mps", speed_change_mps)
     t = params.step_period_s
-    return d0 - t * (v0 + 0.5 * dv), v0 + dv
+    return d0 - t * (v0 + params.speed_change_travel * dv), v0 + dv
 
 
 @lru_cache(maxsize=64)

@@ -307,6 +307,10 @@ class ApproachParams:
         goal_speed_mps: Goal box on the final speed (v_F lower, upper).
         speed_bounds_mps: Speed bounds (v_min, v_max) on every predicted stride speed.
         step_period_s: The stride period T* of the model (eq. 2).
+        speed_change_travel: κ, the share of a stride's speed change Δv_i that counts
+            in its travel: d_{i+1} = d_i − T*(v_i + κ Δv_i). Eq. (2) is κ = ½ (the speed
+            changes at an even rate over the stride); a robot whose stride stretches when
+            it brakes and shortens when it speeds up covers less of the change (κ < ½).
         max_steps: Longest horizon N the planner considers. Eq. (8) bounds N for
             any finite d0; this cap keeps a far obstacle (beyond the horizon) a
             status instead of a QP with hundreds of variables.
@@ -320,6 +324,7 @@ class ApproachParams:
     goal_speed_mps: tuple[float, float] = (1.8, 3.2)  # Table I
     speed_bounds_mps: tuple[float, float] = (1.0, 4.0)  # Table I
     step_period_s: float = GaitParams().stride_period_s  # Sec. IV: T*, from GaitParams
+    speed_change_travel: float = 0.5  # Sec. IV, eq. 2
     # estimate: covers Fig. 4 (d0 ≤ 8 m needs N ≤ (8 − 0.5)/(1.0·0.33) ≈ 22.7) with margin
     max_steps: int = 30
 
@@ -329,6 +334,7 @@ class ApproachParams:
             raise ValueError(f"max_steps must be an integer in [1, 500], got {self.max_steps!r}")
         object.__setattr__(self, "max_steps", int(steps))
         check_range("beta", self.beta, 0.0, 1.0, low_open=True, high_open=True)
+        check_range("speed_change_travel", self.speed_change_travel, 0.0, 1.0)
         check_range("mu", self.mu, 0.0, math.inf, low_open=True)
         check_range("mu_min", self.mu_min, 0.0, self.mu, low_open=True, high_open=True)
         try:

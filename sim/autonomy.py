@@ -61,8 +61,16 @@ from sim.simulator import Simulator
 # Table I's box (0.5–0.9 m, 1.8–3.2 m/s) is the paper's, for its robot and reference point.
 ROBOT_GOAL_DISTANCE_M = (0.76, 0.86)
 ROBOT_GOAL_SPEED_MPS = (2.4, 2.65)
+# Measured in MuJoCo (60 speed steps of ±0.2–0.6 m/s from 1.8–3.0 m/s, two seeds): the
+# stride that changes the speed stretches when braking (0.42 s for −0.6 m/s) and shortens
+# when speeding up (0.28 s for +0.6 m/s), so it covers about v_i T* whatever Δv_i. The
+# least-squares κ of d_{i+1} = d_i − T*(v_i + κ Δv_i) is −0.11; κ = 0 (the closest of
+# the valid 0–1) predicts one stride within 3.3 cm rms (8.5 max), eq. 2's ½ within 8.1 (18).
+ROBOT_SPEED_CHANGE_TRAVEL = 0.0
 ROBOT_APPROACH = ApproachParams(
-    goal_distance_m=ROBOT_GOAL_DISTANCE_M, goal_speed_mps=ROBOT_GOAL_SPEED_MPS
+    goal_distance_m=ROBOT_GOAL_DISTANCE_M,
+    goal_speed_mps=ROBOT_GOAL_SPEED_MPS,
+    speed_change_travel=ROBOT_SPEED_CHANGE_TRAVEL,
 )
 
 # The loop's jump NLP: the paper's constraints with the "nominal_landing" objective (land in
@@ -640,14 +648,16 @@ class Autonomy:
     def _predict_travel(self, state: BodyState, command: float) -> tuple[float, float]:
         """Speed at the next touchdown and distance run until then (eq. 2).
 
-        The travel is T*·(v + v_next)/2, with v_next the command as far as one
+        The travel is T*·(v + κ (v_next − v)) as in the approach MPC (κ of
+        ``ApproachParams.speed_change_travel``), with v_next the command as far as one
         stride's change |Δv| ≤ βv lets the robot get there from its measured speed
         (after a landing the command is far from the speed).
         """
-        beta = self.approach_params.beta
+        p = self.approach_params
         v_now = max(state.vx_mps, 0.1)
-        v_next = float(np.clip(command, (1.0 - beta) * v_now, (1.0 + beta) * v_now))
-        return v_next, self.approach_params.step_period_s * 0.5 * (state.vx_mps + v_next)
+        v_next = float(np.clip(command, (1.0 - p.beta) * v_now, (1.0 + p.beta) * v_now))
+        dv = v_next - state.vx_mps
+        return v_next, p.step_period_s * (state.vx_mps + p.speed_change_travel * dv)
 
     def _solve_jump(
         self,

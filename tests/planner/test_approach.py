@@ -34,6 +34,12 @@ from planner.approach import (
 from planner.params import ApproachParams
 
 PARAMS = ApproachParams()
+# The MuJoCo robot's stride model (sim.autonomy.ROBOT_APPROACH): a speed change does not count
+# in its own stride's travel (κ = 0), with the robot's goal box.
+KAPPA0 = ApproachParams(
+    speed_change_travel=0.0, goal_distance_m=(0.76, 0.86), goal_speed_mps=(2.4, 2.65)
+)
+STRIDE_MODELS = pytest.mark.parametrize("p", [PARAMS, KAPPA0], ids=["kappa=0.5", "kappa=0"])
 FIG4_D0 = np.round(np.arange(1.0, 8.0 + 1e-9, 0.1), 6)  # Fig. 4 axes, 0.1 m
 FIG4_V0 = np.round(np.arange(1.0, 4.0 + 1e-9, 0.1), 6)  # 0.1 m/s
 BIG = 1e20  # qpOASES wants finite bounds
@@ -42,18 +48,18 @@ BIG = 1e20  # qpOASES wants finite bounds
 # --------------------------------------------------------------------------- reference
 
 
-def simulate(d0, v0, dv, t):
-    """Eq. (2) stride by stride."""
+def simulate(d0, v0, dv, t, kappa=0.5):
+    """Eq. (2) stride by stride: d ← d − T*(v + κ Δv), v ← v + Δv."""
     d, v = [d0], [v0]
     for u in dv:
-        d.append(d[-1] - t * v[-1] - 0.5 * t * u)
+        d.append(d[-1] - t * v[-1] - kappa * t * u)
         v.append(v[-1] + u)
     return np.array(d), np.array(v)
 
 
 def direct_cost(d0, v0, dv, p):
     """Eq. (6) with one input sum, weights from eq. (7), evaluated on simulated states."""
-    d, v = simulate(d0, v0, dv, p.step_period_s)
+    d, v = simulate(d0, v0, dv, p.step_period_s, p.speed_change_travel)
     n = len(dv)
     e = np.array([d[-1], v[-1]]) - np.array([sum(p.goal_distance_m) / 2, sum(p.goal_speed_mps) / 2])
     r = [max(p.mu ** (i - (n - 1)), p.mu_min) for i in range(n)]
@@ -64,7 +70,7 @@ def direct_cost(d0, v0, dv, p):
 
 def direct_violation(d0, v0, dv, p):
     """Largest violation of the constraints of (6), on simulated states."""
-    d, v = simulate(d0, v0, dv, p.step_period_s)
+    d, v = simulate(d0, v0, dv, p.step_period_s, p.speed_change_travel)
     (dl, dh), (vl, vh), (sl, sh) = p.goal_distance_m, p.goal_speed_mps, p.speed_bounds_mps
     terms = [dl - d[-1], d[-1] - dh, vl - v[-1], v[-1] - vh]
     terms += list(sl - v[1:]) + list(v[1:] - sh)
@@ -105,7 +111,11 @@ def reference_solve(d0, v0, n, p):
     row([(dd(0), 1.0)], d0, d0)
     row([(vv(0), 1.0)], v0, v0)
     for i in range(n):
-        row([(dd(i + 1), 1.0), (dd(i), -1.0), (vv(i), t), (uu(i), t / 2)], 0.0, 0.0)
+        row(
+            [(dd(i + 1), 1.0), (dd(i), -1.0), (vv(i), t), (uu(i), t * p.speed_change_travel)],
+            0.0,
+            0.0,
+        )
         row([(vv(i + 1), 1.0), (vv(i), -1.0), (uu(i), -1.0)], 0.0, 0.0)
         row([(uu(i), 1.0), (vv(i), -b)], -math.inf, 0.0)
         row([(uu(i), -1.0), (vv(i), -b)], -math.inf, 0.0)
@@ -166,46 +176,46 @@ def random_starts(count, seed, d_range=(1.0, 8.0), v_range=(1.0, 4.0)):
 # --------------------------------------------------------------------------- the QP itself
 
 
-def test_condensed_qp_reproduces_stride_map_cost_and_constraints():
+@STRIDE_MODELS
+def test_condensed_qp_reproduces_stride_map_cost_and_constraints(p):
     rng = np.random.default_rng(3)
     for d0, v0 in random_starts(40, 1):
         n = int(rng.integers(1, 15))
-        qp = build_approach_qp(d0, v0, n, PARAMS)
+        qp = build_approach_qp(d0, v0, n, p)
         assert qp.hessian.shape == (n, n) and qp.constraint_matrix.shape == (3 * n + 1, n)
         assert np.allclose(qp.hessian, qp.hessian.T, atol=0)
         assert np.linalg.eigvalsh(qp.hessian).min() > 0
         for _ in range(5):
             dv = rng.normal(0.0, 0.3, n)
-            d, v = simulate(d0, v0, dv, PARAMS.step_period_s)
+            d, v = simulate(d0, v0, dv, p.step_period_s, p.speed_change_travel)
             dq, vq = qp.predict(dv)
             assert np.allclose(dq, d, atol=1e-12) and np.allclose(vq, v, atol=1e-12)
-            assert qp.objective(dv) == pytest.approx(direct_cost(d0, v0, dv, PARAMS), abs=1e-11)
-            assert qp.max_violation(dv) == pytest.approx(
-                direct_violation(d0, v0, dv, PARAMS), abs=1e-11
-            )
+            assert qp.objective(dv) == pytest.approx(direct_cost(d0, v0, dv, p), abs=1e-11)
+            assert qp.max_violation(dv) == pytest.approx(direct_violation(d0, v0, dv, p), abs=1e-11)
 
 
-def test_piqp_matches_independent_solver_on_200_feasible_starts():
+@STRIDE_MODELS
+def test_piqp_matches_independent_solver_on_200_feasible_starts(p):
     compared = feasible_starts = 0
     worst_dv = worst_cost = worst_violation = 0.0
     for d0, v0 in random_starts(400, 7):
-        plan = plan_approach(d0, v0, PARAMS, search="estimate")
+        plan = plan_approach(d0, v0, p, search="estimate")
         if not plan.feasible:
             continue
         feasible_starts += 1
         for n, cost in plan.costs_by_horizon.items():
-            ok, dv_ref, cost_ref = reference_solve(d0, v0, n, PARAMS)
+            ok, dv_ref, cost_ref = reference_solve(d0, v0, n, p)
             assert ok == math.isfinite(cost), (d0, v0, n, cost)
             if not ok:
                 continue
-            sol = workspace(PARAMS, n).solve(d0, v0)
+            sol = workspace(p, n).solve(d0, v0)
             worst_dv = max(worst_dv, float(np.max(np.abs(sol.speed_changes_mps - dv_ref))))
             worst_cost = max(worst_cost, abs(sol.cost - cost_ref), abs(cost - cost_ref))
             worst_violation = max(
-                worst_violation, direct_violation(d0, v0, sol.speed_changes_mps, PARAMS)
+                worst_violation, direct_violation(d0, v0, sol.speed_changes_mps, p)
             )
             compared += 1
-        assert plan.cost == pytest.approx(direct_cost(d0, v0, plan.speed_changes_mps, PARAMS))
+        assert plan.cost == pytest.approx(direct_cost(d0, v0, plan.speed_changes_mps, p))
         if feasible_starts >= 200:
             break
     print(
@@ -217,23 +227,25 @@ def test_piqp_matches_independent_solver_on_200_feasible_starts():
     assert worst_violation <= 1e-7
 
 
-def test_feasibility_of_every_horizon_matches_reference_and_range_contains_it():
+@STRIDE_MODELS
+def test_feasibility_of_every_horizon_matches_reference_and_range_contains_it(p):
     # Brute force over all horizons: PIQP's status agrees with the LP, and the
     # exhaustive range (eq. 8 with reachable speeds) holds every feasible N.
     for d0, v0 in random_starts(25, 11, d_range=(0.5, 10.0), v_range=(0.8, 4.5)):
-        horizons, _ = horizon_range(d0, v0, PARAMS)
+        horizons, _ = horizon_range(d0, v0, p)
         for n in range(1, 26):
-            ok, _, _ = reference_solve(d0, v0, n, PARAMS)
-            sol = workspace(PARAMS, n).solve(d0, v0)
+            ok, _, _ = reference_solve(d0, v0, n, p)
+            sol = workspace(p, n).solve(d0, v0)
             assert sol.feasible == ok, (d0, v0, n, sol.status)
             if ok:
                 assert n in horizons, (d0, v0, n, horizons)
 
 
-def test_scalar_horizon_test_matches_range():
+@STRIDE_MODELS
+def test_scalar_horizon_test_matches_range(p):
     for d0, v0 in random_starts(200, 13, d_range=(0.3, 45.0), v_range=(0.5, 5.0)):
-        horizons, reason = horizon_range(d0, v0, PARAMS)
-        scalar = [n for n in range(1, PARAMS.max_steps + 1) if horizon_possible(n, d0, v0, PARAMS)]
+        horizons, reason = horizon_range(d0, v0, p)
+        scalar = [n for n in range(1, p.max_steps + 1) if horizon_possible(n, d0, v0, p)]
         assert horizons == scalar, (d0, v0)
         assert bool(reason) == (not horizons)
 
@@ -506,6 +518,9 @@ def test_bad_arguments_raise():
         ("goal_speed_mps", (3.2, 1.8)),
         ("speed_bounds_mps", (0.0, 4.0)),
         ("step_period_s", 0.0),
+        ("speed_change_travel", -0.1),  # the horizon range's distance bounds need 0 ≤ κ ≤ 1
+        ("speed_change_travel", 1.5),
+        ("speed_change_travel", math.nan),
         ("max_steps", 0),
         ("max_steps", 2.5),
     ],

@@ -91,6 +91,26 @@ def test_obstacle_seen_too_late_ends_in_a_documented_outcome(planner):
     assert result.reason
 
 
+def test_a_track_confirmed_mid_stride_is_planned_in_that_stride(planner):
+    """A 30 cm board 3.5 m ahead: the first scans confirm it 47 ms into the first stride.
+
+    Deciding then (for the next stride, as at a touchdown) gives the approach the stride
+    that deciding at the next touchdown loses; that stride is the difference between an
+    approach into the goal box and no feasible jump.
+    """
+    scenario = Scenario([Obstacle(3.5, 0.30)], seed=8)
+    result = run_episode(scenario, jump_planner=planner)
+    assert result.cleared, result.reason
+    first = next(e for e in result.strides if e.n_star is not None)
+    assert first.index == 0 and 0.0 < first.decision_delay_s < 0.33
+    late = run_episode(
+        scenario, jump_planner=planner, autonomy=AutonomyParams(decide_mid_stride=False)
+    )
+    assert all(e.decision_delay_s == 0.0 for e in late.strides)
+    assert next(e.index for e in late.strides if e.detected_height_m) == 1
+    assert not late.cleared
+
+
 def test_flat_ground_keeps_running():
     result = run_episode(Scenario([], duration_s=3.0, seed=5))
     assert result.cleared and not result.fell
@@ -217,5 +237,9 @@ def test_autonomy_params_reject_bad_bias_and_share():
         AutonomyParams(touchdown_bias=(0.0, 0.0, 0.0, 9.0))
     with pytest.raises(ValueError, match="landing_front_share"):
         AutonomyParams(landing_front_share=1.5)
+    with pytest.raises(ValueError, match="decide_mid_stride"):
+        AutonomyParams(decide_mid_stride=1)
+    with pytest.raises(ValueError, match="min_mid_stride_budget_s"):
+        AutonomyParams(min_mid_stride_budget_s=-0.1)
     with pytest.raises(ValueError, match="hind_reach_margin_m"):
         AutonomyParams(hind_reach_margin_m=float("nan"))

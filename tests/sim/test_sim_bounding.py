@@ -13,6 +13,7 @@ from planner.model import (
     shoulder_position,
 )
 from planner.params import GaitParams, RobotParams, SwingCurve
+from sim.autonomy import ROBOT_APPROACH
 from sim.bounding import BoundingParams, StrideOverride, gait_for_speed, nominal_stride
 from sim.simulator import Simulator
 
@@ -72,6 +73,39 @@ def _run_until_override_done(sim: Simulator, n0: int):
         sim.step()
         assert not sim.fell
     return next(r for r in sim.strides[n0:] if r.overridden)
+
+
+def test_a_speed_change_stride_covers_what_the_robot_stride_model_predicts():
+    """The stride that changes the speed runs ~v_i T* (κ = 0 of ROBOT_APPROACH), not eq. 2's ½.
+
+    Speed steps of ±0.5 m/s from 2.0, 2.4 and 2.8 m/s: the distance from the touchdown that
+    starts the changing stride to the next one, against d = T*(v_i + κ Δv_i) with the
+    measured Δv_i. The κ = 0 prediction must be within 8 cm on each (measured: ≤ 5.9) and at
+    most half the rms error of κ = ½ (measured: 3.1 against 8.6 cm).
+    """
+    t_star = ROBOT_APPROACH.step_period_s
+    errors = {ROBOT_APPROACH.speed_change_travel: [], 0.5: []}
+    for v0 in (2.0, 2.4, 2.8):
+        for dv in (-0.5, 0.5):
+            sim = Simulator(seed=0)
+            sim.set_speed(v0)
+            for _ in range(8):
+                sim.run_until_touchdown()
+            sim.set_speed(v0 + dv)  # applies from the next stride on
+            sim.run_until_touchdown()
+            s1 = sim.state()
+            sim.run_until_touchdown()
+            s2 = sim.state()
+            assert not sim.fell
+            change = s2.vx_mps - s1.vx_mps
+            assert abs(change) > 0.3  # the step was (mostly) made in that stride
+            for kappa, errs in errors.items():
+                errs.append(s2.x_m - s1.x_m - t_star * (s1.vx_mps + kappa * change))
+    robot = np.abs(errors[ROBOT_APPROACH.speed_change_travel])
+    paper = np.abs(errors[0.5])
+    print(f"\n|error| κ = 0: {np.round(robot * 100, 1)} cm; κ = ½: {np.round(paper * 100, 1)} cm")
+    assert robot.max() < 0.08
+    assert np.sqrt(np.mean(robot**2)) < 0.5 * np.sqrt(np.mean(paper**2))
 
 
 @pytest.mark.parametrize(
