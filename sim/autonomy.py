@@ -67,10 +67,16 @@ ROBOT_GOAL_SPEED_MPS = (2.4, 2.65)
 # least-squares κ of d_{i+1} = d_i − T*(v_i + κ Δv_i) is −0.11; κ = 0 (the closest of
 # the valid 0–1) predicts one stride within 3.3 cm rms (8.5 max), eq. 2's ½ within 8.1 (18).
 ROBOT_SPEED_CHANGE_TRAVEL = 0.0
+# Terminal weight on the distance: Table I's 2.5 /m² is for its 40 cm wide box; in this 10 cm
+# box an error of 5 cm cost 0.006 against ~0.1 for a speed change, so plans ended on the box's
+# edge and the robot's 10–15 % speed-tracking lag then put the jump stride outside it. Measured
+# (200 episodes, seeds 1 and 5): 2.5 → 179 cleared, 10 → 180, 25 → 185, 50 → 179.
+ROBOT_Q_FINAL = ((25.0, 0.0), (0.0, 1.0))
 ROBOT_APPROACH = ApproachParams(
     goal_distance_m=ROBOT_GOAL_DISTANCE_M,
     goal_speed_mps=ROBOT_GOAL_SPEED_MPS,
     speed_change_travel=ROBOT_SPEED_CHANGE_TRAVEL,
+    q_final=ROBOT_Q_FINAL,
 )
 
 # The loop's jump NLP: the paper's constraints with the "nominal_landing" objective (land in

@@ -88,6 +88,15 @@ class ApproachPanel(Panel[ApproachSettings]):
                 step=0.005,
                 hint="Stride period of the approach model (eq. 2).",
             )
+            self._kappa = gui.add_slider(
+                "κ (Δv travel)",
+                min=0.0,
+                max=1.0,
+                step=0.05,
+                initial_value=p.speed_change_travel,
+                hint="Share of a stride's speed change in its travel, d ← d − T*(v + κΔv); "
+                "eq. 2: ½, the MuJoCo robot: 0 (its speed-change stride covers ~v T*).",
+            )
             self._max_steps = gui.add_number(
                 "max N",
                 initial_value=p.max_steps,
@@ -113,6 +122,8 @@ class ApproachPanel(Panel[ApproachSettings]):
             self._goal_v,
             self._bounds,
             self._period,
+            self._kappa,
+            self._max_steps,
             self._search,
         ):
             widget.on_update(self._changed)
@@ -130,6 +141,7 @@ class ApproachPanel(Panel[ApproachSettings]):
             goal_speed_mps=tuple(self._goal_v.value),
             speed_bounds_mps=tuple(self._bounds.value),
             step_period_s=self._period.value,
+            speed_change_travel=self._kappa.value,
             max_steps=int(self._max_steps.value),
         )
         return ApproachSettings(params, str(self._search.value))
@@ -144,5 +156,6 @@ class ApproachPanel(Panel[ApproachSettings]):
         self._goal_v.value = p.goal_speed_mps
         self._bounds.value = p.speed_bounds_mps
         self._period.value = p.step_period_s
+        self._kappa.value = p.speed_change_travel
         self._max_steps.value = p.max_steps
         self._search.value = params.search

@@ -336,6 +336,7 @@ def test_compute_plan_survives_random_valid_settings(monkeypatch):
                 goal_speed_mps=tuple(sorted(rng.uniform(0.0, 5.0, 2))),
                 speed_bounds_mps=(lo_v, lo_v + rng.uniform(0.0, 4.0)),
                 step_period_s=rng.uniform(0.1, 1.0),
+                speed_change_travel=rng.uniform(0.0, 1.0),
             )
         except ValueError:
             continue  # the panel would show this and keep the last valid set
