@@ -895,8 +895,13 @@ def _solver_options(params: JumpParams, solver: str | None = None) -> tuple[str,
         "print_header": False,
         "print_iteration": False,
         "print_status": False,
-        "qpsol": "qpoases",
-        "qpsol_options": {"printLevel": "none", "error_on_fail": False},
+        "qpsol": params.qp_solver,
+        "qpsol_options": (
+            {"printLevel": "none", "error_on_fail": False}
+            if params.qp_solver == "qpoases"
+            # DAQP's default primal tolerance (1e-6) left equality (31) 9e-6 off.
+            else {"error_on_fail": False, "daqp": {"primal_tol": 1e-9}}
+        ),
         "hessian_approximation": params.hessian_approximation,
         "convexify_strategy": "regularize",
         "max_iter": params.max_iterations,
@@ -986,8 +991,13 @@ class JumpPlanner:
         self._last = None
 
     def reset(self) -> None:
-        """Forget the last solution (the next solve starts cold)."""
+        """Forget the last solution and the solver's own state (the next solve starts cold).
+
+        With ``qp_solver="daqp"`` the solver keeps no state between calls; qpOASES
+        hot-starts each QP from the last one, which re-solving a solution does not undo.
+        """
         self._last = None
+        self._clear_solver_state(self._solver)
 
     # ------------------------------------------------------------------ helpers
     def _violation(self, w: np.ndarray, p: np.ndarray) -> float:

@@ -480,6 +480,7 @@ class PerceptionParams:
 # --------------------------------------------------------------------------- jump
 
 JUMP_SOLVERS = ("sqpmethod", "ipopt")
+JUMP_QP_SOLVERS = ("daqp", "qpoases")  # the QP solver inside sqpmethod
 JUMP_OBJECTIVES = ("none", "min_peak_force", "max_clearance", "nominal_landing")
 
 # Jump swing curves (Fig. 6, estimate). Both knees of the robot point backward, so a foot
@@ -538,7 +539,10 @@ class JumpParams:
         swing_front: Front swing-foot curve of the jump (Fig. 6); None takes
             the gait's. Its touchdown offset should equal the gait's.
         swing_hind: Hind swing-foot curve of the jump; None takes the gait's.
-        solver: "sqpmethod" (CasADi SQP with qpOASES) or "ipopt".
+        solver: "sqpmethod" (CasADi SQP) or "ipopt".
+        qp_solver: The QP solver of "sqpmethod": "daqp" (dual active set, no state
+            between calls) or "qpoases" (CasADi hot-starts every QP from the last one
+            solved, so a solve depends on the solves before it).
         hessian_approximation: "exact" (CasADi's second derivatives) or "limited-memory" (BFGS).
         objective: "none" (the paper's feasibility problem), "min_peak_force"
             (least largest vertical scaling), "max_clearance" (largest extra
@@ -581,6 +585,11 @@ class JumpParams:
     # bench/bench_jump.py, 100 random obstacles: SQP solved 45/45 feasible ones warm (median
     # 8.5 ms), IPOPT 42/45 within the 0.3 s budget (median 99 ms, 12x slower).
     solver: str = "sqpmethod"
+    # The autonomy sweep (100 episodes, seed 7) cleared 56 with qpOASES and 87 with DAQP: one
+    # worker's planner, hot-started from an earlier episode's QPs, failed every later jump
+    # that a fresh planner solved in 50 ms. With DAQP a used planner, reset, solves bit for
+    # bit like a new one; the speed is the same (bench/bench_jump.py).
+    qp_solver: str = "daqp"
     objective: str = "none"  # Sec. V-C: zero objective
     hessian_approximation: str = "limited-memory"  # or "exact"; measured, see bench_jump.py
     tolerance: float = 1e-6  # estimate
@@ -629,6 +638,8 @@ class JumpParams:
                 raise ValueError(f"{name} must be a SwingCurve or None, got {value!r}")
         if self.solver not in JUMP_SOLVERS:
             raise ValueError(f"solver must be one of {JUMP_SOLVERS}, got {self.solver!r}")
+        if self.qp_solver not in JUMP_QP_SOLVERS:
+            raise ValueError(f"qp_solver must be one of {JUMP_QP_SOLVERS}, got {self.qp_solver!r}")
         if self.objective not in JUMP_OBJECTIVES:
             raise ValueError(f"objective must be one of {JUMP_OBJECTIVES}, got {self.objective!r}")
         if self.hessian_approximation not in ("exact", "limited-memory"):

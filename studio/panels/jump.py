@@ -35,6 +35,7 @@ LABELS = {
     "swing_hind": "hind swing curve",
     "objective": "objective",
     "solver": "solver",
+    "qp_solver": "SQP's QP solver",
 }
 
 
@@ -44,6 +45,8 @@ def _choices() -> dict[str, tuple[str, ...]]:
     out = {"hessian_approximation": ("exact", "limited-memory")}
     if hasattr(pp, "JUMP_SOLVERS"):
         out["solver"] = tuple(pp.JUMP_SOLVERS)
+    if hasattr(pp, "JUMP_QP_SOLVERS"):
+        out["qp_solver"] = tuple(pp.JUMP_QP_SOLVERS)
     if hasattr(pp, "JUMP_OBJECTIVES"):
         out["objective"] = tuple(pp.JUMP_OBJECTIVES)
     return out

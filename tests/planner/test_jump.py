@@ -9,8 +9,10 @@ feet and the torso above the true, sharp-edged box.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -476,3 +478,24 @@ def test_legs_block_is_composed_and_reported(planner, start):
     for part in ("front_knee", "hind_knee", "front_leg", "hind_leg"):
         assert part in sol.clearance_by_part_m
     assert sol.clearance_m == min(sol.clearance_by_part_m.values())
+
+
+def test_a_reset_planner_solves_like_a_new_one(planner, start):
+    """No solver state survives ``reset``: a used planner gives a fresh planner's answer.
+
+    With qpOASES inside the SQP (hot-started from the last QP solved) this 28 cm jump came
+    out 1e-13 N apart here and several newtons apart with the nominal-landing objective, and
+    in the autonomy sweep a planner that had solved one episode failed jumps a fresh one
+    solved. The check is exact.
+    """
+    target = (replace(start, vx_mps=2.45), Obstacle(0.80, 0.28))
+    for height, distance in ((0.354, 0.80), (0.40, 0.75), (0.30, 0.90), (0.38, 0.60)):
+        planner.solve(replace(start, vx_mps=2.5), Obstacle(distance, height))
+    planner.reset()
+    used = planner.solve(*target)
+    fresh = JumpPlanner(ROBOT, GAIT, PARAMS).solve(*target)
+    assert used.success and fresh.success
+    assert used.iterations == fresh.iterations
+    a = [*dataclasses.astuple(used.scalings), used.flight_time_s]
+    b = [*dataclasses.astuple(fresh.scalings), fresh.flight_time_s]
+    assert a == b
