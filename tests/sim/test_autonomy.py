@@ -92,13 +92,13 @@ def test_obstacle_seen_too_late_ends_in_a_documented_outcome(planner):
 
 
 def test_a_track_confirmed_mid_stride_is_planned_in_that_stride(planner):
-    """A 30 cm board 3.5 m ahead: the first scans confirm it 47 ms into the first stride.
+    """A 30 cm board 3.7 m ahead: the first scans confirm it 47 ms into the first stride.
 
     Deciding then (for the next stride, as at a touchdown) gives the approach the stride
     that deciding at the next touchdown loses; that stride is the difference between an
     approach into the goal box and no feasible jump.
     """
-    scenario = Scenario([Obstacle(3.5, 0.30)], seed=8)
+    scenario = Scenario([Obstacle(3.7, 0.30)], seed=8)
     result = run_episode(scenario, jump_planner=planner)
     assert result.cleared, result.reason
     first = next(e for e in result.strides if e.n_star is not None)
