@@ -1,4 +1,4 @@
-"""Jump NLP solve times: SQP (qpOASES) vs IPOPT, cold vs warm, closed form vs RK4 dynamics.
+"""Jump NLP solve times: SQP (DAQP, qpOASES) vs IPOPT, cold vs warm, closed form vs RK4.
 
 Random obstacles (heights 0.25-0.43 m, distances 0.5-1.2 m from the CoM at
 touchdown, start speeds 1.8-3.2 m/s: the nominal bound's touchdown state). A
@@ -66,7 +66,8 @@ def main() -> None:
     robot, gait = RobotParams(), GaitParams()
 
     configs = {
-        "sqpmethod": JumpParams(solver="sqpmethod"),
+        "sqpmethod": JumpParams(solver="sqpmethod"),  # with DAQP, the default
+        "sqp-qpoases": JumpParams(solver="sqpmethod", qp_solver="qpoases"),
         "ipopt": JumpParams(solver="ipopt"),
     }
     results = {}
@@ -108,9 +109,10 @@ def main() -> None:
         for warm in (True, False):
             ratio = medians[("rk4-sqpmethod", warm)] / medians[("sqpmethod", warm)]
             print(f"RK4 / closed form, sqpmethod {'warm' if warm else 'cold'}: {ratio:.1f}x")
-    for warm in (True, False):
-        ratio = medians[("ipopt", warm)] / medians[("sqpmethod", warm)]
-        print(f"ipopt / sqpmethod {'warm' if warm else 'cold'}: {ratio:.1f}x")
+    for other in ("sqp-qpoases", "ipopt"):
+        for warm in (True, False):
+            ratio = medians[(other, warm)] / medians[("sqpmethod", warm)]
+            print(f"{other} / sqpmethod {'warm' if warm else 'cold'}: {ratio:.1f}x")
     _ = ca  # casadi is imported so its banner prints before the table
 
 

@@ -626,7 +626,7 @@ def build_jump_nlp(
         constraint_23_front_foot_clearance(traj, grid, obs, params),
         constraint_24_hind_foot_clearance(traj, grid, obs, params),
         *([constraint_body_clearance(traj, grid, obs, params)] if params.check_body else []),
-        constraint_legs_clearance(traj, grid, obs, params),
+        *([constraint_legs_clearance(traj, grid, obs, params)] if params.check_legs else []),
         constraint_25_front_foot_past(traj, grid, obs),
         constraint_26_hind_foot_past(traj, grid, obs),
         constraint_27_front_liftoff_shoulder(traj, params),

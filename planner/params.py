@@ -521,6 +521,9 @@ class JumpParams:
         safety_margin_m: Added to the sensed obstacle height (Sec. VI).
         body_safety_margin_m: Margin of the body-clearance constraint; None takes
             ``safety_margin_m``.
+        check_legs: Add the knee/thigh/shank clearance block "legs" (ours, for the
+            simulator's two-link legs; False with ``check_body`` False gives
+            Table II's feet-only constraint set).
         check_body: Add the body-clearance constraint (ours; False gives the
             paper's feet-only constraint set).
         shoulder_height_bounds_m: (z_min, z_max) of (27) and (29): shoulder
@@ -572,6 +575,7 @@ class JumpParams:
     safety_margin_m: float = 0.03  # Sec. VI: 3 cm added to the sensed height
     body_safety_margin_m: float | None = None  # None: the feet's safety_margin_m
     check_body: bool = True  # ours: the paper (Table II) checks only the feet
+    check_legs: bool = True  # ours: the knees of the simulator's legs
     shoulder_height_bounds_m: tuple[float, float] = (0.25, 0.48)  # estimate: 0.5 m leg, (27), (29)
     hind_touchdown_shoulder_bounds_m: tuple[float, float] = (0.30, 0.46)  # estimate, (28)
     landing_pitch_bounds_rad: tuple[float, float] = (-0.35, 0.35)  # estimate, (30): ±20°
@@ -607,8 +611,9 @@ class JumpParams:
         check_range("window_m", self.window_m, 0.0, 2.0)
         check_positive("sigmoid_sharpness_per_m", self.sigmoid_sharpness_per_m)
         check_range("safety_margin_m", self.safety_margin_m, 0.0, 0.5)
-        if not isinstance(self.check_body, bool):
-            raise ValueError(f"check_body must be a bool, got {self.check_body!r}")
+        for name in ("check_body", "check_legs"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         if self.body_safety_margin_m is not None:
             check_range("body_safety_margin_m", self.body_safety_margin_m, 0.0, 0.5)
         for name, low, high in (

@@ -37,11 +37,12 @@ from planner.params import GaitParams, JumpParams, RobotParams
 ROBOT, GAIT, PARAMS = RobotParams(), GaitParams(), JumpParams()
 F_MAX = ROBOT.max_leg_force_n
 SPEED = 2.4
-# Grid of the issue at its four heights, over the distances where the knee-aware jump (legs
-# block, jump swing curves) is feasible for all of them at 2.4 m/s: measured on a 2.5 cm grid,
-# 0.625-0.975 m at 27.5 cm, 0.725-0.875 m at 40 cm (the landing front shank and the tucked hind
-# leg must pass the box too; the issue's 0.6-1.1 m is the feet-only reach). Ordered so each
-# cell warm-starts from a solved neighbour.
+# Grid of the issue at its four heights, over the distances where the jump is feasible for all
+# of them at 2.4 m/s: measured on a 2.5 cm grid, 0.625-0.975 m at 27.5 cm, 0.725-0.875 m at
+# 40 cm. Table II's feet-only set (check_body=False, check_legs=False) reaches no farther on a
+# 5 cm grid (27.5 cm: 0.65-1.0 m, 40 cm: 0.75-0.85 m): with F_max = 1000 N per pair and the
+# gait's fixed 0.1 s stances this robot cannot throw itself over a 40 cm box from 0.6 or 1.1 m,
+# which the issue's 0.6-1.1 m asks. Ordered so each cell warm-starts from a solved neighbour.
 GRID = [(h, d) for h in (0.275, 0.30, 0.34, 0.40) for d in (0.8, 0.75, 0.85)]
 
 
@@ -374,6 +375,11 @@ def test_every_table_ii_constraint_is_a_block():
     numbers = [b.number for b in nlp.blocks]
     assert numbers[: len(numbers)] and {str(n) for n in range(22, 34)} <= set(numbers)
     assert "body" in numbers
+    # Table II's own set: the feet only (no body, no legs).
+    paper = build_jump_nlp(ROBOT, GAIT, JumpParams(check_body=False, check_legs=False))
+    assert [b.number for b in paper.blocks] == [
+        str(n) for n in (22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33)
+    ]
     grid = SampleGrid.uniform(PARAMS.samples_per_phase)
     assert sum(len(s) for s in grid.per_piece) >= 4 * PARAMS.samples_per_phase
 
