@@ -587,7 +587,8 @@ class JumpParams:
     swing_front: SwingCurve | None = JUMP_SWING_FRONT  # estimate, Fig. 6 with a deeper tuck
     swing_hind: SwingCurve | None = JUMP_SWING_HIND  # estimate, "similar pattern"
     # bench/bench_jump.py, 100 random obstacles: SQP solved 45/45 feasible ones warm (median
-    # 8.5 ms), IPOPT 42/45 within the 0.3 s budget (median 99 ms, 12x slower).
+    # 7.5 ms with DAQP, 8.4 ms with qpOASES), IPOPT 42/45 within the 0.3 s budget (median
+    # 110 ms, 15x slower).
     solver: str = "sqpmethod"
     # The autonomy sweep (100 episodes, seed 7) cleared 56 with qpOASES and 87 with DAQP: one
     # worker's planner, hot-started from an earlier episode's QPs, failed every later jump
