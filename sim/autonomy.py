@@ -83,7 +83,12 @@ ROBOT_APPROACH = ApproachParams(
 # the pitch and pitch rate the jump started from). On the same 100 episodes, with the landing
 # below: 83 cleared, against 71 with the paper's zero objective (and no touchdown bias), whose
 # arbitrary feasible point landed 0.1–0.2 rad more nose-down than the bound.
-ROBOT_JUMP = JumpParams(objective="nominal_landing")
+# The torso gets 6 cm instead of the feet's 3: Simulator.state is the whole robot's CoM, and
+# with the legs tucked the torso flies ~1.3 cm below it (3.3 kg of legs raised ~13 cm), which
+# the NLP's body (centred on the CoM) does not model. Measured on 300 episodes (seeds 1, 5, 7,
+# with approach_speed_weight = 1): 3 cm → 288 cleared (12 torso contacts), 4.5 cm → 293,
+# 6 cm → 298.
+ROBOT_JUMP = JumpParams(objective="nominal_landing", body_safety_margin_m=0.06)
 
 
 class Mode(StrEnum):
@@ -126,6 +131,9 @@ class AutonomyParams:
             steady running strides; 0 keeps the prior.
         landing_front_share: Share of the landing stride's vertical impulse pushed by the
             front stance (the hind stance gives the rest).
+        approach_speed_weight: Weight of the lift-off speed error in the bound's stance
+            plans while approaching (``BoundingParams.weight_speed`` otherwise); None keeps
+            the bound's own throughout.
         decide_mid_stride: When a touchdown finds no confirmed track and the track is
             confirmed later in that stride, take the stride's decision then (for the
             next stride, as at a touchdown) instead of a stride later.
@@ -157,6 +165,13 @@ class AutonomyParams:
     # Ours (the paper decides at touchdowns only): a start 3.5 m from the box was first
     # planned a stride late, 1.9 m from it, where no approach reaches the goal box.
     decide_mid_stride: bool = True
+    # The bound's stance-plan weight on the lift-off speed while approaching (its own
+    # weight_speed, 10, is kept for running, landing and recovering, where the speed must come
+    # back within three strides). At 10 a +0.7 m/s step took the front pair's vertical push
+    # down to 357 N and the next touchdown came 7 cm low, under the jump stride's plan.
+    # Measured on 300 episodes (seeds 1, 5, 7, body margin 3 cm): 10 → 271 cleared, 5 → 268,
+    # 3 → 280, 1.5 → 284, 1 → 288, 0.6 → 281.
+    approach_speed_weight: float | None = 1.0
     min_mid_stride_budget_s: float = 0.1  # estimate: a jump plan's p95 with margin
 
     def __post_init__(self) -> None:
@@ -178,6 +193,10 @@ class AutonomyParams:
         if not isinstance(self.decide_mid_stride, bool):
             raise ValueError(f"decide_mid_stride must be a bool, got {self.decide_mid_stride!r}")
         check_range("min_mid_stride_budget_s", self.min_mid_stride_budget_s, 0.0, 1.0)
+        if self.approach_speed_weight is not None:
+            check_range(
+                "approach_speed_weight", self.approach_speed_weight, 0.0, 1000.0, low_open=True
+            )
         check_range(
             "recovery_speed_step_mps", self.recovery_speed_step_mps, 0.0, 6.0, low_open=True
         )
@@ -541,6 +560,8 @@ class Autonomy:
         entry.height_spread_m = est.height_spread_m
         entry.detections = est.count
         self.mode = Mode.APPROACHING
+        # Speed steps made without giving up the vertical push (see approach_speed_weight).
+        self.sim.controller.speed_weight = self.params.approach_speed_weight
 
         # Predict the next stride's start (eq. 2 with the speed already commanded).
         v_next, travel_m = travel
@@ -752,9 +773,11 @@ class Autonomy:
             )
         self._armed_jump = None
         self.sim.set_speed(self.params.nominal_speed_mps)  # from the landing stride on
+        self.sim.controller.speed_weight = None  # landing and recovery: the bound's own
 
     def _stop(self, entry: StrideLog, reason: str) -> None:
         self.mode = Mode.STOPPED
+        self.sim.controller.speed_weight = None
         self.stop_reason = reason
         entry.note = reason
         self._event(f"stopped: {reason}")

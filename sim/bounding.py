@@ -588,6 +588,8 @@ class BoundingController:
         """Forget the gait state; the next front touchdown starts stride 0."""
         self.speed_command = check_range("speed_mps", speed_mps, 0.0, 6.0)
         self._pending_speed: float | None = None
+        # Speed weight of the stance plans from the next one on; None: params.weight_speed.
+        self.speed_weight: float | None = None
         self._speed_ramp: float | None = None
         self._pending_override: StrideOverride | None = None
         self.override: StrideOverride | None = None
@@ -834,7 +836,8 @@ class BoundingController:
         a3 = k * (e[3] - e[6]) / m
         a0 = w + a2 * az0
         a1 += a3 * az0
-        wz, ww, wx = p.weight_vertical, p.weight_pitch_rate, p.weight_speed
+        wx = p.weight_speed if self.speed_weight is None else self.speed_weight
+        wz, ww = p.weight_vertical, p.weight_pitch_rate
         ax, daz = 0.0, 0.0
         az_max = self.robot.max_leg_force_n / max(max(shp_z[0]), max(shp_z[1]), 1e-6)
         for _ in range(3):

@@ -13,7 +13,7 @@ from planner.model import (
     shoulder_position,
 )
 from planner.params import GaitParams, RobotParams, SwingCurve
-from sim.autonomy import ROBOT_APPROACH
+from sim.autonomy import ROBOT_APPROACH, AutonomyParams
 from sim.bounding import BoundingParams, StrideOverride, gait_for_speed, nominal_stride
 from sim.simulator import Simulator
 
@@ -73,6 +73,31 @@ def _run_until_override_done(sim: Simulator, n0: int):
         sim.step()
         assert not sim.fell
     return next(r for r in sim.strides[n0:] if r.overridden)
+
+
+def test_a_low_speed_weight_makes_a_speed_step_without_losing_height():
+    """+0.7 m/s in one stride: the bound's own weight (10) drops the next touchdown ~10 cm.
+
+    With the approach's ``speed_weight`` = 1 the stance plans keep the vertical push: the
+    touchdown after the step must be within 5 cm of the steady one (measured 3.0 cm, against
+    10.4 cm at the default) and the speed still within 0.2 m/s of the command a stride later.
+    """
+    drops = {}
+    for weight in (None, AutonomyParams().approach_speed_weight):
+        sim = Simulator(seed=0)
+        sim.set_speed(2.4)
+        for _ in range(8):
+            sim.run_until_touchdown()
+        z0 = sim.state().z_m
+        sim.controller.speed_weight = weight
+        sim.set_speed(3.1)
+        sim.run_until_touchdown()
+        sim.run_until_touchdown()
+        drops[weight] = z0 - sim.state().z_m
+        sim.run_until_touchdown()
+        assert not sim.fell and abs(sim.state().vx_mps - 3.1) < 0.2
+    low = drops[AutonomyParams().approach_speed_weight]
+    assert abs(low) < 0.05 and drops[None] > 2.0 * abs(low)
 
 
 def test_a_speed_change_stride_covers_what_the_robot_stride_model_predicts():
