@@ -321,7 +321,9 @@ def test_objectives_improve_on_the_feasibility_solution(planner, start, objectiv
     assert plain.success, plain.reason
     # An optimum sits on its active constraints, where the smooth ones dip between samples:
     # 100 samples per phase (the paper's upper end) keep the dip within the check's 5 mm.
-    best = JumpPlanner(ROBOT, GAIT, replace(PARAMS, objective=objective, samples_per_phase=100))
+    # Optimality, not speed, is checked here: a budget that CI's load cannot run out.
+    fine = replace(PARAMS, objective=objective, samples_per_phase=100, max_solve_time_s=5.0)
+    best = JumpPlanner(ROBOT, GAIT, fine)
     sol = best.solve(start, obstacle, warm_start=False)
     assert sol.success, sol.reason
     check_independently(start, obstacle, sol)
