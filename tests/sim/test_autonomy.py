@@ -66,9 +66,9 @@ def test_speed_recovers_within_three_strides(paper_runs, height):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="known: the second box is tracked during the landing stride and jumped, but "
-    "from 2.0 m/s after the landing no approach reaches the goal box in one stride; the "
-    "stretch jump (1.08 m at 2.7 m/s) clears it and the robot falls after that landing",
+    reason="known: the second box is tracked during the landing stride and jumped as an "
+    "emergency jump from ~0.7 m (no approach reaches the goal box from the landing); the "
+    "robot falls at that second landing (seeds 1-3: fell, infeasible, fell)",
 )
 def test_two_obstacles_four_metres_apart(planner):
     result = run_episode(
