@@ -159,9 +159,10 @@ class AutonomyParams:
     # (legs with mass, the foot PD). Without it the optimised jump hit the box in 48 of 100.
     touchdown_bias: tuple[float, float, float, float] = (0.011, 0.009, 0.076, 0.38)
     bias_window_strides: int = 8  # estimate: ~8 strides average out the scatter; 0: fixed
-    # Tuned in MuJoCo (100 episodes): 0.42 → 35 cleared, 0.5 → 80, 0.58 → 84, 0.62 → 84,
-    # 0.66 → 80, 0.70 → 81; the front pair lands first and takes the impact.
-    landing_front_share: float = 0.6
+    # Tuned in MuJoCo; the front pair lands first and takes the impact. With the approach's
+    # speed weight of 1 (400 episodes, seeds 1, 5, 7, 11): 0.5 → 365 cleared, 0.55 → 396,
+    # 0.6 → 385, 0.65 → 387 (before it, 100 episodes: 0.42 → 35, 0.5 → 80, 0.58 → 84, 0.62 → 84).
+    landing_front_share: float = 0.55
     # Ours (the paper decides at touchdowns only): a start 3.5 m from the box was first
     # planned a stride late, 1.9 m from it, where no approach reaches the goal box.
     decide_mid_stride: bool = True
