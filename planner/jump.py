@@ -980,7 +980,8 @@ class JumpPlanner:
         # A solved reference problem. CasADi's SQP keeps state between calls: after a failed
         # start every later cold start failed too (measured: a 30 cm / 0.8 m solve that takes 3
         # iterations on a fresh planner hit the iteration limit after one failed 0.6 m solve).
-        # Re-solving a known solution (0 iterations) after each failed start clears it.
+        # Re-solving a known solution (0 iterations) after each failed start cleared it then;
+        # DAQP (the default QP solver) keeps no such state, so only qpOASES does this.
         self._reference: tuple[np.ndarray, np.ndarray] | None = None
         ref_p = pack_parameters(
             _cached_touchdown(2.4, robot, gait), Obstacle(0.8, 0.275), ForceShapes.from_gait(gait)
@@ -991,13 +992,13 @@ class JumpPlanner:
         self._last = None
 
     def reset(self) -> None:
-        """Forget the last solution and the solver's own state (the next solve starts cold).
+        """Forget the last solution (the next solve starts cold).
 
-        With ``qp_solver="daqp"`` the solver keeps no state between calls; qpOASES
-        hot-starts each QP from the last one, which re-solving a solution does not undo.
+        With ``qp_solver="daqp"`` the solver keeps no state of its own between calls, so
+        the next solve is a fresh planner's. qpOASES hot-starts each QP from the last one
+        solved, which nothing here undoes.
         """
         self._last = None
-        self._clear_solver_state(self._solver)
 
     # ------------------------------------------------------------------ helpers
     def _violation(self, w: np.ndarray, p: np.ndarray) -> float:
@@ -1026,7 +1027,9 @@ class JumpPlanner:
 
     def _clear_solver_state(self, solver: Any) -> None:
         """Re-solve the reference problem from its solution so a failed start leaves no trace."""
-        if solver is not self._solver or self._reference is None or not self._reference[1].size:
+        if self.params.qp_solver != "qpoases" or solver is not self._solver:
+            return  # DAQP keeps no state between calls; only the SQP's qpOASES does
+        if self._reference is None or not self._reference[1].size:
             return
         p, w = self._reference
         try:
