@@ -560,9 +560,6 @@ class Autonomy:
         entry.detected_height_m = est.height_m
         entry.height_spread_m = est.height_spread_m
         entry.detections = est.count
-        self.mode = Mode.APPROACHING
-        # Speed steps made without giving up the vertical push (see approach_speed_weight).
-        self.sim.controller.speed_weight = self.params.approach_speed_weight
 
         # Predict the next stride's start (eq. 2 with the speed already commanded).
         v_next, travel_m = travel
@@ -597,6 +594,7 @@ class Autonomy:
                 entry.approach_reason = f"goal box out of reach ({plan.reason}); wide box"
                 plan = wide
         if plan.feasible:
+            self._approaching()
             entry.n_star = plan.n_steps + 1
             entry.speed_change_mps = float(plan.speed_changes_mps[0])
             cmd = float(plan.speeds_mps[0] + plan.speed_changes_mps[0])
@@ -624,6 +622,21 @@ class Autonomy:
             # (which grows with speed): jump now, or stop before the obstacle.
             self._plan_final_jump(entry, est, d_next, v_next, t_wall, deadline, "stretch")
         # Otherwise farther than any horizon reaches: keep running; it comes into range.
+
+    def _approaching(self) -> None:
+        """Enter APPROACHING: a plan for the tracked obstacle now drives the strides.
+
+        Only a feasible plan does: while the obstacle is out of the horizons' reach
+        the robot keeps running or recovering as it was (with the bound's own speed
+        weight). Switching on sight changed the recovery strides after a landing, and
+        on a course with boxes 4 m apart that moved the next touchdowns off the
+        only stride from which the second box could be jumped.
+        """
+        if self.mode != Mode.APPROACHING:
+            self._event(f"approaching (was {self.mode})")
+        self.mode = Mode.APPROACHING
+        # Speed steps made without giving up the vertical push (see approach_speed_weight).
+        self.sim.controller.speed_weight = self.params.approach_speed_weight
 
     def _ramp_to_nominal(self, entry: StrideLog, state: BodyState) -> None:
         """Command the nominal speed, at most ``recovery_speed_step_mps`` from the speed now.
@@ -716,6 +729,7 @@ class Autonomy:
         deadline: float,
         kind: str,
     ) -> None:
+        self._approaching()
         state_j = self._jump_start_state(v_next)
         found = self._solve_jump(entry, est, state_j, d_next, est.height_m, kind)
         elapsed = time.perf_counter() - t_wall
