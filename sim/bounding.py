@@ -678,6 +678,22 @@ class BoundingController:
             leg.feedback = False
             leg.expected_flight_s = self.gait.stance_duration_s
 
+    def swing_end_s(self, leg: str) -> float | None:
+        """Time the swing curve of ``leg`` ("front" or "hind") reaches its touchdown point.
+
+        The foot then holds that point until it touches down, so a touchdown comes
+        at this time at the earliest unless the ground is met on the way down.
+
+        Returns:
+            The time in s, or None when the leg is in stance.
+        """
+        if leg not in self.legs:
+            raise ValueError(f"leg must be one of {sorted(self.legs)}, got {leg!r}")
+        state = self.legs[leg]
+        if state.phase != SWING:
+            return None
+        return state.phase_start_s + 1.0 / state.swing_rate
+
     def override_next_stride(self, override: StrideOverride | None) -> None:
         """Drive the next stride (from the next front touchdown) with these force profiles."""
         if override is not None and not isinstance(override, StrideOverride):

@@ -123,6 +123,16 @@ def summarise(result: EpisodeResult) -> dict:
         "apex_error_m": result.apex_error_m[0] if result.apex_error_m else None,
         "jump_solve_times_s": result.jump_solve_times_s,
         "approach_solve_times_s": result.approach_solve_times_s,
+        "refines": [
+            {
+                "status": e.refine_status,
+                "solve_s": e.refine_solve_s,
+                "shift_m": e.refine_shift_m,
+                "pitch_shift_rad": e.refine_pitch_shift_rad,
+            }
+            for e in result.strides
+            if e.refine_status
+        ],
         "speed_after_mps": ob.speed_after_mps if ob else [],
         "wall_time_s": result.wall_time_s,
     }
@@ -230,6 +240,18 @@ def table(
         lines.append(
             f"Approach MPC decision [µs]: median {_pct(at, 50) * 1e6:.0f}, "
             f"p95 {_pct(at, 95) * 1e6:.0f} ({len(at)} decisions)"
+        )
+    refines = [f for r in rows for f in r.get("refines", [])]
+    if refines:
+        counts = {k: sum(f["status"].startswith(k) for f in refines) for k in ("applied", "late")}
+        failed = len(refines) - sum(counts.values())
+        rt = [f["solve_s"] for f in refines if f["solve_s"] is not None]
+        shift = [abs(f["shift_m"]) for f in refines if f["shift_m"] is not None]
+        lines.append(
+            f"In-flight jump re-plan: applied {counts['applied']}, late {counts['late']}, "
+            f"failed {failed} of {len(refines)}; solve [ms] median {_pct(rt, 50) * 1e3:.1f}, "
+            f"p95 {_pct(rt, 95) * 1e3:.1f}; |distance shift| [cm] median "
+            f"{_pct(shift, 50) * 100:.1f}, p95 {_pct(shift, 95) * 100:.1f}"
         )
     errors = [r for r in rows if "error" in r]
     for r in errors[:5]:
