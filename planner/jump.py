@@ -1077,24 +1077,27 @@ class JumpPlanner:
         shapes: ForceShapes | None = None,
         landing_target: tuple[float, float] | None = None,
         max_iterations: int = 12,
+        time_budget_s: float | None = None,
     ) -> JumpSolution:
-        """Re-plan from the last solution with at most ``max_iterations`` SQP iterations.
+        """Re-plan quickly, for a start state or obstacle a little off the last plan's.
 
-        For a start state or obstacle a little off the last plan's, when time is short
-        (the loop's in-flight re-plan has the ~70 ms of the last flight): a single start
-        from the last solution, stopped early and accepted when it satisfies every
-        constraint, optimal or not (from a near start the first iterations restore
-        feasibility and later ones only improve the objective: measured, 12 iterations
-        take at most 18 ms and are feasible wherever the full solve is, for starts 2–3 cm
-        and 0.03 rad off). With no last solution this is :meth:`solve`.
+        For when time is short (the loop's in-flight re-plan has the ~70 ms of the last
+        flight). Every start, the last solution first and then the cold guesses, runs
+        an SQP capped at ``max_iterations`` and its point is accepted when it satisfies
+        every constraint, optimal or not; no new start begins after ``time_budget_s``.
+        Measured: a capped start takes 12–18 ms; from a start 2–3 cm and 0.03 rad off
+        the last plan's the first one is feasible wherever the full solve is, and where
+        the last plan is 9 cm off it often fails but a cold guess succeeds.
 
         Args:
             state: As for :meth:`solve`.
             obstacle: As for :meth:`solve`.
             shapes: As for :meth:`solve`.
             landing_target: As for :meth:`solve`.
-            max_iterations: SQP iteration cap, 1–100 (an SQP built for it on first use,
-                ~1 s; IPOPT planners ignore it and run :meth:`solve`).
+            max_iterations: SQP iteration cap of each start, 1–100 (an SQP built for it
+                on first use, ~1 s; IPOPT planners run :meth:`solve` instead).
+            time_budget_s: Wall time after which no new start begins;
+                ``JumpParams.max_solve_time_s`` when None.
 
         Returns:
             The :class:`JumpSolution`.
@@ -1106,8 +1109,10 @@ class JumpPlanner:
             raise ValueError(
                 f"max_iterations must be an integer in [1, 100], got {max_iterations!r}"
             )
+        if time_budget_s is not None:
+            check_range("time_budget_s", time_budget_s, 0.0, 60.0)
         with CASADI_LOCK:
-            if self._last is None or self._robust is None:  # nothing to refine, or IPOPT
+            if self._robust is None:  # IPOPT: no SQP to cap
                 return self._solve_unlocked(state, obstacle, shapes, landing_target=landing_target)
             if max_iterations not in self._quick:
                 plugin, options = _solver_options(self.params)
@@ -1115,12 +1120,23 @@ class JumpPlanner:
                 self._quick[max_iterations] = ca.nlpsol(
                     "jump_quick", plugin, self._problem, options
                 )
+            quick = self._quick[max_iterations]
+            # The last solution first, then the cold guesses, the continuation solutions (the
+            # most widely feasible) first: on the in-flight re-plans of a two-box course,
+            # 9 cm off the last plan, guesses 4-6 succeeded in 13 of 15 cases and 0-2 in 5.
+            # No IPOPT fallback (too slow).
+            starts = [
+                (quick, g) for solver, g in self._starts(True, None) if solver is self._solver
+            ]
+            warm = starts[:1] if self._last is not None else []
+            starts = warm + starts[len(warm) :][::-1]
             return self._solve_unlocked(
                 state,
                 obstacle,
                 shapes,
                 landing_target=landing_target,
-                _starts=[(self._quick[max_iterations], self._last)],
+                _starts=starts,
+                _budget_s=time_budget_s,
             )
 
     def _solve_unlocked(
@@ -1132,6 +1148,7 @@ class JumpPlanner:
         initial_guess: Sequence[float] | None = None,
         landing_target: tuple[float, float] | None = None,
         _starts: list[tuple[Any, dict[str, np.ndarray]]] | None = None,
+        _budget_s: float | None = None,
     ) -> JumpSolution:
         """Plan the jump stride from front touchdown over an obstacle.
 
@@ -1183,7 +1200,8 @@ class JumpPlanner:
         status = "precheck_failed" if reason else "not_solved"
         if not reason:
             for solver, guess in _starts or self._starts(warm_start, first):
-                if starts and time.perf_counter() - t0 > self.params.max_solve_time_s:
+                budget = self.params.max_solve_time_s if _budget_s is None else _budget_s
+                if starts and time.perf_counter() - t0 > budget:
                     break
                 starts += 1
                 lbx, ubx, lbg, ubg = self._bounds

@@ -98,6 +98,9 @@ ROBOT_JUMP = JumpParams(objective="nominal_landing", body_safety_margin_m=0.06)
 
 
 REFINE_MODES = ("never", "after_landing", "always")  # AutonomyParams.refine_in_flight
+# Wall time of one start of the in-flight re-plan's capped SQP (measured: 12–18 ms, plus the
+# solution's evaluation): a start that would end after the touchdown is not begun.
+REFINE_START_S = 0.02
 
 
 class Mode(StrEnum):
@@ -310,6 +313,8 @@ class StrideLog:
         refine_status: The in-flight re-plan of the armed jump (``refine_in_flight``):
             "applied", "late" or "failed" (the touchdown plan is kept), "" if none ran.
         refine_solve_s: Its wall time.
+        refine_budget_s: The wall time it had: the predicted flight time left times
+            ``plan_budget_fraction``.
         refined_distance_m: The jump-stride distance it planned for.
         refine_shift_m: Refined minus touchdown-planned jump-stride distance.
         refine_pitch_shift_rad: Predicted minus touchdown-planned jump-stride start pitch.
@@ -342,6 +347,7 @@ class StrideLog:
     decision_delay_s: float = 0.0
     refine_status: str = ""
     refine_solve_s: float | None = None
+    refine_budget_s: float | None = None
     refined_distance_m: float | None = None
     refine_shift_m: float | None = None
     refine_pitch_shift_rad: float | None = None
@@ -942,6 +948,10 @@ class Autonomy:
         # Land in the bound's pitch and rate (the touchdown plan's start, predicted on the
         # orbit), not in this off-orbit start's.
         bound = jump.solution.state
+        budget = t_left * p.plan_budget_fraction
+        entry.refine_budget_s = budget
+        # No start begins unless it can end in time (a capped start takes up to ~20 ms).
+        starts_until = max(budget - (time.perf_counter() - t_wall) - REFINE_START_S, 0.0)
         try:
             sol = self.planner.refine(
                 state,
@@ -949,6 +959,7 @@ class Autonomy:
                 shapes=self.jump_shapes,
                 landing_target=(bound.pitch_rad, bound.pitch_rate_radps),
                 max_iterations=p.refine_max_iterations,
+                time_budget_s=starts_until,
             )
         except ValueError as err:  # e.g. a state the planner rejects: keep the touchdown plan
             entry.refine_status = f"failed: {err}"
@@ -958,7 +969,7 @@ class Autonomy:
         if not sol.success:
             entry.refine_status = "failed"
             self._event(f"in-flight re-plan failed ({sol.reason}); the touchdown plan flies")
-        elif elapsed > t_left * p.plan_budget_fraction:
+        elif elapsed > budget:
             entry.refine_status = "late"
             self._event(f"in-flight re-plan late ({elapsed * 1e3:.0f} ms): touchdown plan kept")
         else:

@@ -507,3 +507,63 @@ def test_a_reset_planner_solves_like_a_new_one(planner, start):
     a = [*dataclasses.astuple(used.scalings), used.flight_time_s]
     b = [*dataclasses.astuple(fresh.scalings), fresh.flight_time_s]
     assert a == b
+
+
+def test_refine_from_a_near_start_is_feasible_like_a_full_solve(planner, start):
+    """The capped in-flight re-plan of a start 2 cm and 0.01 rad off the last plan's.
+
+    Checked as every plan is (independent re-simulation, Table II on a fine grid), and
+    against the full solve of the same problem: both feasible.
+    """
+    planner.reset()
+    base = planner.solve(start, Obstacle(0.80, 0.33))
+    assert base.success, base.reason
+    moved = replace(start, x_m=start.x_m + 0.02, pitch_rad=start.pitch_rad - 0.01)
+    obstacle = Obstacle(0.78, 0.33)
+    quick = planner.refine(moved, obstacle, max_iterations=12)
+    assert quick.success, quick.reason
+    assert quick.starts == 1 and quick.iterations <= 12
+    check_independently(moved, obstacle, quick)
+    planner.reset()
+    assert planner.solve(moved, obstacle).success
+
+
+def test_refine_far_from_the_last_plan_falls_back_to_cold_guesses(planner, start):
+    """9 cm and 0.1 rad off the last plan (a start after a landing): still a feasible plan.
+
+    Measured in the loop: from there the capped warm start often stops infeasible, and a
+    capped cold guess succeeds.
+    """
+    planner.reset()
+    assert planner.solve(start, Obstacle(0.79, 0.30)).success
+    moved = replace(start, pitch_rad=start.pitch_rad - 0.1, vx_mps=2.3)
+    obstacle = Obstacle(0.88, 0.30)
+    quick = planner.refine(moved, obstacle, time_budget_s=5.0)
+    assert quick.success, quick.reason
+    check_independently(moved, obstacle, quick)
+    with pytest.raises(ValueError, match="max_iterations"):
+        planner.refine(start, obstacle, max_iterations=0)
+    with pytest.raises(ValueError, match="time_budget_s"):
+        planner.refine(start, obstacle, time_budget_s=-1.0)
+
+
+def test_landing_target_sets_where_nominal_landing_lands(start):
+    """The nominal-landing optimum follows its target: closer to it than the default's."""
+    landing = JumpPlanner(ROBOT, GAIT, replace(PARAMS, objective="nominal_landing"))
+    obstacle = Obstacle(0.80, 0.30)
+    default = landing.solve(start, obstacle, warm_start=False)
+    same = landing.solve(
+        start, obstacle, warm_start=False, landing_target=(start.pitch_rad, start.pitch_rate_radps)
+    )
+    assert default.success and same.success
+    # None means the start's pitch and rate: the same problem, the same answer.
+    assert dataclasses.astuple(default.scalings) == dataclasses.astuple(same.scalings)
+    target = (start.pitch_rad - 0.08, start.pitch_rate_radps)
+    moved = landing.solve(start, obstacle, warm_start=False, landing_target=target)
+    assert moved.success, moved.reason
+    check_independently(start, obstacle, moved)
+    pitch_default = default.trajectory.final_state()[2]
+    pitch_moved = moved.trajectory.final_state()[2]
+    assert abs(pitch_moved - target[0]) < abs(pitch_default - target[0]) - 0.01
+    with pytest.raises(ValueError, match="landing_target"):
+        landing.solve(start, obstacle, landing_target=(math.nan, 0.0))
