@@ -40,7 +40,7 @@ import numpy as np
 from planner.model import Obstacle
 from planner.params import GaitParams, RobotParams, check_range
 from sim import constants as C
-from sim.autonomy import Autonomy, AutonomyParams, JumpRecord, Mode
+from sim.autonomy import Autonomy, AutonomyParams, JumpRecord, Mode, make_jump_planner
 from sim.bounding import STANCE
 from sim.episode import EpisodeResult, Scenario, run_episode
 from sim.lidar import LidarParams
@@ -395,9 +395,9 @@ class LiveRunner:
                         target=self.jump_planner, args=(params,), name="jump-nlp", daemon=True
                     ).start()
                 return None
-        from planner.jump import JumpPlanner
-
-        planner = JumpPlanner(self.robot, self.gait, params)
+        # Built and warmed up as the loop expects (the in-flight re-plan's capped SQP too,
+        # whose first build would otherwise make the first re-plan late).
+        planner = make_jump_planner(self.robot, self.gait, params)
         with self._lock:
             self._planners.setdefault(params, planner)
             self._building.discard(params)

@@ -64,18 +64,31 @@ def test_speed_recovers_within_three_strides(paper_runs, height):
     assert _speeds_recover(paper_runs[height].obstacles[0])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known: the second box is tracked during the landing stride and jumped as an "
-    "emergency jump from ~0.7 m (no approach reaches the goal box from the landing); the "
-    "robot falls at that second landing (seeds 1-3: fell, infeasible, fell)",
-)
 def test_two_obstacles_four_metres_apart(planner):
+    """Both boxes cleared; the second is jumped from a recovery stride, re-planned in flight.
+
+    After the first landing the strides are off the orbit the touchdown plan predicts from:
+    the jump stride came 9 cm farther than planned and the hind foot clipped the box. The
+    re-plan from the ballistic prediction at the hind lift-off is what clears it (seeds 1-8
+    at 30 cm and 1-4 at 27.5 and 34 cm all cleared; at 40 cm the course is not: see README).
+    """
     result = run_episode(
         Scenario([Obstacle(4.0, 0.30), Obstacle(8.05, 0.30)], seed=2), jump_planner=planner
     )
     assert result.cleared, result.reason
     assert all(o.jumped for o in result.obstacles)
+    refined = [e for e in result.strides if e.refine_status]
+    assert [e.refine_status for e in refined] == ["applied"]  # the second jump only
+    assert refined[0].mode == Mode.RECOVERING
+    assert refined[0].refine_solve_s <= refined[0].refine_budget_s
+    # Seen at the first recovery touchdown, out of the approach's reach: the robot kept
+    # recovering (switching to APPROACHING on sight changed those strides and broke this).
+    log = result.strides
+    sighted = next(k for k, e in enumerate(log) if e.detected_height_m and k > 4)
+    assert log[sighted].approach_reason and log[sighted + 1].mode == Mode.RECOVERING
+    for before, entry in itertools.pairwise(log):
+        if entry.mode == Mode.APPROACHING:
+            assert before.n_star is not None or before.jump_kind, before
 
 
 def test_a_one_metre_wall_is_reported_infeasible(planner):
@@ -247,3 +260,94 @@ def test_autonomy_params_reject_bad_bias_and_share():
         AutonomyParams(min_mid_stride_budget_s=-0.1)
     with pytest.raises(ValueError, match="hind_reach_margin_m"):
         AutonomyParams(hind_reach_margin_m=float("nan"))
+    with pytest.raises(ValueError, match="refine_in_flight"):
+        AutonomyParams(refine_in_flight="sometimes")
+    with pytest.raises(ValueError, match="flight_bias"):
+        AutonomyParams(flight_bias=(0.0,) * 5)
+    with pytest.raises(ValueError, match="rate"):
+        AutonomyParams(flight_bias=(0.0,) * 5 + (9.0,))
+    with pytest.raises(ValueError, match="refine_max_iterations"):
+        AutonomyParams(refine_max_iterations=0)
+    with pytest.raises(ValueError, match="touchdown_shoulder_height_m"):
+        AutonomyParams(touchdown_shoulder_height_m=2.0)
+
+
+def test_front_touchdown_prediction_matches_an_integrated_flight():
+    """Ballistic CoM, constant pitch rate, stopped when the front shoulder reaches 0.41 m.
+
+    The reference integrates the flight with scipy's solve_ivp and a terminal event on
+    the shoulder height (geometry from RobotParams, not planner.model): within the
+    prediction's 0.5 ms grid.
+    """
+    from scipy.integrate import solve_ivp
+
+    from planner.model import BodyState
+    from planner.params import RobotParams
+    from sim.autonomy import predict_front_touchdown
+
+    robot = RobotParams()
+    g, d = robot.gravity_mps2, robot.front_shoulder_in_body_m
+    state = BodyState(1.0, 0.46, 0.06, 2.4, 0.35, -2.7)
+
+    def shoulder_above(_t, y):
+        return y[1] + d * np.sin(y[2]) - 0.41
+
+    shoulder_above.terminal, shoulder_above.direction = True, -1
+    ref = solve_ivp(
+        lambda _t, y: [y[3], y[4], y[5], 0.0, -g, 0.0],
+        (0.0, 1.0),
+        state.as_array(),
+        events=shoulder_above,
+        rtol=1e-10,
+        atol=1e-12,
+    )
+    t_ref, y_ref = ref.t_events[0][0], ref.y_events[0][0]
+    predicted, t = predict_front_touchdown(state, swing_end_in_s=0.0, robot=robot)
+    assert t == pytest.approx(t_ref, abs=5e-4)
+    np.testing.assert_allclose(predicted.as_array(), y_ref, atol=2.5e-3)
+    # A foot still on its swing curve lands no earlier than the curve's end (less the lead).
+    _, t_late = predict_front_touchdown(state, swing_end_in_s=t_ref + 0.05, robot=robot)
+    assert t_late == pytest.approx(t_ref + 0.05 - 0.01)
+    with pytest.raises(ValueError, match="swing_end_in_s"):
+        predict_front_touchdown(state, swing_end_in_s=float("nan"))
+
+
+def test_in_flight_prediction_matches_the_simulated_touchdown(planner):
+    """From each hind lift-off, the predicted next touchdown against MuJoCo's (approach strides).
+
+    Measured on 82 approach strides: x within 0.6 cm (std), θ 0.009 rad, ż 0.02 m/s once
+    the mean bias is added; checked here at 2 cm, 0.03 rad and 0.1 m/s on every stride of
+    an episode (the touchdown-time prediction's travel alone is 3.3 cm rms).
+    """
+    from sim.autonomy import predict_front_touchdown
+
+    params = AutonomyParams()
+    pending, errors = [], []
+
+    def watch(loop):
+        rec = loop.sim.controller.current
+        if rec is None or rec.overridden or loop.mode != Mode.APPROACHING:
+            pending.clear()
+            return
+        if rec.hind_liftoff_s and not pending:
+            swing_end = loop.sim.controller.swing_end_s("front")
+            if swing_end is not None:
+                state, _ = predict_front_touchdown(
+                    loop.sim.state(),
+                    swing_end - loop.sim.time_s,
+                    loop.robot,
+                    params.touchdown_shoulder_height_m,
+                    params.swing_end_lead_s,
+                    params.flight_bias,
+                )
+                pending.append((rec, state))
+        elif pending and pending[0][0] is not rec:
+            errors.append(loop.sim.state().as_array() - pending[0][1].as_array())
+            pending.clear()
+
+    run_episode(Scenario([Obstacle(6.5, 0.32)], seed=22), watch, jump_planner=planner)
+    errors = np.array(errors)
+    assert len(errors) >= 4
+    assert np.all(np.abs(errors[:, 0]) < 0.02)
+    assert np.all(np.abs(errors[:, 2]) < 0.03)
+    assert np.all(np.abs(errors[:, 4]) < 0.1)

@@ -346,3 +346,22 @@ def test_input_validation():
         sim.place_obstacles([Obstacle(1.0, 0.1)] * 20)
     # Accepts shape and swing overrides.
     StrideOverride(shapes=ForceShapes.from_gait(GaitParams()), swing_front=SwingCurve())
+
+
+def test_swing_end_is_when_the_front_foot_holds_its_touchdown_point():
+    """In flight the front foot's swing curve ends at or before the next touchdown (measured:
+    the touchdown comes when the shoulder reaches the foot's reach, after the curve)."""
+    sim = Simulator()
+    sim.reset(2.4)
+    sim.run_until_touchdown()
+    assert sim.controller.swing_end_s("front") is None  # in stance at the touchdown
+    rec = sim.controller.current
+    while not rec.hind_liftoff_s:
+        sim.step()
+    swing_end = sim.controller.swing_end_s("front")
+    assert swing_end is not None and swing_end > sim.time_s
+    nxt = sim.run_until_touchdown()
+    assert nxt is rec
+    assert swing_end - 0.01 <= rec.t_end_s
+    with pytest.raises(ValueError, match="leg"):
+        sim.controller.swing_end_s("middle")

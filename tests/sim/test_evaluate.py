@@ -1,0 +1,29 @@
+"""The sweep's summary table, on hand-made rows whose figures are known."""
+
+from sim.evaluate import table
+
+
+def _row(height, cleared, refines=()):
+    return {
+        "scenario": {"height_m": height, "speed_mps": 2.4, "distance_m": 5.0, "seed": 0},
+        "outcome": "cleared" if cleared else "fell",
+        "cleared": cleared,
+        "refines": list(refines),
+    }
+
+
+def test_table_counts_the_in_flight_re_plans():
+    applied = {"status": "applied", "solve_s": 0.03, "shift_m": 0.09, "pitch_shift_rad": -0.1}
+    late = {"status": "late", "solve_s": 0.09, "shift_m": -0.02, "pitch_shift_rad": 0.0}
+    failed = {"status": "failed", "solve_s": 0.05, "shift_m": 0.05, "pitch_shift_rad": 0.0}
+    rows = [_row(0.30, True, [applied]), _row(0.35, False, [late, failed]), _row(0.38, True)]
+    text = table(rows)
+    assert "all 2/3 (66.7%)" in " ".join(text.split())
+    line = next(s for s in text.splitlines() if s.startswith("In-flight jump re-plan"))
+    assert "applied 1, late 1, failed 1 of 3" in line
+    assert "median 50.0" in line  # solve times 30, 50, 90 ms
+    assert "|distance shift| [cm] median 5.0" in line  # 9, 2, 5 cm
+
+
+def test_table_without_re_plans_has_no_re_plan_line():
+    assert "re-plan" not in table([_row(0.30, True)])
