@@ -155,8 +155,11 @@ class AutonomyParams:
             jump stride, from the touchdown state predicted ballistically from the
             measured state then (:func:`predict_front_touchdown`), keeping it only if it
             is solved in the flight time left: "never", "after_landing" (when the stride
-            before the jump is a recovery stride, whose touchdown is off the orbit the
-            touchdown plan predicts from) or "always". One of ``REFINE_MODES``.
+            before the jump is one of the ``refine_strides_after_landing`` after a landing
+            stride, whose touchdowns are off the orbit the touchdown plan predicts from)
+            or "always". One of ``REFINE_MODES``.
+        refine_strides_after_landing: How many strides after a landing stride count as
+            off the orbit for ``refine_in_flight="after_landing"``.
         touchdown_shoulder_height_m: Front shoulder height at which the front feet
             touch down (the swing curve's 0.40 m reach plus the foot).
         swing_end_lead_s: How long before the front swing curve's end a touchdown can
@@ -208,6 +211,10 @@ class AutonomyParams:
     # approach-stride jumps too: 391 of 400 cleared against 396 (its capped re-plans land
     # less well; the touchdown plan's prediction is what the margins were tuned with).
     refine_in_flight: str = "after_landing"
+    # Measured (stride records): the 1st stride after the landing one bounces (0.43–0.50 s,
+    # apex 0.53–0.62 m), the 2nd touches down 5–7 cm high and 0.1–0.15 rad nose-down, the
+    # 3rd is still 0.05–0.15 rad off; the 4th is back within the orbit's scatter.
+    refine_strides_after_landing: int = 6
     touchdown_shoulder_height_m: float = 0.41  # measured: 0.416 ± 0.012 m at the touchdowns
     swing_end_lead_s: float = 0.01  # fitted on the same strides (0 and 0.02 do worse)
     # Measured: from a warm start 2–3 cm off, 12 SQP iterations take ≤ 18 ms and are feasible
@@ -243,6 +250,7 @@ class AutonomyParams:
         if not isinstance(self.decide_mid_stride, bool):
             raise ValueError(f"decide_mid_stride must be a bool, got {self.decide_mid_stride!r}")
         check_range("min_mid_stride_budget_s", self.min_mid_stride_budget_s, 0.0, 1.0)
+        check_range("refine_strides_after_landing", self.refine_strides_after_landing, 1, 100)
         if self.refine_in_flight not in REFINE_MODES:
             raise ValueError(
                 f"refine_in_flight must be one of {REFINE_MODES}, got {self.refine_in_flight!r}"
@@ -539,6 +547,7 @@ class Autonomy:
         self._precaution: tuple[JumpSolution, float] | None = None  # (plan, face x)
         self._armed_jump: JumpRecord | None = None
         self._refine_stride: Any = None  # the stride whose hind lift-off re-plans the jump
+        self._landing_index: int | None = None  # the last landing stride
         self._recover_left = 0
         # A touchdown that found no confirmed track: (entry, state, travel, time), decided
         # when the track is confirmed later in the same stride.
@@ -638,6 +647,7 @@ class Autonomy:
             self._arm_landing(entry)
             return
         if self.mode == Mode.JUMPING:  # the landing touchdown: the landing stride starts
+            self._landing_index = entry.index
             self.mode = Mode.LANDING
             entry.mode = str(self.mode)
             entry.note = "landed; landing stance profiles applied"
@@ -887,7 +897,12 @@ class Autonomy:
         self._arm_jump(entry.index + 1, sol, face_x)
         current = self.sim.controller.current
         mode = self.params.refine_in_flight
-        if mode == "always" or (mode == "after_landing" and entry.mode == Mode.RECOVERING):
+        after = None if self._landing_index is None else entry.index - self._landing_index
+        if mode == "always" or (
+            mode == "after_landing"
+            and after is not None
+            and after <= self.params.refine_strides_after_landing
+        ):
             if current is not None and not current.hind_liftoff_s:
                 self._refine_stride = current
         self._precaution = None

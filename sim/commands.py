@@ -9,6 +9,8 @@ import os
 import sys
 
 from planner.model import Obstacle
+from planner.params import check_range
+from sim.autonomy import StrideLog
 from sim.episode import EpisodeResult, Scenario, run_episode
 from sim.evaluate import Sweep, run_sweep, table, write_results
 
@@ -17,6 +19,15 @@ def _fmt(value: float | None, scale: float = 1.0, digits: int = 2) -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "-"
     return f"{value * scale:.{digits}f}"
+
+
+def _refine_note(e: StrideLog) -> str:
+    if not e.refine_status:
+        return ""
+    return (
+        f"; in-flight re-plan {e.refine_status} (start {_fmt(e.refine_shift_m, 100, 1)} cm "
+        f"off, {_fmt(e.refine_solve_s, 1e3, 0)} of {_fmt(e.refine_budget_s, 1e3, 0)} ms)"
+    )
 
 
 def print_result(result: EpisodeResult) -> None:
@@ -47,7 +58,7 @@ def print_result(result: EpisodeResult) -> None:
             f"{_fmt(e.detected_distance_m):>6} {_fmt(e.detected_height_m, 100, 1):>6} "
             f"{e.n_star if e.n_star is not None else '-':>3} {_fmt(e.speed_change_mps):>6} "
             f"{_fmt(e.speed_command_mps):>6} {jump:>13} {_fmt(e.jump_solve_s, 1e3, 1):>10}  "
-            f"{e.note or e.approach_reason}"
+            f"{e.note or e.approach_reason}{_refine_note(e)}"
         )
 
 
@@ -77,6 +88,7 @@ def run(
     noise: float = 0.01,
     dropout: float = 0.0,
     seed: int = 0,
+    gap: float = 0.0,
     json: bool = False,
 ) -> None:
     """Run one autonomous running-jump episode in MuJoCo and print what happened.
@@ -92,11 +104,17 @@ def run(
         noise: Lidar range noise σ, m.
         dropout: Lidar drop-out probability per beam.
         seed: Random seed.
+        gap: Gap from the obstacle's far face to a second obstacle of the same size, m
+            (0: one obstacle).
         json: Print the full result as JSON instead of a table.
     """
     try:
+        check_range("gap", gap, 0.0, 50.0)
+        course = [Obstacle(distance, height, depth)]
+        if gap > 0.0:
+            course.append(Obstacle(distance + depth + gap, height, depth))
         scenario = Scenario(
-            [Obstacle(distance, height, depth)],
+            course,
             speed_mps=speed,
             lidar_noise_m=noise,
             lidar_dropout=dropout,
@@ -125,6 +143,7 @@ def evaluate(
     noise: float = 0.01,
     dropout: float = 0.0,
     seed: int = 0,
+    gap: float = 0.0,
     workers: int = 0,
     out: str = "",
 ) -> None:
@@ -140,6 +159,8 @@ def evaluate(
         noise: Lidar range noise σ, m.
         dropout: Lidar drop-out probability.
         seed: Seed of the sweep.
+        gap: Courses of two: a second obstacle of the same size this far beyond the
+            first's far face, m (0: one obstacle).
         workers: Parallel processes (0: one per core).
         out: Write raw results to this .json or .csv file.
     """
@@ -152,6 +173,7 @@ def evaluate(
             lidar_noise_m=noise,
             lidar_dropout=dropout,
             seed=seed,
+            second_gap_m=gap,
         )
         scenarios = sweep.scenarios()
     except ValueError as err:

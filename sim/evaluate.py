@@ -41,6 +41,8 @@ class Sweep:
         lidar_dropout: Drop-out probability.
         depth_m: Obstacle depth.
         seed: Seed of the sampling (episode k gets seed + k).
+        second_gap_m: Courses of two: a second obstacle of the same size this far
+            beyond the first's far face (0: one obstacle).
     """
 
     episodes: int = 100
@@ -51,9 +53,11 @@ class Sweep:
     lidar_dropout: float = 0.0
     depth_m: float = 0.05
     seed: int = 0
+    second_gap_m: float = 0.0
 
     def __post_init__(self) -> None:
         check_range("episodes", self.episodes, 1, 100000)
+        check_range("second_gap_m", self.second_gap_m, 0.0, 50.0)
         lo, hi = self.height_range_m
         check_range("height_range_m[0]", lo, 0.01, 1.5)
         check_range("height_range_m[1]", hi, lo, 1.5)
@@ -74,9 +78,12 @@ class Sweep:
             for _ in range(self.episodes):
                 h = float(rng.uniform(*self.height_range_m))
                 d = float(rng.uniform(*self.distance_range_m))
+                course = [Obstacle(d, h, self.depth_m)]
+                if self.second_gap_m > 0.0:
+                    course.append(Obstacle(d + self.depth_m + self.second_gap_m, h, self.depth_m))
                 out.append(
                     Scenario(
-                        obstacles=[Obstacle(d, h, self.depth_m)],
+                        obstacles=course,
                         speed_mps=float(speed),
                         lidar_noise_m=self.lidar_noise_m,
                         lidar_dropout=self.lidar_dropout,
@@ -117,8 +124,10 @@ def summarise(result: EpisodeResult) -> dict:
         "outcome": result.outcome,
         "reason": result.reason,
         "cleared": result.cleared,
-        "min_clearance_m": (
-            ob.min_clearance_m if ob and math.isfinite(ob.min_clearance_m) else None
+        # The closest call of the course (one obstacle: its clearance).
+        "min_clearance_m": min(
+            (o.min_clearance_m for o in result.obstacles if math.isfinite(o.min_clearance_m)),
+            default=None,
         ),
         "apex_error_m": result.apex_error_m[0] if result.apex_error_m else None,
         "jump_solve_times_s": result.jump_solve_times_s,

@@ -27,3 +27,18 @@ def test_table_counts_the_in_flight_re_plans():
 
 def test_table_without_re_plans_has_no_re_plan_line():
     assert "re-plan" not in table([_row(0.30, True)])
+
+
+def test_a_sweep_of_courses_places_the_second_box_beyond_the_first():
+    import pytest
+
+    from sim.evaluate import Sweep
+
+    scenarios = Sweep(episodes=5, second_gap_m=4.0, seed=3).scenarios()
+    for s in scenarios:
+        first, second = s.obstacles
+        assert second.height_m == first.height_m and second.depth_m == first.depth_m
+        assert second.distance_m - first.far_face_m == pytest.approx(4.0)
+    assert all(len(s.obstacles) == 1 for s in Sweep(episodes=3).scenarios())
+    with pytest.raises(ValueError, match="second_gap_m"):
+        Sweep(second_gap_m=-1.0)
