@@ -213,7 +213,9 @@ class AutonomyParams:
     refine_in_flight: str = "after_landing"
     # Measured (stride records): the 1st stride after the landing one bounces (0.43–0.50 s,
     # apex 0.53–0.62 m), the 2nd touches down 5–7 cm high and 0.1–0.15 rad nose-down, the
-    # 3rd is still 0.05–0.15 rad off; the 4th is back within the orbit's scatter.
+    # 3rd is still 0.05–0.15 rad off; the 4th is back within the orbit's scatter. 6, not 4:
+    # an approach begun in the recovery jumps from strides it disturbed (40 courses with 6 m
+    # gaps: 4 → 31 cleared, 6 → 33).
     refine_strides_after_landing: int = 6
     touchdown_shoulder_height_m: float = 0.41  # measured: 0.416 ± 0.012 m at the touchdowns
     swing_end_lead_s: float = 0.01  # fitted on the same strides (0 and 0.02 do worse)
@@ -423,10 +425,6 @@ def landing_override(
     alpha_front = float(np.clip(front_share * total, 0.0, f_max))
     alpha_hind = float(np.clip(total - alpha_front, 0.0, f_max))
     shapes = ForceShapes(LANDING_SHAPE, LANDING_SHAPE, LANDING_SHAPE, LANDING_SHAPE)
-    import os  # EXPERIMENT
-
-    if os.environ.get("LANDH"):
-        return StrideOverride(alpha_z_front=alpha_front, alpha_z_hind=None, shapes=shapes)
     return StrideOverride(alpha_z_front=alpha_front, alpha_z_hind=alpha_hind, shapes=shapes)
 
 

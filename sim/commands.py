@@ -8,11 +8,10 @@ import math
 import os
 import sys
 
-from planner.model import Obstacle
 from planner.params import check_range
 from sim.autonomy import StrideLog
 from sim.episode import EpisodeResult, Scenario, run_episode
-from sim.evaluate import Sweep, run_sweep, table, write_results
+from sim.evaluate import Sweep, course, run_sweep, table, write_results
 
 
 def _fmt(value: float | None, scale: float = 1.0, digits: int = 2) -> str:
@@ -110,11 +109,8 @@ def run(
     """
     try:
         check_range("gap", gap, 0.0, 50.0)
-        course = [Obstacle(distance, height, depth)]
-        if gap > 0.0:
-            course.append(Obstacle(distance + depth + gap, height, depth))
         scenario = Scenario(
-            course,
+            course(distance, height, depth, gap),
             speed_mps=speed,
             lidar_noise_m=noise,
             lidar_dropout=dropout,

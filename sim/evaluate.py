@@ -78,12 +78,9 @@ class Sweep:
             for _ in range(self.episodes):
                 h = float(rng.uniform(*self.height_range_m))
                 d = float(rng.uniform(*self.distance_range_m))
-                course = [Obstacle(d, h, self.depth_m)]
-                if self.second_gap_m > 0.0:
-                    course.append(Obstacle(d + self.depth_m + self.second_gap_m, h, self.depth_m))
                 out.append(
                     Scenario(
-                        obstacles=course,
+                        obstacles=course(d, h, self.depth_m, self.second_gap_m),
                         speed_mps=float(speed),
                         lidar_noise_m=self.lidar_noise_m,
                         lidar_dropout=self.lidar_dropout,
@@ -92,6 +89,16 @@ class Sweep:
                 )
                 k += 1
         return out
+
+
+def course(
+    distance_m: float, height_m: float, depth_m: float, gap_m: float = 0.0
+) -> list[Obstacle]:
+    """One obstacle, or two of the same size with ``gap_m`` from the first's far face."""
+    first = Obstacle(distance_m, height_m, depth_m)
+    if gap_m <= 0.0:
+        return [first]
+    return [first, Obstacle(first.far_face_m + gap_m, height_m, depth_m)]
 
 
 def _worker_episode(scenario: Scenario) -> dict:
