@@ -21,15 +21,15 @@ from __future__ import annotations
 
 import math
 import threading
-import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from planner.clock import MODELLED, ComputeClock
 from planner.model import (
     FRONT,
     HIND,
@@ -691,13 +691,18 @@ class JumpSolution:
             the true (sharp-edged) box while over it; negative means contact.
         clearance_by_part_m: The same per part: "front_foot", "hind_foot", "body",
             "front_knee", "hind_knee", "front_leg", "hind_leg" (see :func:`box_clearance`).
-        solve_time_s: Wall-clock time of the solver calls.
+        solve_time_s: Wall time of the whole call (solver starts and verification), as
+            measured on this machine.
         iterations: Solver iterations, all starts together.
         max_violation: Largest constraint violation of the returned point.
         starts: Number of initial guesses tried.
         state: The start state the plan was made from.
         obstacle: The obstacle it was made for.
         gait: The gait with the jump's swing curves, for the simulator.
+        compute_time_s: The call's time on the compute clock it was solved with
+            (:mod:`planner.clock`): the latency charged for its work by the modelled
+            clock, or ``solve_time_s`` on the wall clock.
+        timing: The name of that clock ("modelled" or "wall").
     """
 
     success: bool
@@ -718,6 +723,8 @@ class JumpSolution:
     state: BodyState
     obstacle: Obstacle
     gait: GaitParams
+    compute_time_s: float = math.nan
+    timing: str = ""
 
     @property
     def scalings(self) -> StanceScalings:
@@ -898,8 +905,9 @@ def _solver_options(params: JumpParams, solver: str | None = None) -> tuple[str,
             "ipopt.sb": "yes",
             "ipopt.tol": params.tolerance,
             "ipopt.constr_viol_tol": params.tolerance,
+            # No max_cpu_time: a CPU-time cut would make the plan depend on the machine. The
+            # iteration cap bounds a call; the budget (ComputeClock) applies between starts.
             "ipopt.max_iter": params.max_iterations,
-            "ipopt.max_cpu_time": params.max_solve_time_s,
             "ipopt.hessian_approximation": params.hessian_approximation,
         }
     return "sqpmethod", {
@@ -1065,10 +1073,46 @@ class JumpPlanner:
         return ""
 
     # ------------------------------------------------------------------ solve
-    def solve(self, *args: Any, **kwargs: Any) -> JumpSolution:
-        """Plan the jump stride; see :meth:`_solve_unlocked` (holds ``CASADI_LOCK``)."""
+    def solve(
+        self,
+        state: BodyState,
+        obstacle: Obstacle,
+        shapes: ForceShapes | None = None,
+        warm_start: bool = True,
+        initial_guess: Sequence[float] | None = None,
+        landing_target: tuple[float, float] | None = None,
+        clock: ComputeClock | None = None,
+    ) -> JumpSolution:
+        """Plan the jump stride from front touchdown over an obstacle (holds ``CASADI_LOCK``).
+
+        Tries the last solution, then ``initial_guess``, then the cold guesses, until one
+        satisfies every constraint or ``JumpParams.max_solve_time_s`` of ``clock``'s time
+        has passed (no new start begins after it).
+
+        Args:
+            state: State at front touchdown (the start of the jump stride).
+            obstacle: Obstacle with ``distance_m`` measured from the CoM in
+                ``state`` to the near face, and its sensed height.
+            shapes: Stance force shapes; the gait's common shape when None.
+            warm_start: Start from the last successful solution first.
+            initial_guess: (α_x^f, α_x^h, α_z^f, α_z^h in N, T_air2 in s) to try
+                before the built-in cold guesses (after the warm start).
+            landing_target: (pitch in rad, pitch rate in rad/s) the "nominal_landing"
+                objective lands in; None: the start state's (a bound's touchdown).
+            clock: The compute clock of the budget; the modelled one when None, so the
+                result does not depend on the machine (:mod:`planner.clock`).
+
+        Returns:
+            The :class:`JumpSolution`; ``success`` False with a reason when no
+            feasible jump was found within the time budget.
+
+        Raises:
+            ValueError: If the inputs are of the wrong type or out of range.
+        """
         with CASADI_LOCK:
-            return self._solve_unlocked(*args, **kwargs)
+            return self._solve_unlocked(
+                state, obstacle, shapes, warm_start, initial_guess, landing_target, clock
+            )
 
     def refine(
         self,
@@ -1078,6 +1122,7 @@ class JumpPlanner:
         landing_target: tuple[float, float] | None = None,
         max_iterations: int = 12,
         time_budget_s: float | None = None,
+        clock: ComputeClock | None = None,
     ) -> JumpSolution:
         """Re-plan quickly, for a start state or obstacle a little off the last plan's.
 
@@ -1096,8 +1141,9 @@ class JumpPlanner:
             landing_target: As for :meth:`solve`.
             max_iterations: SQP iteration cap of each start, 1–100 (an SQP built for it
                 on first use, ~1 s; IPOPT planners run :meth:`solve` instead).
-            time_budget_s: Wall time after which no new start begins;
+            time_budget_s: Compute time (on ``clock``) after which no new start begins;
                 ``JumpParams.max_solve_time_s`` when None.
+            clock: As for :meth:`solve`.
 
         Returns:
             The :class:`JumpSolution`.
@@ -1113,7 +1159,9 @@ class JumpPlanner:
             check_range("time_budget_s", time_budget_s, 0.0, 60.0)
         with CASADI_LOCK:
             if self._robust is None:  # IPOPT: no SQP to cap
-                return self._solve_unlocked(state, obstacle, shapes, landing_target=landing_target)
+                return self._solve_unlocked(
+                    state, obstacle, shapes, landing_target=landing_target, clock=clock
+                )
             if max_iterations not in self._quick:
                 plugin, options = _solver_options(self.params)
                 options["max_iter"] = max_iterations
@@ -1135,6 +1183,7 @@ class JumpPlanner:
                 obstacle,
                 shapes,
                 landing_target=landing_target,
+                clock=clock,
                 _starts=starts,
                 _budget_s=time_budget_s,
             )
@@ -1147,29 +1196,11 @@ class JumpPlanner:
         warm_start: bool = True,
         initial_guess: Sequence[float] | None = None,
         landing_target: tuple[float, float] | None = None,
+        clock: ComputeClock | None = None,
         _starts: list[tuple[Any, dict[str, np.ndarray]]] | None = None,
         _budget_s: float | None = None,
     ) -> JumpSolution:
-        """Plan the jump stride from front touchdown over an obstacle.
-
-        Args:
-            state: State at front touchdown (the start of the jump stride).
-            obstacle: Obstacle with ``distance_m`` measured from the CoM in
-                ``state`` to the near face, and its sensed height.
-            shapes: Stance force shapes; the gait's common shape when None.
-            warm_start: Start from the last successful solution first.
-            initial_guess: (α_x^f, α_x^h, α_z^f, α_z^h in N, T_air2 in s) to try
-                before the built-in cold guesses (after the warm start).
-            landing_target: (pitch in rad, pitch rate in rad/s) the "nominal_landing"
-                objective lands in; None: the start state's (a bound's touchdown).
-
-        Returns:
-            The :class:`JumpSolution`; ``success`` False with a reason when no
-            feasible jump was found within the time budget.
-
-        Raises:
-            ValueError: If the inputs are of the wrong type or out of range.
-        """
+        """:meth:`solve` without the lock; ``_starts`` and ``_budget_s`` for :meth:`refine`."""
         if not isinstance(state, BodyState):
             raise ValueError(f"state must be a BodyState, got {state!r}")
         if not isinstance(obstacle, Obstacle):
@@ -1193,17 +1224,22 @@ class JumpPlanner:
             first = np.array(check_vector("initial_guess", initial_guess, 5))
             first[:4] /= self.nlp.force_scale_n
 
-        t0 = time.perf_counter()
+        clock = MODELLED if clock is None else clock
+        if not isinstance(clock, ComputeClock):
+            raise ValueError(f"clock must be a ComputeClock, got {clock!r}")
+        watch = clock.start()
+        watch.charge("jump_call")
         reason = self._precheck(state, near)
         iterations, starts = 0, 0
         best: tuple[float, np.ndarray, str] | None = None
         status = "precheck_failed" if reason else "not_solved"
         if not reason:
+            budget = self.params.max_solve_time_s if _budget_s is None else _budget_s
             for solver, guess in _starts or self._starts(warm_start, first):
-                budget = self.params.max_solve_time_s if _budget_s is None else _budget_s
-                if starts and time.perf_counter() - t0 > budget:
+                if starts and watch.elapsed_s > budget:
                     break
                 starts += 1
+                watch.charge("jump_start")
                 lbx, ubx, lbg, ubg = self._bounds
                 if guess["x0"].size == self._n:  # a cold guess: start σ at its violation
                     sigma0 = min(self._violation(guess["x0"], p), 9.0) + 1e-3
@@ -1218,7 +1254,10 @@ class JumpPlanner:
                 except RuntimeError as err:  # CasADi cannot report stats after a NaN failure
                     status = f"solver_error: {err}"
                     continue
-                iterations += int(stats.get("iter_count", 0))
+                n_iter = int(stats.get("iter_count", 0))
+                iterations += n_iter
+                kind = "ipopt_iteration" if solver is self._robust else "jump_iteration"
+                watch.charge(kind, n_iter)
                 status = str(stats.get("return_status", "unknown"))
                 w = np.asarray(res["x"]).ravel()
                 viol = self._violation(w, p) if np.all(np.isfinite(w)) else math.inf
@@ -1233,15 +1272,16 @@ class JumpPlanner:
                         "lam_g0": np.asarray(res["lam_g"]).ravel(),
                     }
                     break
-        solve_time = time.perf_counter() - t0
-        return self._finish(
-            state, obstacle, near, shapes, best, status, reason, solve_time, iterations, starts
+        sol = self._finish(state, obstacle, near, shapes, best, status, reason, iterations, starts)
+        # Timed after the verification in _finish: the loop waits for that too.
+        return replace(
+            sol, solve_time_s=watch.measured_s, compute_time_s=watch.elapsed_s, timing=clock.name
         )
 
     def _finish(
-        self, state, obstacle, near, shapes, best, status, reason, solve_time, iterations, starts
+        self, state, obstacle, near, shapes, best, status, reason, iterations, starts
     ) -> JumpSolution:
-        nan = math.nan
+        nan, solve_time = math.nan, math.nan
         if best is None:
             return JumpSolution(
                 False,

@@ -554,7 +554,8 @@ class JumpParams:
             so the landing stride starts as close to the gait as the jump allows).
         tolerance: Solver tolerance on constraint violation and optimality.
         max_iterations: Iteration limit of the solver.
-        max_solve_time_s: Wall-clock budget of one ``solve`` call, all starts.
+        max_solve_time_s: Compute-time budget of one ``solve`` call, all starts, on the
+            call's compute clock (:mod:`planner.clock`): no new start begins after it.
         max_clearance_bonus_m: Upper bound of the extra clearance that the
             "max_clearance" objective maximises.
         leg_window_m: Fore-aft window of the knee/thigh/shank clearance

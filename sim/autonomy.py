@@ -21,8 +21,12 @@ stride, at the front touchdown that starts it:
 
 Timing is honest: every plan is applied at the stride *after* the one in
 which it was computed (as on the hardware, where the jump plan computed at
-(f) is applied 100 ms later), and a plan whose measured wall time exceeds
-the time left before that stride starts is discarded as late.
+(f) is applied 100 ms later), and a plan whose compute time exceeds the time
+left before that stride starts is discarded as late. The compute time comes
+from the loop's :class:`~planner.clock.ComputeClock`: by default the modelled
+one, which charges each planner call for the work it did, so that an episode
+does not depend on the machine that simulates it (docs/design.md, "Compute
+clock"); the wall clock is the other choice.
 
 Step counts below use the paper's convention: N* is the number of strides
 from the current touchdown to the jump stride (the MPC runs one stride
@@ -31,14 +35,14 @@ ahead, so the paper's N* is the MPC's horizon plus one).
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, replace
 from enum import StrEnum
 from typing import Any
 
 import numpy as np
 
-from planner.approach import plan_approach
+from planner.approach import ApproachPlan, plan_approach
+from planner.clock import MODELLED, ComputeClock, Stopwatch
 from planner.jump import JumpPlanner, JumpSolution
 from planner.model import (
     BodyState,
@@ -98,9 +102,6 @@ ROBOT_JUMP = JumpParams(objective="nominal_landing", body_safety_margin_m=0.06)
 
 
 REFINE_MODES = ("never", "after_landing", "always")  # AutonomyParams.refine_in_flight
-# Wall time of one start of the in-flight re-plan's capped SQP (measured: 12–18 ms, plus the
-# solution's evaluation): a start that would end after the touchdown is not begun.
-REFINE_START_S = 0.02
 
 
 class Mode(StrEnum):
@@ -304,14 +305,18 @@ class StrideLog:
         n_star: Strides to the jump (paper's convention), None without a plan.
         speed_change_mps: First speed change Δv* of the approach plan.
         speed_command_mps: Speed commanded for the next stride.
-        approach_solve_s: Wall time of the approach MPC.
+        approach_solve_s: Compute time of the approach MPC on the loop's clock (charged
+            for its QPs by the modelled clock; the wall time on the wall clock).
+        approach_wall_s: Its wall time, as measured on this machine.
         approach_reason: Why the approach was infeasible, if it was.
         jump_kind: "final", "precautionary", "emergency" (inside the goal box's near edge) or
             "stretch" (beyond its far edge, too close to approach) when a jump was planned.
         jump_success: Whether the jump NLP succeeded.
         jump_status: Solver status.
         jump_reason: Why the jump failed, if it did.
-        jump_solve_s: Wall time of the jump NLP.
+        jump_solve_s: Compute time of the jump NLP on the loop's clock (what the
+            lateness check used).
+        jump_wall_s: Its wall time, as measured on this machine.
         jump_distance_m: Obstacle distance the jump was planned for (from the jump stride's CoM).
         predicted_travel_m: Distance the robot is predicted to run until the next
             touchdown (eq. 2).
@@ -322,8 +327,9 @@ class StrideLog:
             the track was confirmed mid-stride (``AutonomyParams.decide_mid_stride``).
         refine_status: The in-flight re-plan of the armed jump (``refine_in_flight``):
             "applied", "late" or "failed" (the touchdown plan is kept), "" if none ran.
-        refine_solve_s: Its wall time.
-        refine_budget_s: The wall time it had: the predicted flight time left times
+        refine_solve_s: Its compute time on the loop's clock.
+        refine_wall_s: Its wall time, as measured on this machine.
+        refine_budget_s: The compute time it had: the predicted flight time left times
             ``plan_budget_fraction``.
         refined_distance_m: The jump-stride distance it planned for.
         refine_shift_m: Refined minus touchdown-planned jump-stride distance.
@@ -344,12 +350,14 @@ class StrideLog:
     speed_change_mps: float | None = None
     speed_command_mps: float | None = None
     approach_solve_s: float | None = None
+    approach_wall_s: float | None = None
     approach_reason: str = ""
     jump_kind: str = ""
     jump_success: bool | None = None
     jump_status: str = ""
     jump_reason: str = ""
     jump_solve_s: float | None = None
+    jump_wall_s: float | None = None
     jump_distance_m: float | None = None
     predicted_travel_m: float | None = None
     start_distance_error_m: float | None = None
@@ -357,6 +365,7 @@ class StrideLog:
     decision_delay_s: float = 0.0
     refine_status: str = ""
     refine_solve_s: float | None = None
+    refine_wall_s: float | None = None
     refine_budget_s: float | None = None
     refined_distance_m: float | None = None
     refine_shift_m: float | None = None
@@ -508,6 +517,8 @@ class Autonomy:
         jump_planner: A planner to reuse (built once; building takes ~1 s).
         jump_shapes: Stance force shapes the jump is planned and executed with
             (None: the gait's); may be reassigned between strides.
+        clock: The compute clock every lateness decision uses; the modelled one
+            (:data:`planner.clock.MODELLED`) when None.
     """
 
     def __init__(
@@ -521,7 +532,11 @@ class Autonomy:
         params: AutonomyParams = AutonomyParams(),
         jump_planner: JumpPlanner | None = None,
         jump_shapes: ForceShapes | None = None,
+        clock: ComputeClock | None = None,
     ):
+        if clock is not None and not isinstance(clock, ComputeClock):
+            raise ValueError(f"clock must be a ComputeClock, got {clock!r}")
+        self.clock = MODELLED if clock is None else clock
         self.sim = sim
         self.jump_shapes = jump_shapes
         self.robot, self.gait = robot, gait
@@ -718,30 +733,32 @@ class Autonomy:
         entry.detected_distance_m = d_now
         d_next = d_now - travel_m
         entry.predicted_travel_m = travel_m
-        t_wall = time.perf_counter()
+        watch = self.clock.start()
         lo, hi = self.approach_params.goal_distance_m
         jump_lo = self.params.min_jump_distance_m
         if lo <= d_next <= hi:
-            self._plan_final_jump(entry, est, d_next, v_next, t_wall, deadline, "final")
+            self._plan_final_jump(entry, est, d_next, v_next, watch, deadline, "final")
             return
         if d_next < jump_lo:
             self._stop(entry, f"obstacle seen too late: {d_next:.2f} m left at the next stride")
             return
         if d_next < lo:  # inside the goal box's near edge: jump now or never
-            self._plan_final_jump(entry, est, d_next, v_next, t_wall, deadline, "emergency")
+            self._plan_final_jump(entry, est, d_next, v_next, watch, deadline, "emergency")
             return
 
         plan = plan_approach(d_next, max(v_next, 1e-3), self.approach_params)
-        entry.approach_solve_s = plan.solve_time_s
+        self._charge_approach(watch, plan)
         if not plan.feasible and self._fallback_approach is not None:
             # The robot drifted off the plan (it tracks a speed step to ~90 % in one
             # stride) and the goal box is out of reach: aim for the wider box where the
             # jump is still feasible at some heights instead of giving up.
             wide = plan_approach(d_next, max(v_next, 1e-3), self._fallback_approach)
-            entry.approach_solve_s += wide.solve_time_s
+            self._charge_approach(watch, wide)
             if wide.feasible:
                 entry.approach_reason = f"goal box out of reach ({plan.reason}); wide box"
                 plan = wide
+        entry.approach_solve_s = watch.elapsed_s
+        entry.approach_wall_s = watch.measured_s
         if plan.feasible:
             self._approaching()
             entry.n_star = plan.n_steps + 1
@@ -753,9 +770,15 @@ class Autonomy:
                 # Paper's N* = 2: precautionary plan for the stride after next.
                 state_j = self._jump_start_state(cmd)
                 self._precaution = self._solve_jump(
-                    entry, est, state_j, float(plan.distances_m[1]), est.height_m, "precautionary"
+                    entry,
+                    est,
+                    state_j,
+                    float(plan.distances_m[1]),
+                    est.height_m,
+                    "precautionary",
+                    watch,
                 )
-                elapsed = time.perf_counter() - t_wall
+                elapsed = watch.elapsed_s
                 budget = deadline + self.approach_params.step_period_s * (
                     self.params.plan_budget_fraction
                 )
@@ -769,8 +792,13 @@ class Autonomy:
             # Too close for any approach into the goal box (the next stride would start
             # inside its near edge), yet maybe within the jump's reach beyond its far edge
             # (which grows with speed): jump now, or stop before the obstacle.
-            self._plan_final_jump(entry, est, d_next, v_next, t_wall, deadline, "stretch")
+            self._plan_final_jump(entry, est, d_next, v_next, watch, deadline, "stretch")
         # Otherwise farther than any horizon reaches: keep running; it comes into range.
+
+    def _charge_approach(self, watch: Stopwatch, plan: ApproachPlan) -> None:
+        """Charge an approach MPC call to the decision's stopwatch: a call and its QPs."""
+        watch.charge("approach_call")
+        watch.charge("approach_qp", len(plan.costs_by_horizon))
 
     def _approaching(self) -> None:
         """Enter APPROACHING: a plan for the tracked obstacle now drives the strides.
@@ -857,14 +885,17 @@ class Autonomy:
         distance: float,
         height: float,
         kind: str,
+        watch: Stopwatch,
     ) -> tuple[JumpSolution, float] | None:
         obstacle = Obstacle(distance_m=max(distance, 0.0), height_m=max(height, 1e-3))
-        sol = self.planner.solve(state, obstacle, shapes=self.jump_shapes)
+        sol = self.planner.solve(state, obstacle, shapes=self.jump_shapes, clock=self.clock)
+        watch.charge_s(sol.compute_time_s)
         entry.jump_kind = kind
         entry.jump_success = sol.success
         entry.jump_status = sol.status
         entry.jump_reason = sol.reason
-        entry.jump_solve_s = sol.solve_time_s
+        entry.jump_solve_s = sol.compute_time_s
+        entry.jump_wall_s = sol.solve_time_s
         entry.jump_distance_m = distance
         return (sol, est.face_x_m) if sol.success else None
 
@@ -874,14 +905,14 @@ class Autonomy:
         est: ObstacleEstimate,
         d_next: float,
         v_next: float,
-        t_wall: float,
+        watch: Stopwatch,
         deadline: float,
         kind: str,
     ) -> None:
         self._approaching()
         state_j = self._jump_start_state(v_next)
-        found = self._solve_jump(entry, est, state_j, d_next, est.height_m, kind)
-        elapsed = time.perf_counter() - t_wall
+        found = self._solve_jump(entry, est, state_j, d_next, est.height_m, kind, watch)
+        elapsed = watch.elapsed_s
         if found is not None and elapsed > deadline:
             entry.note = f"jump plan late ({elapsed * 1e3:.0f} ms > {deadline * 1e3:.0f} ms)"
             found = None
@@ -935,14 +966,15 @@ class Autonomy:
         here the flight is ballistic, so the start is known to about a centimetre (see
         ``AutonomyParams.refine_in_flight``). The new plan replaces the armed one only if
         it is solved within the flight time left (the simulation waits for the solver, so
-        the wall time is compared with it); otherwise the touchdown plan flies.
+        its compute time on the loop's clock is compared with it); otherwise the
+        touchdown plan flies.
         """
         jump, p, sim = self._armed_jump, self.params, self.sim
         swing_end = sim.controller.swing_end_s("front")
         if jump is None or swing_end is None or not self.log:
             return
         entry = self.log[-1]
-        t_wall = time.perf_counter()
+        watch = self.clock.start()
         state, t_left = predict_front_touchdown(
             sim.state(),
             swing_end - sim.time_s,
@@ -963,8 +995,10 @@ class Autonomy:
         bound = jump.solution.state
         budget = t_left * p.plan_budget_fraction
         entry.refine_budget_s = budget
-        # No start begins unless it can end in time (a capped start takes up to ~20 ms).
-        starts_until = max(budget - (time.perf_counter() - t_wall) - REFINE_START_S, 0.0)
+        # No start begins unless it can end in time.
+        clock = self.clock
+        reserve = clock.capped_start_s(p.refine_max_iterations)
+        starts_until = max(budget - watch.elapsed_s - reserve, 0.0)
         try:
             sol = self.planner.refine(
                 state,
@@ -973,12 +1007,15 @@ class Autonomy:
                 landing_target=(bound.pitch_rad, bound.pitch_rate_radps),
                 max_iterations=p.refine_max_iterations,
                 time_budget_s=starts_until,
+                clock=clock,
             )
         except ValueError as err:  # e.g. a state the planner rejects: keep the touchdown plan
             entry.refine_status = f"failed: {err}"
             return
-        elapsed = time.perf_counter() - t_wall
+        watch.charge_s(sol.compute_time_s)
+        elapsed = watch.elapsed_s
         entry.refine_solve_s = elapsed
+        entry.refine_wall_s = watch.measured_s
         if not sol.success:
             entry.refine_status = "failed"
             self._event(f"in-flight re-plan failed ({sol.reason}); the touchdown plan flies")

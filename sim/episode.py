@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.clock import ComputeClock, make_clock
 from planner.jump import JumpPlanner
 from planner.model import Obstacle
 from planner.params import (
@@ -54,6 +55,12 @@ class Scenario:
         lidar_dropout: Drop-out probability per beam.
         seed: Seed of every random process.
         duration_s: Simulated time limit; None: long enough for the course.
+        timing: The compute clock the loop's decisions use: "modelled" (each plan is
+            charged a latency from the work it did, so the episode is the same bit for
+            bit on any machine) or "wall" (the wall time of this machine; results
+            differ from run to run). See :mod:`planner.clock`.
+        compute_scale: Multiplies the modelled clock's costs ("a computer 3× slower":
+            3); must be 1 with the wall clock.
     """
 
     obstacles: Sequence[Obstacle] = ()
@@ -62,6 +69,8 @@ class Scenario:
     lidar_dropout: float = 0.0
     seed: int = 0
     duration_s: float | None = None
+    timing: str = "modelled"
+    compute_scale: float = 1.0
 
     def __post_init__(self) -> None:
         obstacles = tuple(self.obstacles)
@@ -84,6 +93,11 @@ class Scenario:
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
         if self.duration_s is not None:
             check_range("duration_s", self.duration_s, 0.1, 600.0)
+        make_clock(self.timing, self.compute_scale)  # raises on a bad name or scale
+
+    def clock(self) -> ComputeClock:
+        """The compute clock this scenario's loop decides with."""
+        return make_clock(self.timing, self.compute_scale)
 
     @property
     def time_limit_s(self) -> float:
@@ -135,11 +149,14 @@ class EpisodeResult:
         obstacles: Per-obstacle details.
         strides: The autonomy loop's stride log.
         apex_error_m: Per jump, simulated minus predicted apex height.
-        jump_solve_times_s: Wall times of every jump NLP solve.
-        approach_solve_times_s: Wall times of every approach MPC decision.
+        jump_solve_times_s: Compute times of every jump NLP solve on the scenario's
+            clock (``scenario.timing``; charged for their work by the modelled clock).
+        approach_solve_times_s: Compute times of every approach MPC decision.
         sim_time_s: Simulated time.
         wall_time_s: Wall time of the episode.
         scenario: The scenario.
+        jump_wall_times_s: Wall times of the same jump solves, as measured here.
+        approach_wall_times_s: Wall times of the same approach decisions.
     """
 
     cleared: bool
@@ -156,6 +173,13 @@ class EpisodeResult:
     sim_time_s: float
     wall_time_s: float
     scenario: Scenario
+    jump_wall_times_s: list[float] = field(default_factory=list)
+    approach_wall_times_s: list[float] = field(default_factory=list)
+
+    @property
+    def timing(self) -> str:
+        """The compute clock the episode's decisions used ("modelled" or "wall")."""
+        return self.scenario.timing
 
     @property
     def outcome(self) -> str:
@@ -172,6 +196,7 @@ class EpisodeResult:
         """JSON-ready dictionary of the result."""
         out = asdict(self)
         out["outcome"] = self.outcome
+        out["timing"] = self.timing
         return _jsonable(out)
 
 
@@ -264,7 +289,9 @@ def run_episode(
     sim.reset(scenario.speed_mps, seed=scenario.seed)
     sim.place_obstacles(list(scenario.obstacles), relative_to_x_m=sim.state().x_m)
     params = autonomy or AutonomyParams(nominal_speed_mps=scenario.speed_mps)
-    loop = Autonomy(sim, robot, gait, approach, jump, perception, params, jump_planner)
+    loop = Autonomy(
+        sim, robot, gait, approach, jump, perception, params, jump_planner, clock=scenario.clock()
+    )
     monitor = ClearanceMonitor(sim)
     limit = scenario.time_limit_s
     steps = 0
@@ -355,4 +382,8 @@ def _result(
         sim_time_s=sim.time_s,
         wall_time_s=wall,
         scenario=scenario,
+        jump_wall_times_s=[e.jump_wall_s for e in loop.log if e.jump_wall_s is not None],
+        approach_wall_times_s=[
+            e.approach_wall_s for e in loop.log if e.approach_wall_s is not None
+        ],
     )
