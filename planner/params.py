@@ -11,6 +11,7 @@ Quadrupeds", RSS 2015); "estimate" values are ours, explained in
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
@@ -20,6 +21,20 @@ GRAVITY_MPS2 = 9.81  # m/s², standard gravity
 
 
 # --------------------------------------------------------------------------- validation helpers
+
+
+def _is_real(value: object) -> bool:
+    """A Python or NumPy real number (a 0-d numeric array too); bools are not numbers."""
+    if isinstance(value, bool | np.bool_):
+        return False
+    if isinstance(value, numbers.Real):
+        return True
+    return isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"
+
+
+def _shown(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:59] + "…"
 
 
 def check_finite(name: str, value: float) -> float:
@@ -33,14 +48,17 @@ def check_finite(name: str, value: float) -> float:
         The value converted to ``float``.
 
     Raises:
-        ValueError: If the value is not a real number, or is NaN or infinite.
+        ValueError: If the value is not a real number (bools and strings are not, even
+            ``True`` or ``"0.3"``), or is NaN or infinite.
     """
+    if not _is_real(value):
+        raise ValueError(f"{name} must be a finite real number, got {_shown(value)}")
     try:
         out = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite real number, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name} must be a finite real number, got {_shown(value)}") from None
     if not math.isfinite(out):
-        raise ValueError(f"{name} must be a finite real number, got {value!r}")
+        raise ValueError(f"{name} must be a finite real number, got {_shown(value)}")
     return out
 
 
@@ -98,15 +116,21 @@ def check_vector(name: str, value: Sequence[float], length: int | None = None) -
     Raises:
         ValueError: If it is not a sequence of finite numbers of the required length.
     """
+    if isinstance(value, str | bytes) or (
+        isinstance(value, Sequence) and not all(_is_real(v) for v in value)
+    ):  # np.asarray would read "0.3" and True as numbers
+        raise ValueError(f"{name} must be a sequence of finite numbers, got {_shown(value)}")
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a sequence of finite numbers, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(
+            f"{name} must be a sequence of finite numbers, got {_shown(value)}"
+        ) from None
     if arr.ndim != 1 or arr.size == 0 or (length is not None and arr.size != length):
         want = f"{length} finite numbers" if length is not None else "a non-empty 1-D sequence"
-        raise ValueError(f"{name} must be {want}, got {value!r}")
+        raise ValueError(f"{name} must be {want}, got {_shown(value)}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must contain only finite numbers, got {value!r}")
+        raise ValueError(f"{name} must contain only finite numbers, got {_shown(value)}")
     return tuple(float(v) for v in arr)
 
 
