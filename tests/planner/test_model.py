@@ -1,5 +1,6 @@
 """The closed-form bounding model against numerical integration with scipy's solve_ivp."""
 
+import itertools
 import math
 
 import casadi as ca
@@ -25,12 +26,15 @@ from planner.params import GaitParams, RobotParams
 ROBOT, GAIT = RobotParams(), GaitParams()
 
 
-def reference_stride(state, scalings, flight_time, shapes=None, robot=ROBOT, gait=GAIT):
-    """Integrate the model's ODE phase by phase with solve_ivp (rtol 1e-12, atol 1e-14).
+def reference_stride(state, scalings, flight_time, t=(), shapes=None, robot=ROBOT, gait=GAIT):
+    """Integrate the model's ODE phase by phase with solve_ivp (rtol 1e-13, atol 1e-16).
 
-    The reference is tighter than the 1e-8 the closed form is held to. Independent of
-    planner.bezier: forces come from scipy's BPoly, and each stance foot is placed from
-    the *integrated* state at touchdown.
+    Returns the states at the times ``t`` and the state at the end of the stride. Every
+    phase boundary, mid-stance (where the two Bézier halves of a force meet, with a kink
+    or a jump) and every requested time ends an integration, so the integrator never steps
+    across a non-smooth force and no value comes from its dense-output interpolant (which
+    is ~1e-10 off between steps). Independent of planner.bezier: forces come from scipy's
+    BPoly, and each stance foot is placed from the *integrated* state at touchdown.
     """
     shapes = shapes or ForceShapes.from_gait(gait)
     m, g, alpha = robot.mass_kg, robot.gravity_mps2, robot.inertia_ratio
@@ -40,17 +44,21 @@ def reference_stride(state, scalings, flight_time, shapes=None, robot=ROBOT, gai
         "hind": (scalings.alpha_x_hind, scalings.alpha_z_hind, shapes.hind_x, shapes.hind_z),
     }
     phases = [("front", t_st), (None, t_air), ("hind", t_st), (None, flight_time)]
+    t = np.asarray(t, dtype=float)
+    order = np.argsort(t)
+    out = np.full((len(t), 6), np.nan)
     y = np.asarray(state, dtype=float)
-    t0, segments = 0.0, []
+    t0, i = 0.0, 0
     for leg, duration in phases:
         if leg is None:
             ux = uz = None
             foot = 0.0
+            knots = [t0, t0 + duration]
         else:
             ax, az, sx, sz = stance_channels[leg]
-            breaks = [t0, t0 + duration / 2, t0 + duration]
-            ux = BPoly(ax / m * np.column_stack(sx), breaks)
-            uz = BPoly(az / m * np.column_stack(sz), breaks)
+            knots = [t0, t0 + duration / 2, t0 + duration]
+            ux = BPoly(ax / m * np.column_stack(sx), knots)
+            uz = BPoly(az / m * np.column_stack(sz), knots)
             xs, _ = shoulder_position(y[0], y[1], y[2], leg, robot)
             curve = gait.swing_front if leg == "front" else gait.swing_hind
             foot = xs + 0.5 * y[3] * gait.stance_duration_s + curve.x_m[-1]  # neutral point
@@ -60,24 +68,26 @@ def reference_stride(state, scalings, flight_time, shapes=None, robot=ROBOT, gai
             fz = float(uz(t)) if uz is not None else 0.0
             return [q[3], q[4], q[5], fx, fz - g, alpha * (-(q[0] - foot) * fz + q[1] * fx)]
 
-        sol = solve_ivp(
-            rhs, (t0, t0 + duration), y, method="DOP853", rtol=1e-12, atol=1e-14, dense_output=True
-        )
-        assert sol.success
-        segments.append((t0, t0 + duration, sol.sol))
-        y = sol.y[:, -1]
-        t0 += duration
-
-    def evaluate(t):
-        out = np.empty((len(t), 6))
-        for i, ti in enumerate(t):
-            for a, b, f in segments:
-                if a <= ti <= b:
-                    out[i] = f(ti)
+        for a, b in itertools.pairwise(knots):
+            # Integrate from sample to sample inside [a, b]; a sample on a knot takes the
+            # state reached there (the state is continuous, only the force is not).
+            while a < b:
+                nxt = min(t[order[i]], b) if i < len(t) else b
+                if nxt > a:
+                    sol = solve_ivp(rhs, (a, nxt), y, method="DOP853", rtol=1e-13, atol=1e-16)
+                    assert sol.success
+                    y = sol.y[:, -1]
+                    a = nxt
+                while i < len(t) and t[order[i]] <= a:
+                    out[order[i]] = y
+                    i += 1
+                if nxt == b:
                     break
-        return out
-
-    return evaluate, y
+        t0 += duration
+    # Samples past the end by a rounding of the phase sums take the final state.
+    assert np.all(t[order[i:]] <= t0 + 1e-12), "sample times beyond the stride"
+    out[order[i:]] = y
+    return out, y
 
 
 floats = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)  # noqa: E731
@@ -106,12 +116,13 @@ def relative_error(got, ref, scale_from=None):
 @given(states, scalings, floats(0.02, 0.5), st.one_of(st.none(), shape_sets), st.integers(0, 999))
 def test_closed_form_matches_solve_ivp(state, sc, flight, shapes, seed):
     traj = build_stride(state, sc, flight, ROBOT, GAIT, shapes)
-    ref, end = reference_stride(state, sc, flight, shapes)
     t = np.random.default_rng(seed).uniform(0.0, float(traj.duration_s), 200)
-    expected = ref(t)
-    assert relative_error(traj.state(t), expected) <= 1e-8
+    expected, end = reference_stride(state, sc, flight, t, shapes)
+    # The reference itself is good to ~1e-12 here (target-guided searches of this space
+    # found 1.6e-12 at worst; rtol 1e-12 gave up to 3e-10, so the reference is the limit).
+    assert relative_error(traj.state(t), expected) <= 1e-11
     final = np.array(traj.final_state(), dtype=float)[None]
-    assert relative_error(final, end[None], scale_from=expected) <= 1e-8
+    assert relative_error(final, end[None], scale_from=expected) <= 1e-11
 
 
 def test_degrees_match_the_paper():
