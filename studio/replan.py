@@ -6,6 +6,10 @@ newest value only. Values submitted while a computation runs overwrite each
 other in a single slot, so at most one stale computation ever finishes
 (never a queue of stale solves). Results carry the submit time, so the
 latency from the parameter change to the published result can be measured.
+
+The debounce is a UI feature and reads the wall clock (``time.perf_counter``);
+the clock is injectable so a test can drive the debounce with a fake one and
+never depend on how fast the machine is.
 """
 
 from __future__ import annotations
@@ -15,15 +19,39 @@ import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, Protocol, TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
 
 
+class Clock(Protocol):
+    """What the worker needs of a clock: the time, and a wait that a notify can cut short."""
+
+    def now(self) -> float:
+        """Seconds, on any fixed origin."""
+        ...
+
+    def wait(self, cond: threading.Condition, timeout_s: float) -> None:
+        """Wait on ``cond`` (held by the caller) for at most ``timeout_s`` of this clock."""
+        ...
+
+
+class WallClock:
+    """The real clock: ``time.perf_counter`` and a timed ``Condition.wait``."""
+
+    def now(self) -> float:
+        """``time.perf_counter()``."""
+        return time.perf_counter()
+
+    def wait(self, cond: threading.Condition, timeout_s: float) -> None:
+        """``cond.wait(timeout_s)``."""
+        cond.wait(timeout_s)
+
+
 @dataclass(frozen=True)
 class Job(Generic[T]):
-    """One submitted value: its sequence number and the time it was submitted."""
+    """One submitted value: its sequence number and the time it was submitted (worker's clock)."""
 
     seq: int
     value: T
@@ -39,6 +67,7 @@ class LatestValueWorker(Generic[T, R]):
         on_error: Called with (job, exception) if ``compute`` raises; the worker survives.
         debounce_s: Quiet time after the last submit before computing.
         name: Thread name.
+        clock: Time source of the debounce and of ``Job.submitted_s`` (default the wall clock).
     """
 
     def __init__(
@@ -48,7 +77,9 @@ class LatestValueWorker(Generic[T, R]):
         on_error: Callable[[Job[T], BaseException], None] | None = None,
         debounce_s: float = 0.02,
         name: str = "replan",
+        clock: Clock | None = None,
     ):
+        self._clock = clock or WallClock()
         self._compute = compute
         self._publish = publish
         self._on_error = on_error
@@ -68,7 +99,7 @@ class LatestValueWorker(Generic[T, R]):
         """Offer a new value; returns its sequence number."""
         with self._cond:
             self._seq += 1
-            self._pending = Job(self._seq, value, time.perf_counter())
+            self._pending = Job(self._seq, value, self._clock.now())
             self._cond.notify_all()
             return self._seq
 
@@ -110,10 +141,10 @@ class LatestValueWorker(Generic[T, R]):
                 # Debounce: wait until no newer value has arrived for debounce_s.
                 while True:
                     job = self._pending
-                    quiet = time.perf_counter() - job.submitted_s
+                    quiet = self._clock.now() - job.submitted_s
                     if quiet >= self._debounce_s or self._stopped:
                         break
-                    self._cond.wait(self._debounce_s - quiet)
+                    self._clock.wait(self._cond, self._debounce_s - quiet)
                 if self._stopped:
                     return
                 job, self._pending, self._busy = self._pending, None, True
