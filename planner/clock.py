@@ -100,12 +100,12 @@ class LatencyModel:
 # nominal_landing objective, verification included) on goal-box and after-landing cases and
 # over plan_approach on the loop's starts. docs/design.md lists the fit's residuals.
 CALIBRATED = LatencyModel(
-    approach_call_s=0.00010,
-    approach_qp_s=0.00010,
-    jump_call_s=0.030,
-    jump_start_s=0.003,
-    jump_iteration_s=0.0046,
-    ipopt_iteration_s=0.008,
+    approach_call_s=0.000141,
+    approach_qp_s=0.000097,
+    jump_call_s=0.00999,
+    jump_start_s=0.00606,
+    jump_iteration_s=0.003117,
+    ipopt_iteration_s=0.02407,
 )
 
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.clock import make_clock
 from planner.model import Obstacle
 from planner.params import check_range
 from sim.autonomy import make_jump_planner
@@ -43,6 +44,9 @@ class Sweep:
         seed: Seed of the sampling (episode k gets seed + k).
         second_gap_m: Courses of two: a second obstacle of the same size this far
             beyond the first's far face (0: one obstacle).
+        timing: The loop's compute clock, "modelled" (reproducible: the same sweep gives
+            the same table on any machine, with any number of workers) or "wall".
+        compute_scale: Multiplies the modelled clock's costs (see :mod:`planner.clock`).
     """
 
     episodes: int = 100
@@ -54,6 +58,8 @@ class Sweep:
     depth_m: float = 0.05
     seed: int = 0
     second_gap_m: float = 0.0
+    timing: str = "modelled"
+    compute_scale: float = 1.0
 
     def __post_init__(self) -> None:
         check_range("episodes", self.episodes, 1, 100000)
@@ -68,6 +74,7 @@ class Sweep:
             raise ValueError("speeds_mps must name at least one speed, got ()")
         for v in self.speeds_mps:
             check_range("speeds_mps", v, 1.0, 4.0)
+        make_clock(self.timing, self.compute_scale)  # raises on a bad name or scale
 
     def scenarios(self) -> list[Scenario]:
         """The sampled scenarios, deterministic in ``seed``."""
@@ -85,6 +92,8 @@ class Sweep:
                         lidar_noise_m=self.lidar_noise_m,
                         lidar_dropout=self.lidar_dropout,
                         seed=self.seed + k,
+                        timing=self.timing,
+                        compute_scale=self.compute_scale,
                     )
                 )
                 k += 1
@@ -120,6 +129,8 @@ def _scenario_row(s: Scenario) -> dict:
         "speed_mps": s.speed_mps,
         "lidar_noise_m": s.lidar_noise_m,
         "seed": s.seed,
+        "timing": s.timing,
+        "compute_scale": s.compute_scale,
     }
 
 
@@ -139,10 +150,13 @@ def summarise(result: EpisodeResult) -> dict:
         "apex_error_m": result.apex_error_m[0] if result.apex_error_m else None,
         "jump_solve_times_s": result.jump_solve_times_s,
         "approach_solve_times_s": result.approach_solve_times_s,
+        "jump_wall_times_s": result.jump_wall_times_s,
+        "approach_wall_times_s": result.approach_wall_times_s,
         "refines": [
             {
                 "status": e.refine_status,
                 "solve_s": e.refine_solve_s,
+                "wall_s": e.refine_wall_s,
                 "shift_m": e.refine_shift_m,
                 "pitch_shift_rad": e.refine_pitch_shift_rad,
             }
@@ -196,7 +210,7 @@ def table(
     rows: list[dict], height_bins_m: Sequence[float] = (0.275, 0.30, 0.325, 0.35, 0.375, 0.40)
 ) -> str:
     """Success rate per height bin and speed, clearance and solve-time statistics."""
-    lines = []
+    lines = [_clock_line(rows)]
     speeds = sorted({r["scenario"]["speed_mps"] for r in rows})
     edges = list(height_bins_m)
     hdr = f"{'height [cm]':>14} " + " ".join(f"{f'{v:.1f} m/s':>14}" for v in speeds)
@@ -245,18 +259,19 @@ def table(
             f"|apex error| (simulated − predicted) [cm]: median {_pct(apex, 50) * 100:.1f}, "
             f"p95 {_pct(apex, 95) * 100:.1f}"
         )
-    jt = [t for r in rows for t in r.get("jump_solve_times_s", [])]
-    at = [t for r in rows for t in r.get("approach_solve_times_s", [])]
-    if jt:
-        lines.append(
-            f"Jump NLP solve [ms]: median {_pct(jt, 50) * 1e3:.1f}, p95 {_pct(jt, 95) * 1e3:.1f}, "
-            f"max {max(jt) * 1e3:.1f} ({len(jt)} solves)"
-        )
-    if at:
-        lines.append(
-            f"Approach MPC decision [µs]: median {_pct(at, 50) * 1e6:.0f}, "
-            f"p95 {_pct(at, 95) * 1e6:.0f} ({len(at)} decisions)"
-        )
+    for key, label in (("solve", "compute clock"), ("wall", "measured wall")):
+        jt = [t for r in rows for t in r.get(f"jump_{key}_times_s", [])]
+        at = [t for r in rows for t in r.get(f"approach_{key}_times_s", [])]
+        if jt:
+            lines.append(
+                f"Jump NLP solve [ms], {label}: median {_pct(jt, 50) * 1e3:.1f}, "
+                f"p95 {_pct(jt, 95) * 1e3:.1f}, max {max(jt) * 1e3:.1f} ({len(jt)} solves)"
+            )
+        if at:
+            lines.append(
+                f"Approach MPC decision [µs], {label}: median {_pct(at, 50) * 1e6:.0f}, "
+                f"p95 {_pct(at, 95) * 1e6:.0f} ({len(at)} decisions)"
+            )
     refines = [f for r in rows for f in r.get("refines", [])]
     if refines:
         counts = {k: sum(f["status"].startswith(k) for f in refines) for k in ("applied", "late")}
@@ -265,14 +280,33 @@ def table(
         shift = [abs(f["shift_m"]) for f in refines if f["shift_m"] is not None]
         lines.append(
             f"In-flight jump re-plan: applied {counts['applied']}, late {counts['late']}, "
-            f"failed {failed} of {len(refines)}; solve [ms] median {_pct(rt, 50) * 1e3:.1f}, "
-            f"p95 {_pct(rt, 95) * 1e3:.1f}; |distance shift| [cm] median "
-            f"{_pct(shift, 50) * 100:.1f}, p95 {_pct(shift, 95) * 100:.1f}"
+            f"failed {failed} of {len(refines)}; solve [ms], compute clock: median "
+            f"{_pct(rt, 50) * 1e3:.1f}, p95 {_pct(rt, 95) * 1e3:.1f}; |distance shift| [cm] "
+            f"median {_pct(shift, 50) * 100:.1f}, p95 {_pct(shift, 95) * 100:.1f}"
         )
+        rw = [f["wall_s"] for f in refines if f.get("wall_s") is not None]
+        if rw:
+            lines.append(
+                f"In-flight jump re-plan [ms], measured wall: median {_pct(rw, 50) * 1e3:.1f}, "
+                f"p95 {_pct(rw, 95) * 1e3:.1f}"
+            )
     errors = [r for r in rows if "error" in r]
     for r in errors[:5]:
         lines.append(f"ERROR {r['scenario']}: {r['error']}")
     return "\n".join(lines)
+
+
+def _clock_line(rows: list[dict]) -> str:
+    """Which compute clock the rows' decisions used, and what that means for their times."""
+    scenarios = [r["scenario"] for r in rows]
+    clocks = sorted({(s.get("timing", "wall"), s.get("compute_scale", 1.0)) for s in scenarios})
+    names = ", ".join(t if t == "wall" else f"{t} ×{scale:g}" for t, scale in clocks)
+    if all(t == "modelled" for t, _ in clocks):
+        return (
+            f"Compute clock: {names} (reproducible: the 'compute clock' times are charged for "
+            "the planners' work; only the 'measured wall' lines vary between runs)"
+        )
+    return f"Compute clock: {names} (wall-clock decisions: results may differ from run to run)"
 
 
 def write_results(rows: list[dict], path: str) -> None:
