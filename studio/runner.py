@@ -260,6 +260,9 @@ class LiveRunner:
         self.loop: Autonomy | None = None  # the current run's loop: read it, never step it
         self.strides_seen = 0
         self.message = ""
+        # For tests: called in the sim thread with each frame as it is recorded, before the
+        # pause check, so a pause asked for there holds the run at that very frame.
+        self.on_frame: Callable[[Frame], None] | None = None
 
     # ------------------------------------------------------------------ controls
     @property
@@ -463,6 +466,8 @@ class LiveRunner:
             if due:
                 state.next_frame_s += self.frame_period_s
             rec.frames.append(self._frame(loop, state, len(rec.frames), new_stride))
+            if self.on_frame is not None:
+                self.on_frame(rec.frames[-1])
         self._pace(sim.time_s, state.strides)
 
     def _setup_record(self, rec: RunRecord, loop: Autonomy) -> None:

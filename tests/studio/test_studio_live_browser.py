@@ -2,7 +2,7 @@
 
 import dataclasses
 import re
-import time
+import threading
 
 import pytest
 from studio_testing import ARTIFACTS, CHROMIUM_ARGS, free_port, relaxed_defaults
@@ -63,9 +63,27 @@ def in_flight(frame, record) -> bool:
     return t0 is not None and frame.time_s - t0 > 0.14
 
 
+def pause_in_flight(live_app) -> threading.Event:
+    """Pause the run at its first frame in the jump's flight, as the Pause button does.
+
+    The runner calls ``on_frame`` in the sim thread before its pause check, so the run
+    holds at that very frame whatever the speed of the machine (no polling race).
+    """
+    runner, caught = live_app.live.runner, threading.Event()
+
+    def on_frame(frame):
+        if not caught.is_set() and in_flight(frame, runner.record):
+            live_app.live.panel.toggle_pause()  # what the Pause button does
+            caught.set()
+
+    runner.on_frame = on_frame
+    return caught
+
+
 def test_run_watch_jump_and_outcome(live_app, page):
     ARTIFACTS.mkdir(exist_ok=True)
     runner = live_app.live.runner
+    caught = pause_in_flight(live_app)
     page.get_by_role("button", name="Run", exact=True).click(force=True, no_wait_after=True)
     # The robot moves: the banner (streamed to the browser) reports a growing x.
     page.wait_for_function(
@@ -77,17 +95,11 @@ def test_run_watch_jump_and_outcome(live_app, page):
         timeout=120_000,
     )
     assert runner.running
-    # Catch the flight of the jump and hold it there for the screenshot.
-    deadline = time.monotonic() + 60
-    caught = None
-    while time.monotonic() < deadline and runner.running:
-        frame = runner.latest()
-        if frame is not None and in_flight(frame, runner.record):
-            live_app.live.panel.toggle_pause()  # what the Pause button does
-            caught = runner.latest()
-            break
-        time.sleep(0.005)
-    assert caught is not None, "never saw the jump's flight"
+    # The run holds in the jump's flight for the screenshot (or ends without one).
+    while not caught.wait(1.0):
+        assert runner.running, f"never saw the jump's flight: {banner(page)}"
+    runner.on_frame = None
+    assert runner.paused and in_flight(runner.latest(), runner.record)
     page.wait_for_function(
         "() => document.querySelector('#cheetah-run-banner').innerText.includes('PAUSED')",
         timeout=30_000,
@@ -116,14 +128,11 @@ def test_run_watch_jump_and_outcome(live_app, page):
     # Run again (slowly), then Reset: the run stops at once and the banner says so.
     live_app.live.panel.set_rate("0.25×")
     page.get_by_role("button", name="Run", exact=True).click(force=True, no_wait_after=True)
-    deadline = time.monotonic() + 30
-    while not runner.running and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert runner.running, banner(page)
     page.wait_for_function(
         "() => document.querySelector('#cheetah-run-banner').innerText.includes('RUNNING')",
         timeout=60_000,
     )
+    assert runner.running, banner(page)
     page.get_by_role("button", name="Reset", exact=True).click(force=True, no_wait_after=True)
     page.wait_for_function(
         "() => document.querySelector('#cheetah-run-banner').innerText.includes('STOPPED')",
