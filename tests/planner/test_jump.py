@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from dataclasses import replace
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from planner.clock import MODELLED
 from planner.jump import (
     JumpPlanner,
     SampleGrid,
@@ -341,11 +341,15 @@ def test_objectives_improve_on_the_feasibility_solution(planner, start, objectiv
 @pytest.mark.parametrize(("height", "distance"), [(1.0, 1.0), (0.3, 0.1)])
 def test_impossible_obstacle_is_a_status(start, height, distance):
     planner = JumpPlanner(ROBOT, GAIT, PARAMS)
-    t0 = time.perf_counter()
     sol = planner.solve(start, Obstacle(distance, height))
-    assert time.perf_counter() - t0 < 3 * PARAMS.max_solve_time_s + 2.0
     assert not sol.success
     assert sol.reason
+    # The budget is kept on the (modelled) compute clock: no start begins after it, so
+    # the call ends within one start at the iteration cap past it.
+    assert sol.timing == "modelled"
+    cap = PARAMS.max_iterations
+    worst_start = MODELLED.cost_s("jump_start") + MODELLED.cost_s("ipopt_iteration", cap)
+    assert sol.compute_time_s <= PARAMS.max_solve_time_s + worst_start
 
 
 def test_bad_input_raises(planner, start):
