@@ -338,6 +338,34 @@ def test_objectives_improve_on_the_feasibility_solution(planner, start, objectiv
         assert abs(sol.trajectory.final_state()[2] - start.pitch_rad) < 0.05
 
 
+def test_friction_cone_binds_when_the_peak_force_is_minimised(start):
+    """(33) active: the lowest peak push over a 10 cm board at 0.6 m needs |α_x| = μ α_z.
+
+    Lowering α_z leaves the horizontal impulse the jump needs to the α_x's, so the optimum
+    sits on the cone (the other cases stay below |α_x|/α_z ≈ 0.5); without (33) it would
+    leave it (the box bounds only hold |α_x| ≤ μ F_max). The forces are checked from the
+    test's own force definition on the re-simulation's fine grid.
+    """
+    obstacle = Obstacle(0.6, 0.10)
+    fine = replace(PARAMS, objective="min_peak_force", samples_per_phase=100, max_solve_time_s=5.0)
+    sol = JumpPlanner(ROBOT, GAIT, fine).solve(start, obstacle, warm_start=False)
+    assert sol.success, sol.reason
+    check_independently(start, obstacle, sol)
+    mu = PARAMS.friction_coefficient
+    ratios = [abs(sol.alpha_x_front) / sol.alpha_z_front, abs(sol.alpha_x_hind) / sol.alpha_z_hind]
+    assert max(ratios) == pytest.approx(mu, abs=1e-4)  # on the cone, not inside it
+    # The variables' box bound |α_x| ≤ μ F_max is slack: the cone is what binds.
+    assert max(abs(sol.alpha_x_front), abs(sol.alpha_x_hind)) < 0.9 * mu * F_MAX
+    ts, ta = GAIT.stance_duration_s, GAIT.aerial_duration_s
+    for ax, az, t0 in (
+        (sol.alpha_x_front, sol.alpha_z_front, 0.0),
+        (sol.alpha_x_hind, sol.alpha_z_hind, ts + ta),
+    ):
+        for t in np.linspace(t0, t0 + ts, 1001):
+            fx, fz = stance_force(ax, t, t0, ts), stance_force(az, t, t0, ts)
+            assert abs(fx) <= mu * fz + 1e-6
+
+
 @pytest.mark.parametrize(("height", "distance"), [(1.0, 1.0), (0.3, 0.1)])
 def test_impossible_obstacle_is_a_status(start, height, distance):
     planner = JumpPlanner(ROBOT, GAIT, PARAMS)
