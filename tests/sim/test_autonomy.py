@@ -162,14 +162,26 @@ class SlowPlanner:
 
 
 def test_a_plan_slower_than_a_stride_is_not_applied(planner):
-    """Compute time is real: a jump plan that misses its stride is discarded."""
-    slow = SlowPlanner(planner, delay_s=0.7)  # > 2 × 0.9 × 0.33 s: even the precaution is late
+    """Compute time counts: on a computer 10× slower every jump plan misses its stride.
+
+    The modelled clock charges a jump solve 60–130 ms here, so 0.6–1.3 s at scale 10,
+    more than a stride's budget (0.9 × 0.33 s) and the precaution's (two of them).
+    """
     result = run_episode(
-        Scenario([Obstacle(4.0, 0.30)], seed=7),
-        jump_planner=slow,
-        autonomy=AutonomyParams(),
+        Scenario([Obstacle(4.0, 0.30)], seed=7, compute_scale=10.0), jump_planner=planner
     )
-    assert not result.cleared
+    assert result.infeasible and not result.collided, result.reason  # stopped before the box
+    late = [e for e in result.strides if "late" in e.note]
+    assert late and all(e.jump_solve_s > 0.9 * 0.33 for e in late)
+    assert "late" in result.reason
+
+
+def test_the_wall_clock_drops_a_plan_that_took_too_long(planner):
+    """On the wall clock a real delay makes the plan late (the realism mode)."""
+    slow = SlowPlanner(planner, delay_s=0.7)  # > 2 × 0.9 × 0.33 s: even the precaution is late
+    result = run_episode(Scenario([Obstacle(4.0, 0.30)], seed=7, timing="wall"), jump_planner=slow)
+    assert result.timing == "wall"
+    assert result.infeasible and not result.collided, result.reason
     assert any("late" in e.note for e in result.strides)
 
 
