@@ -98,6 +98,39 @@ def test_impact_momentum_is_cancelled(landing_state):
     assert lift[5] + impact / ROBOT.pitch_inertia_kgm2 == pytest.approx(nominal, abs=1e-6)
 
 
+def test_impact_momentum_is_r_cross_j(landing_state):
+    """The impact's angular momentum about the CoM is r × J of the held foot's stop, by hand.
+
+    3-D vectors in the simulator's axes (x forward, y left, z up), where nose-up pitch is a
+    rotation about −y: the shoulder sits d ahead along the body, the foot lands on the
+    ground (z = 0) at the neutral point plus the swing curve's last x ahead of the
+    shoulder, moving with the shoulder; stopping it takes J = −m_eff v_shoulder (m_eff: one
+    leg's mass, the estimate of the two half legs).
+    """
+    m_eff, d = ROBOT.leg_mass_kg, ROBOT.front_shoulder_in_body_m
+    t_stance = GAIT.stance_duration_s
+
+    def by_hand(st: BodyState) -> float:
+        com = np.array([st.x_m, 0.0, st.z_m])
+        shoulder = com + d * np.array([math.cos(st.pitch_rad), 0.0, math.sin(st.pitch_rad)])
+        omega = np.array([0.0, -st.pitch_rate_radps, 0.0])  # nose-up: about −y
+        v_shoulder = np.array([st.vx_mps, 0.0, st.vz_mps]) + np.cross(omega, shoulder - com)
+        foot = np.array([shoulder[0] + 0.5 * t_stance * st.vx_mps + GAIT.swing_front.x_m[-1], 0, 0])
+        angular = np.cross(foot - com, -m_eff * v_shoulder)
+        return -angular[1]  # the nose-up component
+
+    falling = BodyState(0.0, 0.4, 0.0, 0.0, -2.0, 0.0)  # straight down, foot ahead of the CoM
+    running = BodyState(0.0, 0.4, 0.0, 2.4, 0.0, 0.0)  # level, the foot below the CoM
+    for st in (landing_state, falling, running, BodyState(1.0, 0.38, 0.2, 2.0, -1.2, -2.5)):
+        assert impact_angular_momentum(st, ROBOT, GAIT) == pytest.approx(by_hand(st), rel=1e-12)
+    # The signs a drawing gives: stopping a falling foot ahead of the CoM pushes it up (nose
+    # up, m_eff |ż| times the lever); stopping a forward-moving foot below it pushes it back
+    # under the CoM (nose down, m_eff ẋ z).
+    lever = 0.3 + GAIT.swing_front.x_m[-1]
+    assert impact_angular_momentum(falling, ROBOT, GAIT) == pytest.approx(m_eff * 2.0 * lever)
+    assert impact_angular_momentum(running, ROBOT, GAIT) == pytest.approx(-m_eff * 2.4 * 0.4)
+
+
 def test_landing_bad_input(landing_state):
     with pytest.raises(ValueError, match="speed_mps"):
         plan_landing(landing_state, speed_mps=math.nan)
