@@ -98,12 +98,18 @@ def test_a_one_metre_wall_is_reported_infeasible(planner):
     assert not result.collided  # stopped before impact
 
 
-def test_obstacle_seen_too_late_ends_in_a_documented_outcome(planner):
-    # Decided in the first stride (mid-stride), the 1.5 m board is now jumped as an emergency
-    # jump: seeds 1-6 cleared it 5 times; seed 4 fell three strides after the landing.
+def test_an_obstacle_seen_late_is_cleared_by_an_emergency_jump(planner):
+    """A 30 cm board 1.5 m ahead leaves no room for an approach: jump at the next stride.
+
+    Decided in the first stride (mid-stride, 47 ms in), it is an emergency jump; on the
+    modelled clock seeds 1-6 all clear it, without touching it or falling.
+    """
     result = run_episode(Scenario([Obstacle(1.5, 0.30)], seed=1), jump_planner=planner)
-    assert result.outcome in {"cleared", "infeasible", "collided"}
-    assert result.reason
+    assert result.timing == "modelled"
+    assert result.cleared and not result.collided and not result.fell, result.reason
+    first = result.strides[0]
+    assert first.index == 0 and first.jump_kind == "emergency", first
+    assert result.strides[1].mode == Mode.JUMPING
 
 
 def test_a_track_confirmed_mid_stride_is_planned_in_that_stride(planner):
