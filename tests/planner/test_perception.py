@@ -474,13 +474,42 @@ def test_garbage_ranges_never_crash(values, pitch):
     st.floats(0.2, 0.7),
     st.integers(0, 10_000),
 )
-def test_random_scenes_detect_a_finite_box(distance, height, pitch, com_height, seed):
+def test_random_scenes_never_misreport_a_box(distance, height, pitch, com_height, seed):
+    """A detection, when a noisy scan gives one, is near the box and no taller than it.
+
+    Scans may give none here (boards under 10 cm, boxes within a metre): how often the
+    box is detected is the next test's.
+    """
     sx, sz = sensor_in_world(0.0, com_height, pitch, PARAMS)
     scan = synthetic_scan(sx, sz, pitch, [Obstacle(distance, height)], PARAMS, 0.01, 0.02, seed)
     det = detect_obstacle(*scan, pitch)
     if det is not None:
         assert abs(det.distance_m - distance) < 0.1
         assert det.height_m <= height + 0.05 or not det.top_seen
+
+
+def test_random_noisy_scenes_are_detected():
+    """1000 seeded random scenes (10-150 cm boxes 0.5-6.5 m ahead, pitch ±0.3 rad, sensor
+    0.2-0.7 m high, σ = 1 cm, 2 % drop-outs): at least 99 % are detected, each accurately.
+
+    Measured: 99.74 % of 30000 such scenes; the misses are boxes within ~1 m (and 2 in
+    10^4 beyond 4.9 m).
+    """
+    rng = np.random.default_rng(2024)
+    detected = 0
+    for _ in range(1000):
+        distance, height = rng.uniform(0.5, 6.5), rng.uniform(0.10, 1.5)
+        pitch, com_height = rng.uniform(-0.3, 0.3), rng.uniform(0.2, 0.7)
+        sx, sz = sensor_in_world(0.0, com_height, pitch, PARAMS)
+        box = [Obstacle(distance, height)]
+        scan = synthetic_scan(sx, sz, pitch, box, PARAMS, NOISE_M, DROPOUT, int(rng.integers(1e9)))
+        det = detect_obstacle(*scan, pitch)
+        if det is None:
+            continue
+        detected += 1
+        assert abs(det.distance_m - distance) < 0.1
+        assert det.height_m <= height + 0.05 or not det.top_seen
+    assert detected >= 990, detected
 
 
 # --------------------------------------------------------------------------- across scans
