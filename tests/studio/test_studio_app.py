@@ -26,14 +26,7 @@ from studio.settings import (
 )
 
 ROOT = Path(__file__).resolve().parents[2]
-AVAILABLE = availability()
 DEFAULTS = relaxed_defaults()  # paper defaults, generous jump time budget
-try:
-    import sim.model  # noqa: F401
-
-    AVAILABLE_SIM = True
-except ImportError:
-    AVAILABLE_SIM = False
 
 
 def replan(app, settings=None):
@@ -41,6 +34,19 @@ def replan(app, settings=None):
         app.apply_settings(settings)
     assert app.wait_idle(60)
     return app.last.plan
+
+
+def test_every_planner_part_is_installed():
+    """All planner parts have landed, so none may show as "not available yet".
+
+    The studio takes a planner module that fails to import for one not merged yet; a
+    broken import must fail here (with its traceback), not pass the panels' tests.
+    """
+    import planner.approach
+    import planner.jump
+    import planner.perception  # noqa: F401
+
+    assert availability() == {"approach": True, "perception": True, "jump": True}
 
 
 def test_first_plan_is_published(app):
@@ -122,10 +128,6 @@ def test_approach_panel(app):
     plan = replan(app, settings)
     assert plan.settings.approach.params == params
     assert app.approach.params == settings.approach
-    if not AVAILABLE["approach"]:
-        assert plan.approach is None
-        assert "approach MPC not available yet" in app.status_text
-        return
     ap = plan.approach
     assert ap.feasible
     v = np.asarray(ap.speeds_mps)
@@ -139,10 +141,7 @@ def test_approach_panel(app):
 
 def test_jump_panel(app):
     plan = replan(app, DEFAULTS)
-    if not AVAILABLE["jump"]:
-        assert app.jump.params is None and not app.jump.available
-        assert "jump NLP not available yet" in app.status_text
-        return
+    assert app.jump.available
     jump = plan.jump
     assert jump is not None and jump.success, plan.reason
     assert plan.settings.jump == app.jump.params
@@ -164,8 +163,8 @@ def test_jump_panel(app):
     params = dataclasses.replace(plan.settings.jump, safety_margin_m=0.06)
     plan2 = replan(app, dataclasses.replace(DEFAULTS, jump=params))
     assert plan2.settings.jump.safety_margin_m == 0.06 and app.jump.params == params
-    if plan2.jump.success:
-        assert plan2.jump.clearance_m >= 0.06 - 1e-3
+    assert plan2.jump.success, plan2.reason
+    assert plan2.jump.clearance_m >= 0.06 - 1e-3
     # Too high to jump: infeasible, shown red, the last feasible plan kept.
     high = dataclasses.replace(DEFAULTS, obstacles=ObstacleSet((Obstacle(4.0, 0.8),)))
     plan3 = replan(app, high)
@@ -178,9 +177,6 @@ def test_lidar_panel(app):
     lidar = LidarSettings(noise_m=0.03, dropout=0.2, resolution_deg=0.5, seed=3)
     plan = replan(app, dataclasses.replace(DEFAULTS, lidar=lidar))
     assert plan.settings.lidar == lidar and app.lidar.params.lidar == lidar
-    if not AVAILABLE["perception"]:
-        assert plan.scan is None and plan.d0_source == "ground truth"
-        return
     scan = plan.scan
     assert len(scan.angles_rad) == round(135 / 0.5) + 1  # the resolution field
     # Drop-outs: about 20 % of the beams that hit something in a clean scan.
@@ -277,7 +273,6 @@ def test_python_m_studio_prints_url_and_stops_on_ctrl_c():
     assert "stopped." in out
 
 
-@pytest.mark.skipif(not AVAILABLE_SIM, reason="sim (MJCF) not merged yet")
 def test_mjcf_robot_follows_the_planned_feet():
     import viser
     from studio_testing import free_port
@@ -304,8 +299,6 @@ def test_mjcf_robot_follows_the_planned_feet():
 
 
 def test_jump_form_rejects_garbage_and_accepts_auto(app):
-    if not AVAILABLE["jump"]:
-        pytest.skip("planner.jump not merged yet")
     replan(app, DEFAULTS)
     form = app.jump._form
     before = app.jump.params
@@ -325,6 +318,7 @@ def test_compute_plan_survives_random_valid_settings(monkeypatch):
     full = planning.availability
     monkeypatch.setattr(planning, "availability", lambda: {**full(), "jump": False})
     rng = np.random.default_rng(7)
+    verdicts = []
     for _ in range(40):
         lo_v = rng.uniform(0.3, 2.0)
         try:
@@ -359,13 +353,24 @@ def test_compute_plan_survives_random_valid_settings(monkeypatch):
             lidar=LidarSettings(rng.uniform(0, 0.1), rng.uniform(0, 0.9), rng.uniform(0.1, 2.0)),
         )
         plan = planning.compute_plan(settings)
-        assert isinstance(plan.feasible, bool)
-        assert plan.feasible or plan.reason
+        verdicts.append(plan.feasible)
+        ap = plan.approach
+        if not plan.feasible:  # said why, and no stage it reached was feasible
+            assert plan.reason and (ap is None or not ap.feasible), plan.reason
+        elif ap is None:
+            assert plan.reason == "no obstacle ahead of the robot", plan.reason
+        else:  # a feasible plan is one the approach's constraints allow, checked here
+            v, dv = np.asarray(ap.speeds_mps), np.asarray(ap.speed_changes_mps)
+            assert ap.feasible
+            assert np.all(np.abs(dv) <= params.beta * v[: len(dv)] + 1e-6)
+            lo_v, hi_v = params.speed_bounds_mps
+            assert np.all((v >= lo_v - 1e-6) & (v <= hi_v + 1e-6))
+            lo, hi = params.goal_distance_m
+            assert lo - 1e-6 <= ap.distances_m[-1] <= hi + 1e-6
+    assert True in verdicts and False in verdicts  # both verdicts were reached
 
 
 def test_fast_stages_are_shown_before_the_jump(app):
-    if not AVAILABLE["jump"]:
-        pytest.skip("planner.jump not merged yet")
     replan(app, DEFAULTS)
     n = len(app.first_response_s)
     app.obstacles.set_height(0, 0.33)
