@@ -1,17 +1,39 @@
-"""``cheetah-jump run`` and ``cheetah-jump evaluate``: episodes from the command line."""
+"""``cheetah-jump run`` and ``cheetah-jump evaluate``: episodes from the command line.
+
+Both check every flag before any work starts (a usage error exits with
+status 2 and one line on stderr), ``evaluate`` checks that ``--out`` can be
+written before the sweep and rewrites it as episodes finish, so an
+interrupted sweep keeps what it finished.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import os
 import sys
+import time
+from collections.abc import Iterable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Literal, NoReturn
 
 from planner.params import check_range
 from sim.autonomy import StrideLog
 from sim.episode import EpisodeResult, Scenario, run_episode
-from sim.evaluate import Sweep, course, run_sweep, table, write_results
+from sim.evaluate import Sweep, _worker_episode, course, table, write_results
+
+EXIT_CLEARED = 0  # run: the course was cleared; evaluate: the sweep completed
+EXIT_NOT_CLEARED = 1  # run: collided, fell, stopped or incomplete; evaluate: interrupted
+EXIT_USAGE = 2  # a flag out of range, or an --out that cannot be written
+MAX_SEED = 2**31 - 1
+MAX_WORKERS = 256
+WALL_NOTE = (
+    "timing: wall clock: decisions depend on this machine's speed and load, "
+    "so results may differ from run to run"
+)
 
 
 def _fmt(value: float | None, scale: float = 1.0, digits: int = 2) -> str:
@@ -79,6 +101,33 @@ def stdout_to_stderr():
         os.close(saved)
 
 
+def usage_error(text: str) -> NoReturn:
+    """Say what is wrong with the command line on stderr and exit with status 2."""
+    print(f"error: {text}", file=sys.stderr, flush=True)
+    raise SystemExit(EXIT_USAGE)
+
+
+def check_seed(seed: int, count: int = 1) -> int:
+    """A seed for ``count`` episodes (seed … seed + count − 1), as NumPy and MuJoCo take it."""
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise ValueError(f"seed must be an integer, got {seed!r}")
+    if not 0 <= seed <= MAX_SEED - count + 1:
+        raise ValueError(f"seed must be in [0, {MAX_SEED - count + 1}], got {seed}")
+    return seed
+
+
+def _timing(scenario: Scenario, timing: str, compute_scale: float) -> Scenario:
+    return dataclasses.replace(scenario, timing=timing, compute_scale=compute_scale)
+
+
+def _check_clock(timing: str, compute_scale: float) -> None:
+    if timing not in ("modelled", "wall"):
+        raise ValueError(f"timing must be 'modelled' or 'wall', got {timing!r}")
+    check_range("compute_scale", compute_scale, 0.01, 100.0)
+    if timing == "wall" and compute_scale != 1.0:
+        raise ValueError("compute_scale applies to the modelled clock only (timing wall)")
+
+
 def run(
     height: float = 0.33,
     distance: float = 5.0,
@@ -88,6 +137,8 @@ def run(
     dropout: float = 0.0,
     seed: int = 0,
     gap: float = 0.0,
+    timing: Literal["modelled", "wall"] = "modelled",
+    compute_scale: float = 1.0,
     json: bool = False,
 ) -> None:
     """Run one autonomous running-jump episode in MuJoCo and print what happened.
@@ -95,38 +146,158 @@ def run(
     The robot bounds at ``speed``, is told nothing about the obstacle, detects
     it with its lidar, adjusts its approach, jumps and lands.
 
+    Exit status: 0 the course was cleared; 1 the robot collided, fell, stopped
+    or did not finish; 2 usage error (a flag out of range).
+
     Args:
-        height: Obstacle height in m.
-        distance: Distance from the robot's initial CoM to the obstacle's near face, m.
-        speed: Running speed in m/s.
-        depth: Obstacle depth along the track, m.
-        noise: Lidar range noise σ, m.
-        dropout: Lidar drop-out probability per beam.
-        seed: Random seed.
+        height: Obstacle height in m, (0, 1].
+        distance: Distance from the robot's initial CoM to the obstacle's near face, m
+            [0.5, 50].
+        speed: Running speed in m/s [1, 4].
+        depth: Obstacle depth along the track, m (0, 2].
+        noise: Lidar range noise σ, m [0, 0.2].
+        dropout: Lidar drop-out probability per beam [0, 0.9].
+        seed: Random seed [0, 2³¹ − 1].
         gap: Gap from the obstacle's far face to a second obstacle of the same size, m
-            (0: one obstacle).
+            (0: one obstacle; else [0.5, 50]).
+        timing: The compute clock of the loop's decisions: modelled (the same episode on
+            any machine) or wall (this machine's wall time; results may differ from run
+            to run).
+        compute_scale: Scale of the modelled clock's costs (3: a computer 3× slower),
+            [0.01, 100].
         json: Print the full result as JSON instead of a table.
     """
     try:
-        check_range("gap", gap, 0.0, 50.0)
+        check_range("height", height, 0.0, 1.0, low_open=True)
+        check_range("distance", distance, 0.5, 50.0)
+        check_range("speed", speed, 1.0, 4.0)
+        check_range("depth", depth, 0.0, 2.0, low_open=True)
+        check_range("noise", noise, 0.0, 0.2)
+        check_range("dropout", dropout, 0.0, 0.9)
+        check_seed(seed)
+        if gap != 0.0:
+            check_range("gap", gap, 0.5, 50.0)
+        _check_clock(timing, compute_scale)
         scenario = Scenario(
             course(distance, height, depth, gap),
             speed_mps=speed,
             lidar_noise_m=noise,
             lidar_dropout=dropout,
             seed=seed,
+            timing=timing,
+            compute_scale=compute_scale,
         )
     except ValueError as err:
-        raise SystemExit(f"error: {err}") from None
+        usage_error(str(err))
+    if timing == "wall":
+        print(WALL_NOTE, file=sys.stderr, flush=True)
     with stdout_to_stderr():
         result = run_episode(scenario)
     if json:
         print(_json.dumps(result.to_dict(), indent=1))
     else:
         print_result(result)
+    sys.stdout.flush()
+    if result.outcome != "cleared":
+        raise SystemExit(EXIT_NOT_CLEARED)
 
 
 _json = json  # the ``json`` flag shadows the module inside run()
+
+
+class ResultsFile:
+    """The raw results of a sweep, rewritten (atomically) as episodes finish.
+
+    Opening it checks the folder and writes an empty result set at once, so a
+    path that cannot be written fails before the first episode.
+
+    Args:
+        path: A ``.json`` file (else CSV).
+        every_s: Rewrite at most this often while rows come in (and at :meth:`close`).
+
+    Raises:
+        ValueError: If the folder is missing or not writable, or the path is a folder.
+    """
+
+    def __init__(self, path: str, every_s: float = 1.0):
+        target = Path(path)
+        folder = target.parent
+        if not folder.is_dir():
+            raise ValueError(f"--out: the folder {str(folder)!r} does not exist")
+        if target.is_dir():
+            raise ValueError(f"--out: {path!r} is a folder")
+        if target.exists() and not target.is_file():
+            raise ValueError(f"--out: {path!r} is not a regular file")
+        if not os.access(folder, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
+            raise ValueError(f"--out: {path!r} is not writable")
+        self.path, self.every_s = str(target), every_s
+        self.rows: list[dict] = []
+        self._written_s = -math.inf
+        try:
+            self.flush()
+        except OSError as err:
+            raise ValueError(f"--out: cannot write {path!r}: {err.strerror or err}") from None
+
+    def add(self, row: dict) -> None:
+        """Keep a finished episode's row (written within ``every_s``)."""
+        self.rows.append(row)
+        if time.monotonic() - self._written_s >= self.every_s:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write every row so far (to a temporary file, then renamed over the target)."""
+        part = f"{self.path}.part"
+        write_results(self.rows, part)
+        os.replace(part, self.path)
+        self._written_s = time.monotonic()
+
+
+def sweep_rows(scenarios: Sequence[Scenario], workers: int) -> Iterator[dict]:
+    """Each scenario's result row, in order, as soon as it (and those before it) finished."""
+    if workers == 1:
+        yield from map(_worker_episode, scenarios)
+        return
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        yield from pool.map(_worker_episode, scenarios)
+
+
+def _progress(k: int, total: int, cleared: int, t0: float) -> None:
+    done = int(30 * k / total)
+    sys.stderr.write(
+        f"\r[{'#' * done}{'.' * (30 - done)}] {k}/{total} episodes, {cleared} cleared, "
+        f"{time.perf_counter() - t0:.0f} s"
+    )
+    sys.stderr.flush()
+
+
+def collect(
+    rows: Iterable[dict], total: int, out: ResultsFile | None, progress: bool = True
+) -> tuple[list[dict], bool]:
+    """The rows of a sweep, each handed to ``out`` as it comes.
+
+    Returns:
+        (rows, completed): completed is False when the sweep was interrupted (Ctrl-C);
+        the rows finished until then are kept (and written).
+    """
+    done: list[dict] = []
+    t0 = time.perf_counter()
+    completed = False
+    try:
+        for row in rows:
+            done.append(row)
+            if out is not None:
+                out.add(row)
+            if progress:
+                _progress(len(done), total, sum(bool(r.get("cleared")) for r in done), t0)
+        completed = True
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if progress:
+            sys.stderr.write("\n")
+        if out is not None:
+            out.flush()
+    return done, completed
 
 
 def evaluate(
@@ -141,26 +312,50 @@ def evaluate(
     seed: int = 0,
     gap: float = 0.0,
     workers: int = 0,
+    timing: Literal["modelled", "wall"] = "modelled",
+    compute_scale: float = 1.0,
     out: str = "",
 ) -> None:
     """Monte Carlo sweep of episodes; prints success rates, clearance and solve times.
 
+    Exit status: 0 the sweep completed (whatever its outcomes); 1 it was
+    interrupted (the episodes finished are kept in --out); 2 usage error (a
+    flag out of range, or an --out that cannot be written).
+
     Args:
-        episodes: Episodes per speed.
-        height_min: Lowest obstacle height, m (uniform sampling).
-        height_max: Highest obstacle height, m.
-        distance_min: Nearest start distance, m.
-        distance_max: Farthest start distance, m.
-        speeds: Running speeds, m/s.
-        noise: Lidar range noise σ, m.
-        dropout: Lidar drop-out probability.
-        seed: Seed of the sweep.
+        episodes: Episodes per speed [1, 100000].
+        height_min: Lowest obstacle height, m (uniform sampling) [0.01, 1.5].
+        height_max: Highest obstacle height, m [height_min, 1.5].
+        distance_min: Nearest start distance, m [0.5, 50].
+        distance_max: Farthest start distance, m [distance_min, 50].
+        speeds: Running speeds, m/s, each [1, 4].
+        noise: Lidar range noise σ, m [0, 0.2].
+        dropout: Lidar drop-out probability [0, 0.9].
+        seed: Seed of the sweep (episode k gets seed + k) [0, 2³¹ − 1 − episodes].
         gap: Courses of two: a second obstacle of the same size this far beyond the
-            first's far face, m (0: one obstacle).
-        workers: Parallel processes (0: one per core).
-        out: Write raw results to this .json or .csv file.
+            first's far face, m (0: one obstacle; else [0.5, 50]).
+        workers: Parallel processes (0: one per core) [0, 256].
+        timing: The compute clock of the loop's decisions: modelled (the same sweep on
+            any machine) or wall (results may differ from run to run).
+        compute_scale: Scale of the modelled clock's costs (3: a computer 3× slower),
+            [0.01, 100].
+        out: Write raw results to this .json or .csv file (checked before the sweep,
+            rewritten as episodes finish).
     """
     try:
+        check_range("episodes", episodes, 1, 100000)
+        if isinstance(episodes, bool) or int(episodes) != episodes:
+            raise ValueError(f"episodes must be an integer, got {episodes!r}")
+        check_range("noise", noise, 0.0, 0.2)
+        check_range("dropout", dropout, 0.0, 0.9)
+        check_seed(seed, episodes * max(1, len(speeds)))
+        if gap != 0.0:
+            check_range("gap", gap, 0.5, 50.0)
+        if isinstance(workers, bool) or not 0 <= workers <= MAX_WORKERS:
+            raise ValueError(
+                f"workers must be in [0, {MAX_WORKERS}] (0: one per core), got {workers}"
+            )
+        _check_clock(timing, compute_scale)
         sweep = Sweep(
             episodes=episodes,
             height_range_m=(height_min, height_max),
@@ -171,12 +366,20 @@ def evaluate(
             seed=seed,
             second_gap_m=gap,
         )
-        scenarios = sweep.scenarios()
+        scenarios = [_timing(s, timing, compute_scale) for s in sweep.scenarios()]
+        results = ResultsFile(out) if out else None
     except ValueError as err:
-        raise SystemExit(f"error: {err}") from None
+        usage_error(str(err))
+    if timing == "wall":
+        print(WALL_NOTE, file=sys.stderr, flush=True)
     with stdout_to_stderr():
-        rows = run_sweep(scenarios, workers=workers or None)
-    print(table(rows))
-    if out:
-        write_results(rows, out)
-        print(f"raw results written to {out}")
+        rows, completed = collect(
+            sweep_rows(scenarios, workers or os.cpu_count() or 1), len(scenarios), results
+        )
+    if rows:
+        print(table(rows))
+    if results is not None:
+        print(f"raw results ({len(rows)} episodes) written to {out}")
+    if not completed:
+        print(f"interrupted after {len(rows)} of {len(scenarios)} episodes", file=sys.stderr)
+        raise SystemExit(EXIT_NOT_CLEARED)

@@ -11,13 +11,17 @@ feasible plan drawn in grey.
 from __future__ import annotations
 
 import html
+import sys
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import viser
 
+from studio.datafiles import DEFAULT_DATA_DIR, DataFolder
+from studio.guard import HandshakeGuard, guarded_server, is_loopback, new_token, public_address
 from studio.panels import (
     ApproachPanel,
     JumpPanel,
@@ -128,6 +132,9 @@ class StudioApp:
         port: Port to ask for; viser takes the next free one when it is busy.
         debounce_s: Quiet time after a change before replanning.
         settings: Initial parameters (paper defaults when None).
+        data_dir: The folder every preset and run is read from and written to.
+        token: Required of every connection (None: none on loopback, a new random one
+            on any other interface).
     """
 
     def __init__(
@@ -136,12 +143,19 @@ class StudioApp:
         port: int = DEFAULT_PORT,
         debounce_s: float = 0.01,
         settings: StudioSettings | None = None,
+        data_dir: str | Path = DEFAULT_DATA_DIR,
+        token: str | None = None,
     ):
         self.requested_port = port
-        self.server = viser.ViserServer(
-            host=host, port=port, label="Cheetah Jump Studio", verbose=False
+        self.data = DataFolder(data_dir)
+        if token is None and not is_loopback(host):
+            token = new_token()
+        self.guard = HandshakeGuard(host, token=token)
+        self.server = guarded_server(
+            self.guard, host=host, port=port, label="Cheetah Jump Studio", verbose=False
         )
         self._lock = threading.RLock()
+        self._submit_lock = threading.Lock()
         self._published: list[PublishedPlan] = []
         self._first_response_s: list[float] = []
         self._last: PublishedPlan | None = None
@@ -155,7 +169,9 @@ class StudioApp:
         self.scene = StudioScene(self.server.scene)
         self.plots = PlotsPanel()
         # Live MuJoCo run (issue 9): controls above the tabs, replay and charts in "Run".
-        self.live = LiveSession(self.server, gui, lambda: self.settings, self.scene)
+        self.live = LiveSession(
+            self.server, gui, lambda: self.settings, self.scene, folder=self.data
+        )
         tabs = gui.add_tab_group()
         with tabs.add_tab("Scene", viser.Icon.ROAD):
             self.obstacles = ObstaclesPanel(
@@ -184,7 +200,7 @@ class StudioApp:
                 gui, self._on_change, LidarPanelParams(settings.lidar, settings.perception)
             )
         with tabs.add_tab("Presets", viser.Icon.DEVICE_FLOPPY):
-            self.presets = PresetsPanel(gui, lambda: self.settings, self.apply_settings)
+            self.presets = PresetsPanel(gui, lambda: self.settings, self.apply_settings, self.data)
         with tabs.add_tab("Run", viser.Icon.PLAYER_PLAY):
             self.live.build_tab(gui)
         self._time.on_update(lambda _e: self._redraw_pose())
@@ -238,19 +254,30 @@ class StudioApp:
         self._on_change()
 
     def _on_change(self) -> None:
-        settings = self.settings
-        self.worker.submit(settings)
-        if availability()["approach"] and settings.approach != self._map_params:
-            self._map_params = settings.approach
-            self.map_worker.submit(settings.approach)
+        # Read and submit as one step: two panels' callbacks racing here must not
+        # submit their snapshots out of order (the worker keeps the last one submitted).
+        with self._submit_lock:
+            settings = self.settings
+            self.worker.submit(settings)
+            if availability()["approach"] and settings.approach != self._map_params:
+                self._map_params = settings.approach
+                self.map_worker.submit(settings.approach)
 
     # ------------------------------------------------------------------ results
     @property
     def url(self) -> str:
-        """The address actually served."""
+        """The address actually served, with the token when one is required.
+
+        Bound to all interfaces, it names this machine's address on its default
+        route (the one other machines reach it by).
+        """
         host = self.server.get_host()
-        shown = "127.0.0.1" if host in ("0.0.0.0", "") else host
-        return f"http://{shown}:{self.server.get_port()}"
+        if host in ("0.0.0.0", "::", ""):
+            host = public_address()
+        if ":" in host:
+            host = f"[{host}]"  # an IPv6 literal
+        query = f"/?token={self.guard.token}" if self.guard.token else ""
+        return f"http://{host}:{self.server.get_port()}{query}"
 
     @property
     def port(self) -> int:
@@ -378,17 +405,30 @@ class StudioApp:
         self.server.stop()
 
 
-def serve(host: str = DEFAULT_HOST, port: int = DEFAULT_PORT) -> None:
+def serve(
+    host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, data_dir: str | Path = DEFAULT_DATA_DIR
+) -> None:
     """Run the studio until Ctrl-C.
 
     Args:
-        host: Interface to bind; 127.0.0.1 keeps it on this machine, 0.0.0.0 exposes it.
+        host: Interface to bind; 127.0.0.1 keeps it on this machine, 0.0.0.0 exposes it
+            (with a token, printed in the URL).
         port: Port to ask for; when it is busy the next free one is used (and printed).
+        data_dir: The folder presets and runs are read from and written to.
     """
-    app = StudioApp(host=host, port=port)
+    app = StudioApp(host=host, port=port, data_dir=data_dir)
     try:
         if app.port != port:
             print(f"port {port} is busy; serving on port {app.port} instead")
+        if app.guard.token:
+            print(
+                f"WARNING: the studio listens on {host}, not only on this machine: anyone "
+                "who can reach this port and has the URL below (its token) can drive it "
+                "and write to its data folder.",
+                file=sys.stderr,
+                flush=True,
+            )
+        print(f"data folder: {app.data.root}", flush=True)
         print(f"Cheetah Jump Studio: {app.url}  (Ctrl-C to stop)", flush=True)
         while True:
             time.sleep(0.5)

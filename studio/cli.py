@@ -13,8 +13,8 @@ import numpy as np
 import tyro
 
 from planner.model import build_stride, periodic_bound
-from planner.params import GaitParams, RobotParams
-from sim.commands import evaluate, run
+from planner.params import GaitParams, RobotParams, check_range
+from sim.commands import evaluate, run, usage_error
 
 
 def stride(speed: float = 2.4, samples: int = 12, json_output: bool = False) -> None:
@@ -29,8 +29,12 @@ def stride(speed: float = 2.4, samples: int = 12, json_output: bool = False) -> 
         samples: Number of evenly spaced times to print (>= 2).
         json_output: Print JSON instead of a table.
     """
-    if samples < 2:
-        raise SystemExit(f"--samples must be >= 2, got {samples}")
+    if samples < 2 or samples > 10000:
+        usage_error(f"--samples must be in [2, 10000], got {samples}")
+    try:
+        check_range("speed", speed, 0.5, 5.0)
+    except ValueError as err:
+        usage_error(str(err))
     robot, gait = RobotParams(), GaitParams()
     try:
         bound = periodic_bound(speed, robot, gait)
@@ -78,16 +82,25 @@ def stride(speed: float = 2.4, samples: int = 12, json_output: bool = False) -> 
         )
 
 
-def studio(host: str = "127.0.0.1", port: int = 8080) -> None:
+def studio(host: str = "127.0.0.1", port: int = 8080, data_dir: str = "cheetah-jump-data") -> None:
     """Launch the Cheetah Jump Studio (viser) and print its URL; Ctrl-C stops it.
 
     Args:
-        host: Interface to bind; 127.0.0.1 keeps it on this machine, 0.0.0.0 exposes it.
-        port: Port to ask for; when it is busy the next free one is used (and printed).
+        host: Interface to bind; 127.0.0.1 keeps it on this machine. Any other (0.0.0.0
+            exposes it) prints a warning, and every connection then needs the token of
+            the printed URL.
+        port: Port to ask for (1024-65535); when it is busy the next free one is used
+            (and printed).
+        data_dir: The folder every preset and run is read from and written to (created
+            on first use); the studio's file fields take names in it, never paths.
     """
+    if isinstance(port, bool) or not 1024 <= port <= 65535:
+        usage_error(f"--port must be in [1024, 65535], got {port}")
+    if not host.strip():
+        usage_error("--host must name an interface, got ''")
     from studio.app import serve  # viser is imported only for this subcommand
 
-    serve(host=host, port=port)
+    serve(host=host, port=port, data_dir=data_dir)
 
 
 COMMANDS = {"studio": studio, "stride": stride, "run": run, "evaluate": evaluate}

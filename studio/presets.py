@@ -4,7 +4,10 @@ The file mirrors :class:`~studio.settings.StudioSettings`: one table per
 panel, keys named after the dataclass fields, numbers in SI units. Loading
 rebuilds the frozen dataclasses, so every value goes through the same
 validation as a GUI edit; any problem (bad TOML, unknown key, value out of
-range) raises :class:`PresetError` with a message naming it.
+range, a file too large or nested too deep) raises :class:`PresetError` with
+a message naming it; messages quote at most a few short pieces of the file.
+The studio's panel reads and writes presets only inside its data folder
+(:class:`~studio.datafiles.DataFolder`).
 """
 
 from __future__ import annotations
@@ -16,13 +19,23 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from studio.datafiles import DataFileError, DataFolder, read_regular_file
 from studio.settings import StudioSettings
 
+SUFFIX = ".toml"
+MAX_PRESET_BYTES = 1 << 20  # a full preset is ~3 kB
+MAX_UNKNOWN_SHOWN = 5  # unknown keys named in a message (a foreign file is not echoed)
 HEADER = "# Cheetah Jump Studio preset (SI units; see studio/settings.py for each field)\n"
 
 
 class PresetError(ValueError):
     """A preset file that cannot be read or does not hold a valid parameter set."""
+
+
+def _short(value: Any, limit: int = 40) -> str:
+    """A value (or a printable key as it is) for a message, cut to ``limit`` characters."""
+    text = value if isinstance(value, str) and value.isprintable() else repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 # --------------------------------------------------------------------------- to TOML
@@ -89,11 +102,27 @@ def to_toml(settings: StudioSettings) -> str:
 
 
 def save_preset(settings: StudioSettings, path: str | Path) -> Path:
-    """Write the parameter set to a TOML file (parent folders are created)."""
-    path = Path(path).expanduser()
+    """Write the parameter set to a TOML file (for scripts; the studio uses ``save_named``).
+
+    Raises:
+        OSError: If the file cannot be written.
+    """
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(to_toml(settings), encoding="utf-8")
     return path
+
+
+def save_named(settings: StudioSettings, folder: DataFolder, name: str) -> Path:
+    """Write the parameter set as ``name`` (``.toml`` added) in the data folder.
+
+    Raises:
+        PresetError: On a name that is not a plain file name, or a failed write.
+    """
+    try:
+        return folder.write_bytes(name, SUFFIX, to_toml(settings).encode("utf-8"))
+    except DataFileError as err:
+        raise PresetError(str(err)) from None
 
 
 # --------------------------------------------------------------------------- from TOML
@@ -109,11 +138,15 @@ def _build(default: Any, data: Any, where: str) -> Any:
     """Rebuild a dataclass like ``default`` from TOML data, validating every field."""
     cls = type(default)
     if not isinstance(data, dict):
-        raise PresetError(f"{where} must be a table, got {data!r}")
+        shown = _short(repr(data) if isinstance(data, str) else data)
+        raise PresetError(f"{where or 'the preset'} must be a table, got {shown}")
     names = {f.name for f in dataclasses.fields(default)}
     unknown = sorted(set(data) - names)
     if unknown:
-        raise PresetError(f"unknown key(s) in {where}: {', '.join(unknown)}")
+        shown = ", ".join(_short(k, 30) for k in unknown[:MAX_UNKNOWN_SHOWN])
+        extra = len(unknown) - MAX_UNKNOWN_SHOWN
+        more = f" and {extra} more" if extra > 0 else ""
+        raise PresetError(f"unknown key(s) in {where or 'the preset'}: {shown}{more}")
     kwargs = {}
     for name, value in data.items():
         current = getattr(default, name)
@@ -137,8 +170,10 @@ def _build(default: Any, data: Any, where: str) -> Any:
         return cls(
             **{**{f.name: getattr(default, f.name) for f in dataclasses.fields(default)}, **kwargs}
         )
-    except (TypeError, ValueError) as err:
-        raise PresetError(f"{where or 'preset'}: {err}") from None
+    except (TypeError, ValueError, OverflowError) as err:
+        text = str(err)
+        text = text if len(text) <= 200 else text[:199] + "…"
+        raise PresetError(f"{where or 'preset'}: {text}") from None
 
 
 def from_toml(text: str) -> StudioSettings:
@@ -149,22 +184,51 @@ def from_toml(text: str) -> StudioSettings:
     Raises:
         PresetError: On malformed TOML, unknown keys or invalid values.
     """
+    if not isinstance(text, str):
+        raise PresetError(f"a preset is text, got {type(text).__name__}")
+    if len(text) > MAX_PRESET_BYTES:
+        raise PresetError(f"a preset has at most {MAX_PRESET_BYTES} characters")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise PresetError(f"not valid TOML: {err}") from None
-    return _build(StudioSettings(), data, "")
+    except RecursionError:  # tomllib recurses once per nested array or inline table
+        raise PresetError("not valid TOML: nested too deep") from None
+    try:
+        return _build(StudioSettings(), data, "")
+    except RecursionError:
+        raise PresetError("the preset is nested too deep") from None
+
+
+def _decode(raw: bytes, name: str) -> str:
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise PresetError(f"cannot read {name}: not UTF-8 text ({err.reason})") from None
 
 
 def load_preset(path: str | Path) -> StudioSettings:
-    """Read and validate a preset file.
+    """Read and validate a preset file (for scripts; the studio uses ``load_named``).
 
     Raises:
-        PresetError: If the file cannot be read or is not a valid preset.
+        PresetError: If the file cannot be read (missing, not a regular file, over
+            ``MAX_PRESET_BYTES``) or is not a valid preset.
     """
-    path = Path(path).expanduser()
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        raise PresetError(f"cannot read {path}: {err}") from None
-    return from_toml(text)
+        raw = read_regular_file(path, MAX_PRESET_BYTES)
+    except DataFileError as err:
+        raise PresetError(f"cannot read {err}") from None
+    return from_toml(_decode(raw, Path(path).name))
+
+
+def load_named(folder: DataFolder, name: str) -> StudioSettings:
+    """Read and validate the preset ``name`` (``.toml`` added) of the data folder.
+
+    Raises:
+        PresetError: On a bad name, a refused or unreadable file, or an invalid preset.
+    """
+    try:
+        raw = folder.read_bytes(name, SUFFIX, MAX_PRESET_BYTES)
+    except DataFileError as err:
+        raise PresetError(f"cannot read {err}") from None
+    return from_toml(_decode(raw, name))

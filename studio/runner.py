@@ -26,10 +26,12 @@ frames, the stride log, the outcome and the parameters (TOML).
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import math
 import threading
 import time
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,6 +46,7 @@ from sim.autonomy import Autonomy, AutonomyParams, JumpRecord, Mode, make_jump_p
 from sim.bounding import STANCE
 from sim.episode import EpisodeResult, Scenario, run_episode
 from sim.lidar import LidarParams
+from studio.datafiles import DataFileError, DataFolder, read_regular_file
 from studio.presets import from_toml, to_toml
 from studio.settings import LidarSettings, StudioSettings
 
@@ -58,6 +61,13 @@ CHANGE_BEHIND_M = 0.6
 # episode ends ~3 m past that face once the robot runs freely, and the lidar sees
 # ~7 m ahead (PerceptionParams.max_distance_m), so a box this far is seen in time.
 MOVE_FARTHER_M = 8.0
+BUILD_TRIES = 2  # a failed mid-run NLP build is retried once, then reported as given up
+RUN_FORMAT = "cheetah-jump-run/1"
+RUN_SUFFIX = ".npz"
+# Bounds on a run file: a 10 000-frame run (100 s of sim) is ~10 MB packed, ~40 MB unpacked.
+MAX_RUN_BYTES = 256 << 20
+MAX_RUN_UNPACKED_BYTES = 1 << 30
+MAX_RUN_MEMBERS = 64 + 3 * 1000  # the frame arrays and three per planned jump
 
 
 class _Stopped(Exception):
@@ -256,6 +266,8 @@ class LiveRunner:
         self._anchor: tuple[float, float] | None = None  # (wall, sim) of the pacing
         self._planners: dict[Any, Any] = {}
         self._building: set[Any] = set()
+        self._build_failures: dict[Any, tuple[int, str]] = {}
+        self._shape: RunShape | None = None
         self.record: RunRecord | None = None
         self.loop: Autonomy | None = None  # the current run's loop: read it, never step it
         self.strides_seen = 0
@@ -392,10 +404,14 @@ class LiveRunner:
             if params in self._planners:
                 return self._planners[params]
             if not block:
-                if params not in self._building:
+                tries = self._build_failures.get(params, (0, ""))[0]
+                if params not in self._building and tries < BUILD_TRIES:
                     self._building.add(params)
                     threading.Thread(
-                        target=self.jump_planner, args=(params,), name="jump-nlp", daemon=True
+                        target=self._build_in_background,
+                        args=(params,),
+                        name="jump-nlp",
+                        daemon=True,
                     ).start()
                 return None
         # Built and warmed up as the loop expects (the in-flight re-plan's capped SQP too,
@@ -404,9 +420,26 @@ class LiveRunner:
         with self._lock:
             self._planners.setdefault(params, planner)
             self._building.discard(params)
+            self._build_failures.pop(params, None)
             while len(self._planners) > 3:  # a few parameter sets, not an unbounded cache
                 self._planners.pop(next(iter(self._planners)))
             return self._planners[params]
+
+    def _build_in_background(self, params: Any) -> None:
+        """Build a planner for a mid-run change; a failure is kept for the run log."""
+        try:
+            self.jump_planner(params)
+        except Exception as err:  # reported in the run log, the run goes on
+            with self._lock:
+                tries = self._build_failures.get(params, (0, ""))[0] + 1
+                self._build_failures[params] = (tries, f"{type(err).__name__}: {err}")
+                self._building.discard(params)
+            self._on_event(f"jump NLP build failed ({tries} of {BUILD_TRIES}): {err}")
+
+    def build_failure(self, params: Any) -> tuple[int, str] | None:
+        """(tries, error text) of the failed builds for these jump parameters, if any."""
+        with self._lock:
+            return self._build_failures.get(params)
 
     # ------------------------------------------------------------------ the run
     def _run(self, scenario: Scenario, settings: StudioSettings) -> None:
@@ -566,11 +599,25 @@ class LiveRunner:
             changed.append("perception")
         if settings.jump != old.jump:
             state.waiting["jump"] = settings.jump
+            state.announced -= {"jump", "jump retry"}  # news about this set, not the last
         if "jump" in state.waiting:
-            planner = self.jump_planner(state.waiting["jump"], block=False)
+            wanted = state.waiting["jump"]
+            planner = self.jump_planner(wanted, block=False)
+            failed = self.build_failure(wanted)
             if planner is not None:
                 loop.planner, loop.jump_params = planner, state.waiting.pop("jump")
+                state.announced.discard("jump")
                 changed.append("jump NLP")
+            elif failed is not None and failed[0] >= BUILD_TRIES:
+                # Given up: say so once, and keep jumping with the NLP the run has.
+                del state.waiting["jump"]
+                state.announced.discard("jump")
+                rec.changes.append(
+                    (t, f"jump NLP build failed {failed[0]}×: {failed[1]}; the run keeps its NLP")
+                )
+            elif failed is not None and "jump retry" not in state.announced:
+                state.announced.add("jump retry")
+                rec.changes.append((t, f"jump NLP build failed ({failed[1]}): retrying"))
             elif "jump" not in state.announced:
                 state.announced.add("jump")
                 rec.changes.append((t, "jump parameters changed: NLP building, applies when built"))
@@ -704,19 +751,58 @@ class LiveRunner:
                 self._anchor = (now, sim_t)  # fell behind (a solve): do not rush to catch up
 
     # ------------------------------------------------------------------ files
-    def save(self, path: str | Path) -> Path:
-        """Save the last run (frames, stride log, outcome, parameters) to an ``.npz`` file."""
+    def _finished_record(self) -> RunRecord:
         rec = self.record
         if rec is None or not rec.frames:
             raise ValueError("there is no run to save")
-        return save_run(rec, path)
+        if self.running:
+            raise ValueError("a run is going: save it when it has ended (or Reset)")
+        return rec
+
+    def save(self, path: str | Path) -> Path:
+        """Save the last run (frames, stride log, outcome, parameters) to an ``.npz`` file."""
+        return save_run(self._finished_record(), path)
+
+    def save_to(self, folder: DataFolder, name: str) -> Path:
+        """Save the last run as ``name`` (``.npz`` added) in the data folder.
+
+        Raises:
+            ValueError: No finished run, or a refused name or write (DataFileError).
+        """
+        return folder.write_bytes(name, RUN_SUFFIX, run_bytes(self._finished_record()))
+
+    @property
+    def shape(self) -> RunShape:
+        """What a loaded run must fit: this runner's robot model (built once)."""
+        if self._shape is None:
+            self._shape = robot_shape(self.robot)
+        return self._shape
 
     def load(self, path: str | Path) -> RunRecord:
-        """Load a saved run as the runner's last run (refused while a run is going)."""
+        """Load a saved run as the runner's last run (refused while a run is going).
+
+        On any failure the last run stays as it was.
+
+        Raises:
+            ValueError: A run is going, or the file is refused or not a valid run.
+        """
         if self.running:
             raise ValueError("a run is going: press Reset before loading one")
-        self.record = load_run(path)
-        return self.record
+        rec = load_run(path, self.shape)
+        self.record = rec
+        return rec
+
+    def load_from(self, folder: DataFolder, name: str) -> RunRecord:
+        """Load the run ``name`` (``.npz`` added) of the data folder; see :meth:`load`."""
+        if self.running:
+            raise ValueError("a run is going: press Reset before loading one")
+        raw = folder.read_bytes(name, RUN_SUFFIX, MAX_RUN_BYTES)
+        try:
+            rec = parse_run(raw, self.shape)
+        except RunFileError as err:
+            raise RunFileError(f"{name} is not a saved studio run: {err}") from None
+        self.record = rec
+        return rec
 
 
 @dataclass
@@ -808,12 +894,8 @@ def _runs_of(frames: list[Any], attr: str) -> tuple[list[Any], list[int]]:
     return values, index
 
 
-def save_run(rec: RunRecord, path: str | Path) -> Path:
-    """Write a run to ``path`` (``.npz``): frame arrays, scans, log, outcome and parameters."""
-    path = Path(path)
-    if path.suffix != ".npz":
-        path = path.with_suffix(".npz")
-    path.parent.mkdir(parents=True, exist_ok=True)
+def run_bytes(rec: RunRecord) -> bytes:
+    """A run as the bytes of an ``.npz`` file: frame arrays, scans, log, outcome, parameters."""
     frames = rec.frames
     scans, scan_index = _runs_of(frames, "scan")
     jumps: list[PlannedJump] = []
@@ -822,7 +904,7 @@ def save_run(rec: RunRecord, path: str | Path) -> Path:
             jumps.append(f.jump)
     courses, course_index = _runs_of(frames, "course")
     meta = {
-        "format": "cheetah-jump-run/1",
+        "format": RUN_FORMAT,
         "courses": [[list(box) for box in c] for c in courses],
         "course_index": course_index,
         "settings_toml": to_toml(rec.settings),
@@ -844,27 +926,16 @@ def save_run(rec: RunRecord, path: str | Path) -> Path:
             for j in jumps
         ],
     }
-    jump_state = [
-        np.asarray(j.solution.trajectory.state(np.asarray(meta["jumps"][k]["t"])))
-        for k, j in enumerate(jumps)
-    ]
-    jump_feet = [
-        np.asarray(j.solution.trajectory.feet(np.asarray(meta["jumps"][k]["t"])))
-        for k, j in enumerate(jumps)
-    ]
-    jump_forces = [
-        np.asarray(j.solution.trajectory.forces(np.asarray(meta["jumps"][k]["t"])))
-        for k, j in enumerate(jumps)
-    ]
-    jump_of_frame = [
-        next(
-            (k for k, j in enumerate(jumps) if j is f.jump),
-            -1,
-        )
-        for f in frames
-    ]
+    samples: dict[str, np.ndarray] = {}
+    for k, j in enumerate(jumps):
+        t, traj = np.asarray(meta["jumps"][k]["t"]), j.solution.trajectory
+        samples[f"jump_{k}_state"] = np.asarray(traj.state(t))
+        samples[f"jump_{k}_feet"] = np.asarray(traj.feet(t))
+        samples[f"jump_{k}_forces"] = np.asarray(traj.forces(t))
+    jump_of_frame = [next((k for k, j in enumerate(jumps) if j is f.jump), -1) for f in frames]
+    out = io.BytesIO()
     np.savez_compressed(
-        path,
+        out,
         meta=np.array(json.dumps(meta)),
         time_s=np.array([f.time_s for f in frames]),
         qpos=np.array([f.qpos for f in frames]),
@@ -886,10 +957,18 @@ def save_run(rec: RunRecord, path: str | Path) -> Path:
         scan_pitch_rad=np.array([s.pitch_rad for s in scans]),
         scan_origin_m=np.array([s.origin_m for s in scans]).reshape(len(scans), 2),
         jump_index=np.array(jump_of_frame, dtype=int),
-        **{f"jump_{k}_state": a for k, a in enumerate(jump_state)},
-        **{f"jump_{k}_feet": a for k, a in enumerate(jump_feet)},
-        **{f"jump_{k}_forces": a for k, a in enumerate(jump_forces)},
+        **samples,
     )
+    return out.getvalue()
+
+
+def save_run(rec: RunRecord, path: str | Path) -> Path:
+    """Write a run to ``path`` (``.npz`` added) — for scripts; the studio uses its data folder."""
+    path = Path(path)
+    if path.suffix != RUN_SUFFIX:
+        path = path.with_suffix(RUN_SUFFIX)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(run_bytes(rec))
     return path
 
 
@@ -925,76 +1004,358 @@ class _LoadedSolution:
     trajectory: SampledTrajectory
 
 
-def load_run(path: str | Path) -> RunRecord:
-    """Read a run written by :func:`save_run` (ValueError when it is not one)."""
-    path = Path(path)
+@dataclass(frozen=True)
+class RunShape:
+    """What a loaded run must match to be shown: the drawn robot's model.
+
+    Attributes:
+        nq: MuJoCo generalised positions per frame.
+        body_names: The robot bodies of ``Frame.xpos``, in order.
+    """
+
+    nq: int
+    body_names: tuple[str, ...]
+
+
+def robot_shape(robot: RobotParams = RobotParams()) -> RunShape:
+    """The :class:`RunShape` of the simulator's model for these robot parameters."""
+    from sim.model import load_model
+
+    m = load_model(robot)
+    torso = m.body(C.TORSO_BODY).id
+    names = tuple(m.body(b).name for b in range(m.nbody) if int(m.body_rootid[b]) == torso)
+    return RunShape(int(m.nq), names)
+
+
+class RunFileError(ValueError):
+    """A file that is not a readable saved run; the message says what is wrong."""
+
+
+def _npz_arrays(raw: bytes) -> dict[str, np.ndarray]:
+    """Every array of an ``.npz`` file, each decompressed once, sizes checked first.
+
+    The zip directory and each array's header are checked before anything is
+    allocated: a header claiming more data than its member holds, more members
+    than a run has, or more than ``MAX_RUN_UNPACKED_BYTES`` in all is refused.
+    """
     try:
-        z = np.load(path, allow_pickle=False)
-        meta = json.loads(str(z["meta"]))
-    except (OSError, KeyError, ValueError) as err:
-        raise ValueError(f"{path} is not a saved studio run: {err}") from None
-    if meta.get("format") != "cheetah-jump-run/1":
-        raise ValueError(f"{path} is not a saved studio run (format {meta.get('format')!r})")
-    settings = from_toml(meta["settings_toml"])
-    n_scans = len(z["scan_time_s"])
-    if "scan_lengths" in z:
-        cuts = np.cumsum(z["scan_lengths"])[:-1]
-        ranges = np.split(z["scan_ranges_m"], cuts)
-        angles = np.split(z["scan_angles_rad"], cuts)
+        zf = zipfile.ZipFile(io.BytesIO(raw))
+    except zipfile.BadZipFile as err:
+        raise RunFileError(f"not an .npz file ({err})") from None
+    infos = zf.infolist()
+    if len(infos) > MAX_RUN_MEMBERS:
+        raise RunFileError(f"{len(infos)} arrays, more than a run has")
+    if sum(i.file_size for i in infos) > MAX_RUN_UNPACKED_BYTES:
+        raise RunFileError(f"unpacks to more than {MAX_RUN_UNPACKED_BYTES} bytes")
+    arrays: dict[str, np.ndarray] = {}
+    for info in infos:
+        key = info.filename.removesuffix(".npy")
+        with zf.open(info) as fp:
+            version = np.lib.format.read_magic(fp)
+            if version == (1, 0):
+                shape, _, dtype = np.lib.format.read_array_header_1_0(fp)
+            else:
+                shape, _, dtype = np.lib.format.read_array_header_2_0(fp)
+            if dtype.hasobject:
+                raise RunFileError(f"{key}: object arrays are never loaded")
+            if math.prod(shape) * dtype.itemsize > info.file_size:
+                raise RunFileError(f"{key}: its header claims more data than it holds")
+        with zf.open(info) as fp:
+            arrays[key] = np.lib.format.read_array(fp, allow_pickle=False)
+    return arrays
+
+
+def _array(arrays: dict[str, np.ndarray], key: str, shape: tuple, kind: str = "f") -> np.ndarray:
+    """``arrays[key]``, checked: its shape (None: any length) and dtype kind, finite floats."""
+    if key not in arrays:
+        raise RunFileError(f"the array {key!r} is missing")
+    a = arrays[key]
+    if a.ndim != len(shape) or any(
+        w is not None and s != w for s, w in zip(a.shape, shape, strict=True)
+    ):
+        want = "(" + ", ".join("n" if w is None else str(w) for w in shape) + ")"
+        raise RunFileError(f"{key} has shape {a.shape}, expected {want}")
+    kinds, name = {"f": ("fiu", "numbers"), "i": ("iu", "integers"), "b": ("b", "booleans")}[kind]
+    if a.dtype.kind not in kinds:
+        raise RunFileError(f"{key} holds {a.dtype}, expected {name}")
+    if kind == "f":
+        a = a.astype(float, copy=False)
+        if not np.all(np.isfinite(a)):
+            raise RunFileError(f"{key} holds NaN or infinite values")
+    return a
+
+
+def _index(a: np.ndarray, key: str, size: int) -> np.ndarray:
+    if a.size and (a.min() < -1 or a.max() >= size):
+        raise RunFileError(f"{key} points outside its {size} entries")
+    return a
+
+
+def _meta_field(meta: dict, key: str, types: type | tuple[type, ...], default: Any = ...) -> Any:
+    if key not in meta:
+        if default is ...:
+            raise RunFileError(f"the run's description has no {key!r}")
+        return default
+    value = meta[key]
+    if not isinstance(value, types) or (isinstance(value, bool) and bool not in _tuple(types)):
+        raise RunFileError(f"{key} has the wrong type ({type(value).__name__})")
+    return value
+
+
+def _tuple(types: type | tuple[type, ...]) -> tuple[type, ...]:
+    return types if isinstance(types, tuple) else (types,)
+
+
+def _number(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise RunFileError(f"{key} must be a finite number, got {_brief(value)}")
+    return float(value)
+
+
+def _brief(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:39] + "…"
+
+
+def _check_plain(value: Any, key: str) -> None:
+    """A stride log entry or outcome summary: JSON of finite numbers, text, lists, dicts."""
+    if value is None or isinstance(value, bool | str):
+        return
+    if isinstance(value, int | float):
+        _number(value, key)
+    elif isinstance(value, list):
+        for v in value:
+            _check_plain(v, key)
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            _check_plain(v, f"{key}.{k}")
+    else:
+        raise RunFileError(f"{key} holds {type(value).__name__}")
+
+
+def _check_summary(summary: Any) -> None:
+    """The outcome as the banner reads it (``banner_html``)."""
+    if summary is None:
+        return
+    if not isinstance(summary, dict):
+        raise RunFileError("the summary is not a table")
+    _check_plain(summary, "summary")
+    for key in ("outcome", "reason"):
+        if not isinstance(summary.get(key, ""), str):
+            raise RunFileError(f"summary.{key} is not text")
+    obstacles = summary.get("obstacles", [])
+    if not isinstance(obstacles, list):
+        raise RunFileError("summary.obstacles is not a list")
+    for ob in obstacles:
+        if not isinstance(ob, dict) or not isinstance(ob.get("obstacle"), dict):
+            raise RunFileError("summary.obstacles holds an entry without its obstacle")
+        for key in ("height_m", "distance_m"):
+            _number(ob["obstacle"].get(key), f"summary.obstacles[].obstacle.{key}")
+        if not all(isinstance(g, str) for g in ob.get("contact_geoms", []) or []):
+            raise RunFileError("summary.obstacles[].contact_geoms is not a list of names")
+    if not isinstance(summary.get("jump_solve_times_s") or [], list):
+        raise RunFileError("summary.jump_solve_times_s is not a list")
+
+
+def _check_strides(strides: list) -> list[dict]:
+    for e in strides:
+        if not isinstance(e, dict):
+            raise RunFileError("a stride log entry is not a table")
+        _check_plain(e, "strides[]")
+        _number(e.get("index"), "strides[].index")
+        _number(e.get("time_s"), "strides[].time_s")
+    return strides
+
+
+def parse_run(raw: bytes, expect: RunShape | None = None) -> RunRecord:
+    """A run from the bytes of a file written by :func:`run_bytes`.
+
+    Every array is decompressed once (loading is linear in the run's length),
+    and its shape, type and values are checked, as is the description.
+
+    Args:
+        raw: The file's bytes.
+        expect: The model the frames must fit (None: any consistent shape).
+
+    Raises:
+        RunFileError: Saying what is wrong (never another exception).
+    """
+    try:
+        return _parse_run(raw, expect)
+    except RunFileError:
+        raise
+    except RecursionError:
+        raise RunFileError("its description is nested too deep") from None
+    except Exception as err:
+        # Untrusted bytes fail inside zipfile, zlib and NumPy's header parser in more
+        # ways than can be listed (BadZipFile, zlib.error, EOFError, SyntaxError, …):
+        # whatever they raise, the file is not a run, and the panel says why.
+        text = str(err) if len(str(err)) <= 120 else str(err)[:119] + "…"
+        raise RunFileError(f"damaged ({type(err).__name__}: {text})") from None
+
+
+def _parse_run(raw: bytes, expect: RunShape | None) -> RunRecord:
+    arrays = _npz_arrays(raw)
+    meta_array = arrays.get("meta")
+    if meta_array is None or meta_array.shape != () or meta_array.dtype.kind != "U":
+        raise RunFileError("it has no run description (meta)")
+    meta = json.loads(str(meta_array))
+    if not isinstance(meta, dict):
+        raise RunFileError("its description is not a table")
+    fmt = meta.get("format")
+    if fmt != RUN_FORMAT:
+        raise RunFileError(f"format {_brief(fmt)}, expected {RUN_FORMAT!r}")
+    settings = from_toml(_meta_field(meta, "settings_toml", str))
+    body_names = _meta_field(meta, "body_names", list)
+    if not all(isinstance(b, str) for b in body_names):
+        raise RunFileError("body_names is not a list of names")
+    if expect is not None and tuple(body_names) != expect.body_names:
+        raise RunFileError("its robot bodies are not this robot's")
+    time_s = _array(arrays, "time_s", (None,))
+    n = time_s.shape[0]
+    if n == 0:
+        raise RunFileError("it has no frames")
+    if np.any(np.diff(time_s) < 0):
+        raise RunFileError("its frame times go backwards")
+    nb = len(body_names)
+    qpos = _array(arrays, "qpos", (n, expect.nq if expect else None))
+    xpos = _array(arrays, "xpos", (n, nb, 3))
+    xquat = _array(arrays, "xquat", (n, nb, 4))
+    com = _array(arrays, "com", (n, 4))
+    feet = _array(arrays, "feet", (n, 2, 2))
+    force_applied = _array(arrays, "force_applied", (n, 2, 2))
+    force_profile = _array(arrays, "force_profile", (n, 2, 2))
+    stance = _array(arrays, "stance", (n, 2), "b")
+    touchdown = _array(arrays, "touchdown", (n,), "b")
+    stride = _array(arrays, "stride", (n,), "i")
+    modes = _meta_field(meta, "modes", list)
+    if len(modes) != n or not all(isinstance(m, str) for m in modes):
+        raise RunFileError(f"modes must be {n} names, one per frame")
+
+    scan_time = _array(arrays, "scan_time_s", (None,))
+    n_scans = scan_time.shape[0]
+    pitch = _array(arrays, "scan_pitch_rad", (n_scans,))
+    origin = _array(arrays, "scan_origin_m", (n_scans, 2))
+    if "scan_lengths" in arrays:
+        lengths = _array(arrays, "scan_lengths", (n_scans,), "i")
+        total = int(lengths.sum()) if n_scans else 0
+        if np.any(lengths < 0):
+            raise RunFileError("scan_lengths holds negative counts")
+        # NaN ranges are the scanner's misses: only the angles must be finite.
+        r = arrays.get("scan_ranges_m")
+        if r is None or r.shape != (total,) or r.dtype.kind != "f":
+            raise RunFileError(f"scan_ranges_m must be {total} floats (the scans' beams)")
+        ranges_flat = r
+        angles_flat = _array(arrays, "scan_angles_rad", (total,))
+        cuts = np.cumsum(lengths)[:-1]
+        ranges = np.split(ranges_flat, cuts) if n_scans else []
+        angles = np.split(angles_flat, cuts) if n_scans else []
     else:  # files from before the per-scan beam counts: one beam set for all scans
-        ranges = list(z["scan_ranges_m"])
-        angles = [z["scan_angles_rad"]] * n_scans
+        angles_one = _array(arrays, "scan_angles_rad", (None,))
+        r = arrays.get("scan_ranges_m")
+        if r is None or r.shape != (n_scans, angles_one.size) or r.dtype.kind != "f":
+            raise RunFileError("scan_ranges_m does not match the scans and their beams")
+        ranges, angles = list(r), [angles_one] * n_scans
     scans = [
         LiveScan(
-            float(z["scan_time_s"][k]),
+            float(scan_time[k]),
             ranges[k],
             angles[k],
-            float(z["scan_pitch_rad"][k]),
-            (float(z["scan_origin_m"][k][0]), float(z["scan_origin_m"][k][1])),
+            float(pitch[k]),
+            (float(origin[k, 0]), float(origin[k, 1])),
         )
         for k in range(n_scans)
     ]
+    scan_index = _index(_array(arrays, "scan_index", (n,), "i"), "scan_index", n_scans)
+
     jumps = []
-    for k, j in enumerate(meta["jumps"]):
+    for k, j in enumerate(_meta_field(meta, "jumps", list)):
+        if not isinstance(j, dict):
+            raise RunFileError("a jump's description is not a table")
+        t = np.asarray([_number(v, "jumps[].t") for v in _meta_field(j, "t", list)])
+        if t.size < 2 or np.any(np.diff(t) <= 0):
+            raise RunFileError("a jump's sample times must increase")
         traj = SampledTrajectory(
-            np.asarray(j["t"]), z[f"jump_{k}_state"], z[f"jump_{k}_feet"], z[f"jump_{k}_forces"]
+            t,
+            _array(arrays, f"jump_{k}_state", (t.size, None)),
+            _array(arrays, f"jump_{k}_feet", (t.size, 4)),
+            _array(arrays, f"jump_{k}_forces", (t.size, 4)),
         )
-        jumps.append(
-            PlannedJump(j["stride_index"], j["x_offset_m"], _LoadedSolution(traj), j["executed"])
+        index = _number(_meta_field(j, "stride_index", int), "stride_index")
+        x_offset = _number(j.get("x_offset_m"), "jumps[].x_offset_m")
+        executed = _meta_field(j, "executed", bool)
+        jumps.append(PlannedJump(int(index), x_offset, _LoadedSolution(traj), executed))
+    jump_index = _index(_array(arrays, "jump_index", (n,), "i"), "jump_index", len(jumps))
+
+    courses = []
+    for c in _meta_field(meta, "courses", list, []):
+        if not isinstance(c, list) or not all(isinstance(b, list) and len(b) == 3 for b in c):
+            raise RunFileError("a course is not a list of (x, depth, height) boxes")
+        courses.append(tuple(tuple(_number(v, "courses") for v in box) for box in c))
+    course_index = _meta_field(meta, "course_index", list, [-1] * n)  # older files: none
+    if len(course_index) != n or not all(
+        isinstance(i, int) and not isinstance(i, bool) and -1 <= i < len(courses)
+        for i in course_index
+    ):
+        raise RunFileError(f"course_index must be {n} indices into the {len(courses)} courses")
+
+    strides = _check_strides(_meta_field(meta, "strides", list))
+    summary = meta.get("summary")
+    _check_summary(summary)
+    changes = _meta_field(meta, "changes", list)
+    if not all(isinstance(c, list) and len(c) == 2 and isinstance(c[1], str) for c in changes):
+        raise RunFileError("changes must be (time, text) pairs")
+    changes = [(_number(c[0], "changes[].time"), c[1]) for c in changes]
+
+    rec = RunRecord(settings, _number(meta.get("x_offset_m"), "x_offset_m"), list(body_names))
+    # One pass over arrays already in memory: rows are views, nothing is decompressed again.
+    scan_list, jump_list = scan_index.tolist(), jump_index.tolist()
+    times, strides_of = time_s.tolist(), stride.tolist()
+    stance_of, touchdown_of = stance.tolist(), touchdown.tolist()
+    rec.frames = [
+        Frame(
+            index=i,
+            time_s=times[i],
+            qpos=qpos[i],
+            xpos=xpos[i],
+            xquat=xquat[i],
+            com=com[i],
+            feet=feet[i],
+            stance=(stance_of[i][0], stance_of[i][1]),
+            force_applied=force_applied[i],
+            force_profile=force_profile[i],
+            mode=modes[i],
+            stride=strides_of[i],
+            touchdown=touchdown_of[i],
+            scan=scans[scan_list[i]] if scan_list[i] >= 0 else None,
+            detection=None,
+            jump=jumps[jump_list[i]] if jump_list[i] >= 0 else None,
+            course=courses[course_index[i]] if course_index[i] >= 0 else None,
         )
-    rec = RunRecord(settings, float(meta["x_offset_m"]), list(meta["body_names"]))
-    modes = meta["modes"]
-    courses = [tuple(tuple(box) for box in c) for c in meta.get("courses", [])]
-    course_index = meta.get("course_index", [-1] * len(z["time_s"]))  # older files: none
-    for i in range(len(z["time_s"])):
-        si, ji = int(z["scan_index"][i]), int(z["jump_index"][i])
-        rec.frames.append(
-            Frame(
-                index=i,
-                time_s=float(z["time_s"][i]),
-                qpos=z["qpos"][i],
-                xpos=z["xpos"][i],
-                xquat=z["xquat"][i],
-                com=z["com"][i],
-                feet=z["feet"][i],
-                stance=tuple(bool(v) for v in z["stance"][i]),
-                force_applied=z["force_applied"][i],
-                force_profile=z["force_profile"][i],
-                mode=modes[i],
-                stride=int(z["stride"][i]),
-                touchdown=bool(z["touchdown"][i]),
-                scan=scans[si] if si >= 0 else None,
-                detection=None,
-                jump=jumps[ji] if ji >= 0 else None,
-                course=courses[course_index[i]] if course_index[i] >= 0 else None,
-            )
-        )
-    rec.strides = list(meta["strides"])
-    rec.summary = meta["summary"]
-    rec.changes = [tuple(c) for c in meta["changes"]]
-    rec.stopped = bool(meta["stopped"])
-    rec.error = meta["error"]
+        for i in range(n)
+    ]
+    rec.strides = list(strides)
+    rec.summary = summary
+    rec.changes = changes
+    rec.stopped = _meta_field(meta, "stopped", bool, False)
+    rec.error = _meta_field(meta, "error", str, "")
     return rec
+
+
+def load_run(path: str | Path, expect: RunShape | None = None) -> RunRecord:
+    """Read a run written by :func:`save_run` (for scripts; the studio reads its data folder).
+
+    Raises:
+        RunFileError: Naming the file and what is wrong with it.
+    """
+    path = Path(path)
+    try:
+        raw = read_regular_file(path, MAX_RUN_BYTES)
+        return parse_run(raw, expect)
+    except DataFileError as err:
+        raise RunFileError(f"cannot read {err}") from None
+    except RunFileError as err:
+        raise RunFileError(f"{path.name} is not a saved studio run: {err}") from None
 
 
 def phase_label(frame: Frame) -> str:

@@ -1,7 +1,15 @@
-"""Shared machinery of the panels: validated reads, muted writes, an error line."""
+"""Shared machinery of the panels: validated reads, muted writes, an error line.
+
+viser runs widget callbacks on a thread pool, so two tabs editing at once run
+``_changed`` concurrently. Each panel serialises its read of the widgets, the
+update of its parameters and the change notification under one lock: the
+callback that runs last reads the widgets after the last edit, so what the
+server plans with is what every tab shows.
+"""
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from typing import Generic, TypeVar
 
@@ -17,9 +25,14 @@ class Panel(Generic[P]):
     once), implement ``_read`` (widgets → parameters, may raise ValueError)
     and ``_write`` (parameters → widgets), and hook ``self._changed`` to
     every widget's ``on_update``.
+
+    ``on_change`` is called with the panel's lock held: it must not wait for
+    another panel's callback (reading ``params`` is fine: it takes no lock).
     """
 
     def __init__(self, params: P, on_change: Callable[[], None]):
+        # Re-entrant: setting a widget from a callback may run that widget's callback.
+        self._lock = threading.RLock()
         self._params = params
         self._on_change = on_change
         self._muted = False
@@ -39,13 +52,14 @@ class Panel(Generic[P]):
 
     def set_params(self, params: P) -> None:
         """Show ``params`` in the widgets without emitting a change per widget."""
-        self._muted = True
-        try:
-            self._write(params)
-        finally:
-            self._muted = False
-        self._params = params
-        self._show_error("")
+        with self._lock:
+            self._muted = True
+            try:
+                self._write(params)
+            finally:
+                self._muted = False
+            self._params = params
+            self._show_error("")
 
     def _add_message(self, gui: viser.GuiApi) -> None:
         self._message = gui.add_markdown("", visible=False)
@@ -57,17 +71,18 @@ class Panel(Generic[P]):
             self._message.visible = bool(text)
 
     def _changed(self, _event: object = None) -> None:
-        if self._muted:
-            return
-        try:
-            params = self._read()
-        except ValueError as err:
-            self._show_error(str(err))
-            return
-        self._show_error("")
-        if params != self._params:
-            self._params = params
-            self._on_change()
+        with self._lock:
+            if self._muted:
+                return
+            try:
+                params = self._read()
+            except ValueError as err:
+                self._show_error(str(err))
+                return
+            self._show_error("")
+            if params != self._params:
+                self._params = params
+                self._on_change()
 
     def _read(self) -> P:  # pragma: no cover - abstract
         raise NotImplementedError

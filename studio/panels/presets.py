@@ -1,4 +1,4 @@
-"""Presets panel: save the whole parameter set to TOML, load it back, reset to paper defaults."""
+"""Presets panel: save the parameter set to TOML in the data folder, load it back, reset."""
 
 from __future__ import annotations
 
@@ -7,20 +7,31 @@ from pathlib import Path
 
 import viser
 
-from studio.presets import PresetError, load_preset, save_preset, to_toml
+from studio.datafiles import DataFolder
+from studio.presets import SUFFIX, PresetError, load_named, save_named, to_toml
 from studio.settings import StudioSettings, paper_defaults
 
-DEFAULT_PRESET_PATH = "presets/studio.toml"
+DEFAULT_PRESET_NAME = "studio"
+NONE_LISTED = "(no presets saved yet)"
+
+
+def literal(text: str) -> str:
+    """Text as a markdown code span: shown as it is (names and errors are not markup)."""
+    return "`" + text.replace("`", "'").replace("\n", " ").replace("\r", " ") + "`"
 
 
 class PresetsPanel:
     """Buttons that read and write the studio's :class:`~studio.settings.StudioSettings`.
 
+    Presets live in the data folder; the name field takes a file name (``.toml``
+    is added), never a path, and the dropdown lists the presets that are there.
+
     Args:
         gui: The viser GUI API.
         get_settings: Returns the current parameter set.
         apply_settings: Shows a parameter set in every panel and replans.
-        path: Initial preset file path (relative to the working directory).
+        folder: The data folder.
+        name: Initial preset name.
     """
 
     def __init__(
@@ -28,21 +39,53 @@ class PresetsPanel:
         gui: viser.GuiApi,
         get_settings: Callable[[], StudioSettings],
         apply_settings: Callable[[StudioSettings], None],
-        path: str = DEFAULT_PRESET_PATH,
+        folder: DataFolder,
+        name: str = DEFAULT_PRESET_NAME,
     ):
         self._get, self._apply = get_settings, apply_settings
+        self.folder = folder
         with gui.add_folder("Presets"):
-            self._path = gui.add_text("file (TOML)", initial_value=path)
-            buttons = gui.add_button_group("preset", options=("Save", "Load", "Download"))
+            self._name = gui.add_text(
+                "name", initial_value=name, hint=f"A file name in the data folder ({SUFFIX} added)."
+            )
+            self._files = gui.add_dropdown(
+                "saved presets", options=(NONE_LISTED,), hint="Pick one to fill in the name."
+            )
+            buttons = gui.add_button_group(
+                "preset", options=("Save", "Load", "Download", "Refresh list")
+            )
             self._reset = gui.add_button("Reset to paper defaults", icon=viser.Icon.RESTORE)
             self._message = gui.add_markdown("")
         buttons.on_click(self._on_button)
+        self._files.on_update(self._on_pick)
         self._reset.on_click(lambda _e: self.reset())
+        self.refresh_list()
 
     @property
     def message(self) -> str:
         """The last message shown (saved, loaded, or why loading failed)."""
         return self._message.content
+
+    @property
+    def listed(self) -> tuple[str, ...]:
+        """The presets the dropdown offers."""
+        return tuple(o for o in self._files.options if o != NONE_LISTED)
+
+    def refresh_list(self) -> None:
+        """Re-read the data folder's presets into the dropdown."""
+        try:
+            names = self.folder.names(SUFFIX)
+        except ValueError as err:
+            self._message.content = f"**⚠ data folder:** {literal(str(err))}"
+            names = []
+        options = tuple(names) or (NONE_LISTED,)
+        if tuple(self._files.options) != options:
+            self._files.options = options
+
+    def _on_pick(self, _event: object) -> None:
+        picked = self._files.value
+        if picked != NONE_LISTED:
+            self._name.value = picked.removesuffix(SUFFIX)
 
     def _on_button(self, event: viser.GuiEvent) -> None:
         choice = event.target.value
@@ -50,30 +93,35 @@ class PresetsPanel:
             self.save()
         elif choice == "Load":
             self.load()
+        elif choice == "Refresh list":
+            self.refresh_list()
         elif choice == "Download" and event.client is not None:
             event.client.send_file_download("studio.toml", to_toml(self._get()).encode())
 
-    def save(self, path: str | None = None) -> Path | None:
-        """Save the current parameters to ``path`` (the path field when None)."""
-        target = path or self._path.value
+    def save(self, name: str | None = None) -> Path | None:
+        """Save the current parameters as ``name`` (the name field when None)."""
+        target = self._name.value if name is None else name
         try:
-            written = save_preset(self._get(), target)
-        except OSError as err:
-            self._message.content = f"**⚠ could not save** `{target}`: {err}"
+            written = save_named(self._get(), self.folder, target)
+        except PresetError as err:
+            self._message.content = f"**⚠ not saved:** {literal(str(err))}"
             return None
-        self._message.content = f"saved `{written}`"
+        self._message.content = f"saved {literal(written.name)} in the data folder"
+        self.refresh_list()
         return written
 
-    def load(self, path: str | None = None) -> StudioSettings | None:
+    def load(self, name: str | None = None) -> StudioSettings | None:
         """Load and apply a preset; a bad file leaves the parameters unchanged and says why."""
-        target = path or self._path.value
+        target = self._name.value if name is None else name
         try:
-            settings = load_preset(target)
+            settings = load_named(self.folder, target)
         except PresetError as err:
-            self._message.content = f"**⚠ preset not loaded:** {err}"
+            self._message.content = f"**⚠ preset not loaded:** {literal(str(err))}"
+            self.refresh_list()
             return None
         self._apply(settings)
-        self._message.content = f"loaded `{target}`"
+        self._message.content = f"loaded {literal(target)}"
+        self.refresh_list()
         return settings
 
     def reset(self) -> None:

@@ -19,12 +19,23 @@ from typing import Any
 import numpy as np
 import viser
 
+from studio.datafiles import DataFolder
 from studio.live import LiveStreamer
-from studio.runner import RATES, Frame, LiveRunner, RunRecord, phase_label, stride_value
+from studio.panels.presets import literal
+from studio.runner import (
+    RATES,
+    RUN_SUFFIX,
+    Frame,
+    LiveRunner,
+    RunRecord,
+    phase_label,
+    stride_value,
+)
 
 FAST = "as fast as possible"
 RATE_LABELS = (*(f"{r:g}×" for r in RATES), FAST)
-DEFAULT_SAVE = "runs/last_run.npz"
+DEFAULT_SAVE = "last-run"
+NONE_SAVED = "(no runs saved yet)"
 REFRESH_S = 0.2  # banner and charts refresh period while a run streams
 
 
@@ -196,6 +207,7 @@ class RunPanel:
         runner: The simulation runner.
         streamer: The thread that draws the runner's frames.
         on_show: Called with True when a run starts being shown, False on reset.
+        folder: The data folder runs are saved to and loaded from.
     """
 
     def __init__(
@@ -204,8 +216,10 @@ class RunPanel:
         runner: LiveRunner,
         streamer: LiveStreamer,
         on_show: Callable[[bool], None] | None = None,
+        folder: DataFolder | None = None,
     ):
         self.runner, self.streamer = runner, streamer
+        self.folder = folder or DataFolder()
         self._on_show = on_show or (lambda _shown: None)
         self.controls = RunControls()
         self._banner = gui.add_html(banner_html(None, runner, None))
@@ -241,7 +255,13 @@ class RunPanel:
                 "replay time [s]", min=0.0, max=1.0, step=0.01, initial_value=0.0,
                 disabled=True, hint="Scrub the last run (after it ended).",
             )  # fmt: skip
-            self._path = gui.add_text("file", initial_value=DEFAULT_SAVE)
+            self._path = gui.add_text(
+                "run name", initial_value=DEFAULT_SAVE,
+                hint=f"A file name in the data folder ({RUN_SUFFIX} added).",
+            )  # fmt: skip
+            self._files = gui.add_dropdown(
+                "saved runs", options=(NONE_SAVED,), hint="Pick one to fill in the name."
+            )
             self._save = gui.add_button("Save run (.npz)", icon=viser.Icon.DEVICE_FLOPPY)
             self._load = gui.add_button("Load run", icon=viser.Icon.FOLDER_OPEN)
             self._file_msg = gui.add_markdown("")
@@ -313,7 +333,9 @@ class RunPanel:
         self._slider.on_update(lambda _e: self._scrub())
         self._save.on_click(lambda _e: self.save(self._path.value))
         self._load.on_click(lambda _e: self.load(self._path.value))
+        self._files.on_update(self._on_pick)
         self._tab_built = True
+        self.refresh_files()
 
     # ------------------------------------------------------------------ actions
     def run(self) -> bool:
@@ -396,26 +418,56 @@ class RunPanel:
         self._slider.value = float(np.clip(t_s, self._slider.min, self._slider.max))
         self._scrub()
 
-    def save(self, path: str) -> Path | None:
-        """Save the last run; reports in the panel."""
+    @property
+    def file_message(self) -> str:
+        """The last save/load message."""
+        return self._file_msg.content if self._tab_built else ""
+
+    @property
+    def listed(self) -> tuple[str, ...]:
+        """The saved runs the dropdown offers."""
+        return tuple(o for o in self._files.options if o != NONE_SAVED)
+
+    def refresh_files(self) -> None:
+        """Re-read the data folder's runs into the dropdown."""
         try:
-            out = self.runner.save(Path(path).expanduser())
-        except (ValueError, OSError) as err:
-            self._file_msg.content = f"**not saved:** {err}"
+            names = self.folder.names(RUN_SUFFIX)
+        except ValueError:
+            names = []
+        options = tuple(names) or (NONE_SAVED,)
+        if tuple(self._files.options) != options:
+            self._files.options = options
+
+    def _on_pick(self, _event: object) -> None:
+        if self._files.value != NONE_SAVED:
+            self._path.value = self._files.value.removesuffix(RUN_SUFFIX)
+
+    def save(self, name: str) -> Path | None:
+        """Save the last run as ``name`` in the data folder; reports in the panel."""
+        try:
+            out = self.runner.save_to(self.folder, name)
+        except ValueError as err:  # DataFileError too
+            self._file_msg.content = f"**⚠ not saved:** {literal(str(err))}"
             return None
-        self._file_msg.content = f"saved `{out}`"
+        self._file_msg.content = f"saved {literal(out.name)} in the data folder"
+        self.refresh_files()
         return out
 
-    def load(self, path: str) -> RunRecord | None:
-        """Load a saved run and show its end (scrub it with the replay slider)."""
+    def load(self, name: str) -> RunRecord | None:
+        """Load a saved run of the data folder and show its end (scrub it with the slider).
+
+        Any failure says why in the panel and leaves the shown run as it was.
+        """
         try:
-            rec = self.runner.load(Path(path).expanduser())
-        except (ValueError, OSError) as err:
-            self._file_msg.content = f"**not loaded:** {err}"
+            rec = self.runner.load_from(self.folder, name)
+        except ValueError as err:  # DataFileError and RunFileError too
+            self._file_msg.content = f"**⚠ not loaded:** {literal(str(err))}"
+            self.refresh_files()
             return None
-        self._file_msg.content = f"loaded `{path}`: {len(rec.frames)} frames"
+        self._file_msg.content = f"loaded {literal(name)}: {len(rec.frames)} frames"
         self._on_show(True)
         self._finish(rec)
+        self.refresh_files()
         return rec
 
     # ------------------------------------------------------------------ refresh
@@ -505,6 +557,7 @@ class LiveSession:
         workbench_scene: The planning workbench's scene (its posed robot is hidden
             while a run is shown).
         fps: Frames per second of wall time streamed at most.
+        folder: The data folder runs are saved to and loaded from.
     """
 
     def __init__(
@@ -514,6 +567,7 @@ class LiveSession:
         settings: Callable[[], Any],
         workbench_scene: Any = None,
         fps: float = 40.0,
+        folder: DataFolder | None = None,
     ):
         from studio.live import LiveView, hide_plan_robot
 
@@ -526,7 +580,7 @@ class LiveSession:
                 hide_plan_robot(workbench_scene, shown)
             self.view.set_visible(shown)
 
-        self.panel = RunPanel(gui, self.runner, self.streamer, on_show=show)
+        self.panel = RunPanel(gui, self.runner, self.streamer, on_show=show, folder=folder)
 
     def build_tab(self, gui: viser.GuiApi) -> None:
         """Add the replay and the charts (inside the Run tab)."""

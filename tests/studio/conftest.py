@@ -6,10 +6,15 @@ from studio_testing import CHROMIUM, free_port, relaxed_defaults
 
 
 @pytest.fixture(scope="module")
-def app():
+def app(tmp_path_factory):
     from studio.app import StudioApp
 
-    studio = StudioApp(port=free_port(), debounce_s=0.005, settings=relaxed_defaults())
+    studio = StudioApp(
+        port=free_port(),
+        debounce_s=0.005,
+        settings=relaxed_defaults(),
+        data_dir=tmp_path_factory.mktemp("data"),
+    )
     assert studio.wait_idle(180)
     yield studio
     studio.stop()

@@ -1,0 +1,222 @@
+"""Who may talk to the studio: the handshake checks in front of viser's server.
+
+Any web page the user has open can ask the browser to connect to
+``ws://127.0.0.1:8080``; a DNS-rebinding page can even make its own name
+resolve there. viser (1.1) checks neither, and has no hook for it, so
+:func:`guarded_server` adds one check, :class:`HandshakeGuard`, in front of
+viser's own HTTP handler (``process_request`` of the ``websockets`` server):
+
+- **Host** must be the address the studio is bound to (or, bound to loopback,
+  ``localhost``; bound to all interfaces, an IP literal or this machine's
+  name), with the bound port: a rebinding page's own name is refused.
+- **Origin**, when a browser sends one, must be the studio's own page: the same
+  scheme-less ``host:port`` as the Host header. Clients that send none (scripts,
+  tests) pass, as a browser page cannot omit it.
+- **Token**, when bound to anything but loopback: every request needs the
+  printed URL's ``?token=`` or the cookie that page sets (as Jupyter does).
+
+Refused requests get a 403 with a one-line reason and never reach viser. The
+wrap is a patch of ``websockets.asyncio.server.serve`` held only while viser
+builds its server (under a lock), after which it is checked that viser did
+call it: if a viser version stops doing so, the studio refuses to start
+rather than run unguarded.
+"""
+
+from __future__ import annotations
+
+import hmac
+import http
+import ipaddress
+import secrets
+import socket
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from http.cookies import CookieError, SimpleCookie
+from typing import Any
+from urllib.parse import parse_qs, urlsplit
+
+import viser
+from websockets.datastructures import Headers
+from websockets.http11 import Request, Response
+
+LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
+_SERVE_LOCK = threading.Lock()
+
+
+def is_loopback(host: str) -> bool:
+    """Whether binding ``host`` keeps the studio on this machine."""
+    if host.lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+def _split_host(value: str) -> tuple[str, int | None]:
+    """("name or IP", port) of a Host header value or an Origin's netloc."""
+    try:
+        parts = urlsplit("//" + value)
+        return (parts.hostname or "").lower(), parts.port
+    except ValueError:
+        return "", None
+
+
+def _is_ip(name: str) -> bool:
+    try:
+        ipaddress.ip_address(name)
+    except ValueError:
+        return False
+    return True
+
+
+def public_address() -> str:
+    """This machine's address on its default route (no packet is sent), else its name."""
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.connect(("192.0.2.1", 9))  # TEST-NET-1: only picks the outgoing interface
+            return s.getsockname()[0]
+    except OSError:
+        return socket.gethostname()
+
+
+@dataclass
+class HandshakeGuard:
+    """The checks of every HTTP request and websocket handshake (see the module doc).
+
+    Attributes:
+        host: The interface bound ("127.0.0.1", "0.0.0.0", an address or a name).
+        port: The port bound (set by :func:`guarded_server` once it is known).
+        token: The token required (None: loopback, no token).
+        refused: (path, reason) of the requests refused so far, for the log and tests.
+    """
+
+    host: str
+    port: int = 0
+    token: str | None = None
+    refused: list[tuple[str, str]] = field(default_factory=list)
+
+    @property
+    def cookie_name(self) -> str:
+        """The token cookie (one per port: two studios on one machine keep their own)."""
+        return f"cheetah-jump-token-{self.port}"
+
+    def _host_allowed(self, name: str) -> bool:
+        bound = self.host.lower().strip("[]")
+        if name == bound:
+            return True
+        if is_loopback(bound):
+            return name in LOOPBACK_NAMES
+        if bound in ("0.0.0.0", "::", ""):
+            # Any of this machine's addresses; of names, only its own (a rebinding page
+            # reaches us under the attacker's name).
+            own = {socket.gethostname().lower(), socket.getfqdn().lower(), *LOOPBACK_NAMES}
+            return _is_ip(name) or name in own
+        return False
+
+    def _token_given(self, request: Request) -> bool:
+        if self.token is None:
+            return True
+        query = parse_qs(urlsplit(request.path).query)
+        given = query.get("token", [""])[0]
+        if not given:
+            try:
+                cookie = SimpleCookie(request.headers.get("Cookie", ""))
+            except CookieError:
+                cookie = SimpleCookie()
+            morsel = cookie.get(self.cookie_name)
+            given = morsel.value if morsel is not None else ""
+        return hmac.compare_digest(given.encode(), self.token.encode())
+
+    def reason(self, request: Request) -> str:
+        """Why the request is refused ("" when it passes)."""
+        host_header = request.headers.get("Host", "")
+        name, port = _split_host(host_header)
+        if not name or port != self.port or not self._host_allowed(name):
+            return f"Host {host_header[:80]!r} is not this studio's address"
+        origin = request.headers.get("Origin")
+        if origin is not None:
+            parts = urlsplit(origin)
+            try:
+                same = parts.scheme in ("http", "https") and _split_host(parts.netloc) == (
+                    name,
+                    port,
+                )
+            except ValueError:
+                same = False
+            if not same:
+                return f"Origin {origin[:80]!r} is not this studio's page"
+        if not self._token_given(request):
+            return "a token is required: open the URL the studio printed"
+        return ""
+
+    def check(self, request: Request) -> Response | None:
+        """A 403 response for a refused request, None to let viser handle it."""
+        why = self.reason(request)
+        if not why:
+            return None
+        self.refused.append((request.path[:80], why))
+        body = f"403 Forbidden: {why}\n".encode()
+        headers = Headers(
+            {
+                "Content-Type": "text/plain; charset=utf-8",
+                "Content-Length": str(len(body)),
+                "Connection": "close",
+            }
+        )
+        return Response(http.HTTPStatus.FORBIDDEN, "Forbidden", headers, body)
+
+    def chain(self, inner: Callable[[Any, Request], Any] | None) -> Callable[[Any, Request], Any]:
+        """``process_request`` for websockets: this guard, then ``inner`` (viser's)."""
+
+        def process_request(connection: Any, request: Request) -> Any:
+            refused = self.check(request)
+            if refused is not None:
+                return refused
+            response = inner(connection, request) if inner is not None else None
+            if self.token is not None and isinstance(response, Response):
+                # The page was opened with the token: keep it in a cookie for the
+                # websocket, which viser's client opens without the query string.
+                response.headers["Set-Cookie"] = (
+                    f"{self.cookie_name}={self.token}; HttpOnly; SameSite=Strict; Path=/"
+                )
+            return response
+
+        return process_request
+
+
+def new_token() -> str:
+    """A random token for a studio bound beyond loopback."""
+    return secrets.token_urlsafe(24)
+
+
+def guarded_server(guard: HandshakeGuard, **kwargs: Any) -> viser.ViserServer:
+    """A ``viser.ViserServer(**kwargs)`` whose every request first passes ``guard``.
+
+    Raises:
+        RuntimeError: If viser did not build its server through
+            ``websockets.asyncio.server.serve`` (the guard could not be installed).
+    """
+    import websockets.asyncio.server as ws_server
+
+    original = ws_server.serve
+    installed: list[int] = []
+
+    def serve(handler: Any, host: Any = None, port: Any = None, **kw: Any) -> Any:
+        guard.port = int(port)  # viser tries port, port + 1, … until one binds
+        installed.append(guard.port)
+        kw["process_request"] = guard.chain(kw.get("process_request"))
+        return original(handler, host, port, **kw)
+
+    with _SERVE_LOCK:
+        ws_server.serve = serve
+        try:
+            server = viser.ViserServer(**kwargs)
+        finally:
+            ws_server.serve = original
+    if not installed:
+        server.stop()
+        raise RuntimeError("this viser version cannot be guarded: the studio will not start")
+    guard.port = server.get_port()
+    return server

@@ -1,0 +1,425 @@
+"""The studio as a hostile page or a careless user would try it.
+
+- file fields take names in the data folder: paths, ``..``, links out and
+  special files are refused, and nothing outside the folder is read or written;
+- the websocket handshake refuses a foreign Origin, a Host that is not the bound
+  one (DNS rebinding) and, when a token is set, a connection without it;
+- a refused load leaves the parameters as they were and says why;
+- two tabs storming one slider agree with what the server plans with.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+
+import msgspec
+import pytest
+import viser
+from run_files import synthetic_record
+from studio_testing import free_port, relaxed_defaults
+from websockets.datastructures import Headers
+from websockets.http11 import Request
+
+from studio.datafiles import DataFileError, DataFolder, check_name
+from studio.guard import HandshakeGuard, is_loopback
+from studio.panels._base import Panel
+from studio.runner import run_bytes
+
+# --------------------------------------------------------------------------- the data folder
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["../evil", "/etc/passwd", "sub/x", "..", ".hidden", "", "   ", "a\0b", "x" * 80, "a\\b",
+     "~/.bashrc", "evil.npz", "tab\tname"],
+)  # fmt: skip
+def test_names_that_are_not_plain_file_names_are_refused(name):
+    with pytest.raises(DataFileError):
+        check_name(name, ".toml")
+
+
+def test_a_name_gets_its_suffix():
+    assert check_name("light board", ".toml") == "light board.toml"
+    assert check_name("run-2.npz", ".npz") == "run-2.npz"
+
+
+def _outside_listing(tmp_path):
+    return sorted(p.name for p in tmp_path.iterdir())
+
+
+def test_links_out_are_refused_and_nothing_outside_changes(tmp_path):
+    folder = DataFolder(tmp_path / "data")
+    secret = tmp_path / "secret.toml"
+    secret.write_text("a = 1\n")
+    os.symlink(secret, folder.root / "link.toml")
+    os.symlink(tmp_path / "new.toml", folder.root / "dangling.toml")
+    before = _outside_listing(tmp_path)
+    for name in ("link", "dangling"):
+        with pytest.raises(DataFileError, match="links out"):
+            folder.read_bytes(name, ".toml", 1000)
+        with pytest.raises(DataFileError, match="links out"):
+            folder.write_bytes(name, ".toml", b"b = 2\n")
+    assert secret.read_text() == "a = 1\n"
+    assert _outside_listing(tmp_path) == before
+    assert folder.names(".toml") == []
+
+
+def test_special_files_are_refused_without_blocking(tmp_path):
+    folder = DataFolder(tmp_path)
+    os.mkfifo(tmp_path / "fifo.toml")  # a blocking open would hang this test
+    os.symlink("/dev/zero", tmp_path / "zero.toml")  # a link out, and a device
+    (tmp_path / "dir.toml").mkdir()
+    sock = socket.socket(socket.AF_UNIX)
+    sock.bind(str(tmp_path / "sock.toml"))
+    try:
+        for name, why in (("fifo", "FIFO"), ("zero", "links out"), ("dir", "folder"),
+                          ("sock", "socket")):  # fmt: skip
+            with pytest.raises(DataFileError, match=why):
+                folder.read_bytes(name, ".toml", 1 << 20)
+            with pytest.raises(DataFileError):
+                folder.write_bytes(name, ".toml", b"x")
+        assert folder.names(".toml") == []
+    finally:
+        sock.close()
+
+
+def test_reads_are_bounded(tmp_path):
+    folder = DataFolder(tmp_path)
+    folder.write_bytes("big", ".toml", b"#" * 2000)
+    assert len(folder.read_bytes("big", ".toml", 2000)) == 2000
+    with pytest.raises(DataFileError, match="more than the 1999 allowed"):
+        folder.read_bytes("big", ".toml", 1999)
+
+
+def test_writes_replace_atomically_and_list_newest_first(tmp_path):
+    folder = DataFolder(tmp_path / "new" / "data")  # created on first use
+    folder.write_bytes("a", ".toml", b"1")
+    os.utime(folder.root / "a.toml", (1.0, 1.0))
+    folder.write_bytes("b", ".toml", b"2")
+    folder.write_bytes("a", ".toml", b"3")
+    assert (folder.root / "a.toml").read_bytes() == b"3"
+    assert folder.names(".toml")[0] == "a.toml" and set(folder.names(".toml")) == {
+        "a.toml",
+        "b.toml",
+    }
+    assert not [p for p in folder.root.iterdir() if p.name.startswith(".part")]
+
+
+# --------------------------------------------------------------------------- the handshake guard
+
+
+def _request(host: str, origin: str | None = None, path: str = "/", cookie: str = "") -> Request:
+    headers = Headers({"Host": host})
+    if origin is not None:
+        headers["Origin"] = origin
+    if cookie:
+        headers["Cookie"] = cookie
+    return Request(path, headers)
+
+
+def test_the_guard_refuses_foreign_origins_and_hosts():
+    guard = HandshakeGuard("127.0.0.1", port=8080)
+    assert guard.reason(_request("127.0.0.1:8080")) == ""
+    assert guard.reason(_request("localhost:8080", "http://localhost:8080")) == ""
+    assert guard.reason(_request("127.0.0.1:8080", "http://127.0.0.1:8080")) == ""
+    for host, origin in (
+        ("127.0.0.1:8080", "http://evil.example"),
+        ("127.0.0.1:8080", "http://127.0.0.1:8081"),
+        ("127.0.0.1:8080", "null"),
+        ("127.0.0.1:8080", "http://localhost:8080"),  # not the page's own origin
+        ("evil.example:8080", "http://evil.example:8080"),  # DNS rebinding
+        ("127.0.0.1:9999", None),
+        ("", None),
+    ):
+        assert guard.reason(_request(host, origin)), (host, origin)
+
+
+def test_the_guard_requires_the_token_when_set():
+    guard = HandshakeGuard("0.0.0.0", port=8080, token="s3cret")
+    assert "token" in guard.reason(_request("192.168.1.7:8080"))
+    assert "token" in guard.reason(_request("192.168.1.7:8080", path="/?token=wrong"))
+    assert guard.reason(_request("192.168.1.7:8080", path="/?token=s3cret")) == ""
+    cookie = f"{guard.cookie_name}=s3cret"
+    assert guard.reason(_request("192.168.1.7:8080", cookie=cookie)) == ""
+    assert "Host" in guard.reason(_request("evil.example:8080", path="/?token=s3cret"))
+    assert not is_loopback("0.0.0.0") and is_loopback("127.0.0.1") and is_loopback("::1")
+
+
+def _handshake(port: int, origin: str | None = None, host: str | None = None, path: str = "/"):
+    """The status line and body of a raw websocket upgrade request, as a page would send."""
+    lines = [
+        f"GET {path} HTTP/1.1",
+        f"Host: {host or f'127.0.0.1:{port}'}",
+        "Upgrade: websocket",
+        "Connection: Upgrade",
+        "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==",
+        "Sec-WebSocket-Version: 13",
+        f"Sec-WebSocket-Protocol: viser-v{viser.__version__}",
+    ]
+    if origin is not None:
+        lines.append(f"Origin: {origin}")
+    with socket.create_connection(("127.0.0.1", port)) as s:
+        s.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
+        head = b""
+        while b"\r\n\r\n" not in head:
+            chunk = s.recv(4096)
+            if not chunk:
+                break
+            head += chunk
+    return head.split(b"\r\n", 1)[0].decode(), head
+
+
+@pytest.fixture(scope="module")
+def studio(tmp_path_factory):
+    from studio.app import StudioApp
+
+    app = StudioApp(
+        port=free_port(),
+        debounce_s=0.005,
+        settings=relaxed_defaults(),
+        data_dir=tmp_path_factory.mktemp("data"),
+    )
+    assert app.wait_idle(180)
+    yield app
+    app.stop()
+
+
+def test_a_foreign_page_gets_nothing(studio):
+    port = studio.port
+    assert _handshake(port)[0].endswith("101 Switching Protocols")
+    assert _handshake(port, f"http://127.0.0.1:{port}")[0].endswith("101 Switching Protocols")
+    status, raw = _handshake(port, "http://evil.example")
+    assert status.endswith("403 Forbidden") and b"Origin" in raw
+    status, raw = _handshake(port, f"http://evil.example:{port}", host=f"evil.example:{port}")
+    assert status.endswith("403 Forbidden") and b"Host" in raw
+    assert studio.url == f"http://127.0.0.1:{port}"
+
+
+def test_a_token_guards_every_connection(tmp_path):
+    from studio.app import StudioApp
+
+    app = StudioApp(port=free_port(), data_dir=tmp_path, token="tok-123")
+    try:
+        assert app.url.endswith("/?token=tok-123")
+        assert _handshake(app.port)[0].endswith("403 Forbidden")
+        assert _handshake(app.port, path="/?token=tok-123")[0].endswith("101 Switching Protocols")
+    finally:
+        app.stop()
+
+
+# --------------------------------------------------------------------------- the file fields
+
+
+def test_preset_fields_never_leave_the_data_folder(studio, tmp_path):
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    before = studio.settings
+    for name in (str(outside / "p.toml"), "../p", "../../outside/p", "~/p"):
+        assert studio.presets.save(name) is None
+        assert "not saved" in studio.presets.message
+        assert studio.presets.load(name) is None
+        assert "not loaded" in studio.presets.message
+    assert list(outside.iterdir()) == [] and studio.settings == before
+    assert studio.presets.save("mine") is not None
+    assert "mine.toml" in studio.presets.listed
+    assert studio.presets.load("mine") == before
+
+
+def test_a_refused_preset_load_keeps_the_parameters(studio):
+    before = studio.settings
+    root = studio.data.root
+    (root / "deep.toml").write_text("a = " + "[" * 5000 + "]" * 5000)
+    (root / "bool.toml").write_text("[robot]\nspeed_mps = true\n")
+    os.mkfifo(root / "fifo.toml")
+    for name, why in (("deep", "nested too deep"), ("bool", "speed_mps"), ("fifo", "FIFO")):
+        assert studio.presets.load(name) is None
+        assert why in studio.presets.message
+        assert studio.settings == before
+
+
+def test_run_fields_never_leave_the_data_folder(studio, tmp_path):
+    panel, runner = studio.live.panel, studio.live.runner
+    runner.record = synthetic_record()
+    shown = runner.record
+    assert panel.save("../run") is None and "not saved" in panel.file_message
+    assert panel.save(str(tmp_path / "run.npz")) is None
+    assert not (tmp_path / "run.npz").exists()
+    assert panel.save("good") is not None and "good.npz" in panel.listed
+    (studio.data.root / "broken.npz").write_bytes(run_bytes(shown)[:500])
+    assert panel.load("broken") is None and "not loaded" in panel.file_message
+    assert runner.record is shown
+    assert panel.load("good") is not None and len(runner.record.frames) == len(shown.frames)
+
+
+# --------------------------------------------------------------------------- concurrent tabs
+
+
+class _Slider:
+    """A widget whose reads can be held, to force two callbacks to interleave."""
+
+    def __init__(self, value: float):
+        self.value = value
+        self.read_started = threading.Event()
+        self.release = threading.Event()
+        self.hold = False
+
+
+class _OnePanel(Panel[float]):
+    def __init__(self, widget: _Slider, on_change):
+        super().__init__(widget.value, on_change)
+        self.widget = widget
+
+    def _read(self) -> float:
+        value = self.widget.value
+        if self.widget.hold:
+            self.widget.hold = False
+            self.widget.read_started.set()
+            self.widget.release.wait(30)
+        return value
+
+    def _write(self, params: float) -> None:
+        self.widget.value = params
+
+
+def test_a_stale_callback_cannot_overwrite_a_newer_edit():
+    """Tab A's callback reads 0.36 and stalls; tab B sets 0.33; A must not win."""
+    widget = _Slider(0.30)
+    submitted: list[float] = []
+    panel = _OnePanel(widget, lambda: submitted.append(panel.params))
+    widget.value, widget.hold = 0.36, True
+    a = threading.Thread(target=panel._changed)
+    a.start()
+    assert widget.read_started.wait(30)
+    widget.value = 0.33  # tab B's edit lands while A holds its stale read
+    b = threading.Thread(target=panel._changed)
+    b.start()
+    widget.release.set()
+    a.join(30)
+    b.join(30)
+    assert panel.params == widget.value == 0.33
+    assert submitted[-1] == 0.33
+
+
+class _Tab:
+    """A websocket client that edits one GUI input and tracks the value it is shown."""
+
+    def __init__(self, port: int, uuid: str):
+        import websockets.sync.client as ws_client
+
+        self.uuid = uuid
+        self.seen: float | None = None
+        self.error = ""
+        self.got = threading.Condition()
+        self.ws = ws_client.connect(
+            f"ws://127.0.0.1:{port}",
+            subprotocols=[f"viser-v{viser.__version__}"],
+            max_size=None,
+            compression=None,
+        )
+        # viser runs a tab's callbacks once the tab has reported its camera, as a browser does.
+        camera = {
+            "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0),
+            "position": (3.6, -6.5, 2.0), "fov": 0.78, "near": 0.01, "far": 1000.0,
+            "image_height": 900, "image_width": 1400, "look_at": (3.6, 0.0, 0.3),
+            "up_direction": (0.0, 0.0, 1.0),
+        }  # fmt: skip
+        self.ws.send(msgspec.msgpack.encode(camera))
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self) -> None:
+        import zstandard
+
+        dctx = zstandard.ZstdDecompressor()
+        try:
+            for raw in self.ws:
+                if not isinstance(raw, bytes):
+                    continue
+                size = int.from_bytes(raw[0:8], "little")
+                csize = int.from_bytes(raw[8:16], "little")
+                payload = msgspec.msgpack.decode(
+                    dctx.decompress(raw[16 : 16 + csize], max_output_size=size)
+                )
+                for msg in payload.get("messages", ()):
+                    if msg.get("type") == "GuiUpdateMessage" and msg.get("uuid") == self.uuid:
+                        value = msg.get("updates", {}).get("value")
+                        if value is not None:
+                            with self.got:
+                                self.seen = float(value)
+                                self.got.notify_all()
+        except Exception as err:  # the connection closed at the end of the test
+            self.error = f"{type(err).__name__}: {err}"
+
+    def set(self, value: float) -> None:
+        self.seen = value  # a tab shows what it typed (viser does not echo it back)
+        message = {"type": "GuiUpdateMessage", "uuid": self.uuid, "updates": {"value": value}}
+        self.ws.send(msgspec.msgpack.encode(message))
+
+    def wait_seen(self, value: float, timeout_s: float = 60.0) -> bool:
+        with self.got:
+            return self.got.wait_for(lambda: self.seen == value, timeout_s)
+
+    def close(self) -> None:
+        self.ws.close()
+
+
+def test_two_tabs_storming_agree_with_the_server(studio):
+    """Two tabs storm v0 at once; when the server has handled every edit, the slider,
+    the panel's parameters and the plan agree (what the issue saw: 0.33 vs 0.36)."""
+    from viser._messages import GuiUpdateMessage
+
+    slider = studio.robot._speed
+    uuid = slider._impl.uuid
+    values = [round(1.5 + 0.05 * k, 2) for k in range(40)]
+    handled = threading.Semaphore(0)
+
+    def count(_client_id, message) -> None:  # runs after viser's own handler of it
+        if message.uuid == uuid:
+            handled.release()
+
+    settled = threading.Condition()
+    on_change = studio.robot._on_change
+
+    def watch() -> None:
+        on_change()
+        with settled:
+            settled.notify_all()
+
+    read = studio.robot._read
+
+    def slow_read():
+        # Widen the window between reading the widgets and storing the parameters, so
+        # callbacks of the two tabs overlap (the outcome with the lock does not depend on it).
+        value = read()
+        time.sleep(0.003)
+        return value
+
+    studio.robot._on_change = watch
+    studio.robot._read = slow_read
+    studio.server._websock_server.register_handler(GuiUpdateMessage, count)
+    connected = threading.Semaphore(0)
+    studio.server.on_client_connect(lambda _client: connected.release())
+    tabs = [_Tab(studio.port, uuid), _Tab(studio.port, uuid)]
+    try:
+        assert connected.acquire(timeout=60) and connected.acquire(timeout=60)
+        for k, v in enumerate(values):
+            tabs[k % 2].set(v)
+            tabs[(k + 1) % 2].set(values[-1 - k])
+        for _ in range(2 * len(values)):
+            assert handled.acquire(timeout=60), "an edit was never handled"
+        final = slider.value  # every edit is applied to the widget: this one was last
+        with settled:
+            assert settled.wait_for(lambda: studio.robot.params.speed_mps == final, 60)
+        assert studio.wait_idle(120)
+        assert slider.value == final == studio.robot.params.speed_mps
+        assert studio.last.plan.settings.robot.speed_mps == final
+        assert studio.settings.robot.speed_mps == final  # what a run or a preset would use
+    finally:
+        studio.server._websock_server.unregister_handler(GuiUpdateMessage, count)
+        studio.robot._on_change = on_change
+        studio.robot._read = read
+        for t in tabs:
+            t.close()
