@@ -246,7 +246,8 @@ class ResultsFile:
 
     def flush(self) -> None:
         """Write every row so far (to a temporary file, then renamed over the target)."""
-        part = f"{self.path}.part"
+        target = Path(self.path)
+        part = str(target.with_name(f".{target.stem}.part{target.suffix}"))  # same format
         write_results(self.rows, part)
         os.replace(part, self.path)
         self._written_s = time.monotonic()
