@@ -79,7 +79,22 @@ def test_height_slider_replans(app, page):
         arg=before,
         timeout=30_000,
     )
-    assert f"plan #{app.last.seq}" in status_text(page) or app.worker.latest_seq > app.last.seq
+    # Nothing is pending once the app is idle: the browser must show that newest plan's final
+    # status (the fast stages' "PLANNING THE JUMP" line carries the same plan number).
+    assert app.wait_idle(30)
+    newest = app.last.seq
+    page.wait_for_function(
+        """n => {
+            const m = document.querySelector('#cheetah-status').innerText.match(/plan #(\\d+)/);
+            return m && Number(m[1]) >= n;
+        }""",
+        arg=newest,
+        timeout=30_000,
+    )
+    assert app.wait_idle(30) and app.last.seq == newest, "a change nobody made was planned"
+    text = status_text(page)
+    assert f"plan #{newest}" in text and "PLANNING THE JUMP" not in text, text
+    assert "FEASIBLE" in text and "INFEASIBLE" not in text and app.last.plan.feasible, text
     page.mouse.move(5, 5)  # no tooltip in the screenshot
     page.wait_for_timeout(500)
     page.screenshot(path=str(ARTIFACTS / "studio_after_slider.png"))
