@@ -73,6 +73,8 @@ class Scenario:
     compute_scale: float = 1.0
 
     def __post_init__(self) -> None:
+        if isinstance(self.obstacles, str | bytes) or not hasattr(self.obstacles, "__iter__"):
+            raise ValueError(f"obstacles must be a sequence of Obstacle, got {self.obstacles!r}")
         obstacles = tuple(self.obstacles)
         for i, ob in enumerate(obstacles):
             if not isinstance(ob, Obstacle):

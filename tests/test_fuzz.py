@@ -195,7 +195,7 @@ def test_detect_obstacle(data, n, pitch):
     ),
 )
 def test_scenario(kwargs, obstacles):
-    kwargs["obstacles"] = obstacles  # junk obstacle lists: see the xfail below
+    kwargs["obstacles"] = obstacles
     try:
         scenario = Scenario(**kwargs)
     except ValueError:
@@ -203,12 +203,10 @@ def test_scenario(kwargs, obstacles):
     assert all_finite(scenario) and scenario.time_limit_s > 0
 
 
-@pytest.mark.xfail(
-    strict=True, raises=TypeError, reason="sim/episode.py: tuple(None) in Scenario.__post_init__"
-)
-def test_scenario_refuses_obstacles_that_are_not_a_list():
-    with pytest.raises(ValueError):
-        Scenario(obstacles=None)
+@pytest.mark.parametrize("obstacles", [None, 3.0, "boxes", Obstacle(2.0, 0.3)])
+def test_scenario_refuses_obstacles_that_are_not_a_list(obstacles):
+    with pytest.raises(ValueError, match="obstacles"):
+        Scenario(obstacles=obstacles)
 
 
 _PLANNER = None
