@@ -423,3 +423,27 @@ def test_two_tabs_storming_agree_with_the_server(studio):
         studio.robot._read = read
         for t in tabs:
             t.close()
+
+
+def test_the_printed_url_with_its_token_opens_the_studio_in_a_browser(chromium, tmp_path):
+    """The token of the URL becomes a cookie, which the page's websocket then carries."""
+    from playwright.sync_api import sync_playwright
+    from studio_testing import CHROMIUM_ARGS
+
+    from studio.app import StudioApp
+
+    app = StudioApp(port=free_port(), data_dir=tmp_path, token="tok-456")
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(
+                executable_path=chromium, headless=True, args=CHROMIUM_ARGS
+            )
+            page = browser.new_page()
+            bare = page.goto(app.url.split("/?")[0], timeout=120_000)
+            assert bare.status == 403 and "token" in page.content()
+            page.goto(app.url, timeout=120_000)
+            page.wait_for_selector("#cheetah-status", timeout=120_000)  # the GUI came over the ws
+            browser.close()
+        assert all("token" in why for _, why in app.guard.refused)
+    finally:
+        app.stop()

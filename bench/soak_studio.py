@@ -1,0 +1,195 @@
+"""Soak: three tabs editing and running at random for a long time; does the studio hold up?
+
+Builds the studio on a free port with a scratch data folder, connects
+``--clients`` headless tabs (viser's websocket protocol, as a browser speaks
+it) and lets each, every ``--period`` seconds, do one random thing a user
+does: drag v0, an obstacle's height or distance, the lidar noise, press Run
+or Reset, save or load a preset or a run (including bad names and paths).
+Every minute, and at the end, it prints:
+
+- RSS (resident memory) and its growth since the first minute (the first
+  minute builds the NLPs and is the baseline);
+- the number of live threads;
+- errors: exceptions in viser's callback pool, planner errors on the status
+  line, crashed runs, files written outside the data folder, and tabs that
+  lost their connection.
+
+Not run in CI. Run: ``python bench/soak_studio.py [--minutes 30] [--clients 3]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import msgspec
+import viser
+import viser._threadpool_exceptions as pool_errors
+import websockets.sync.client as ws_client
+
+from studio.app import StudioApp
+
+CAMERA = {
+    "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": (3.6, -6.5, 2.0),
+    "fov": 0.78, "near": 0.01, "far": 1000.0, "image_height": 900, "image_width": 1400,
+    "look_at": (3.6, 0.0, 0.3), "up_direction": (0.0, 0.0, 1.0),
+}  # fmt: skip
+NAMES = ("soak", "soak-2", "../escape", "/tmp/escape", "sub/dir", "..", "x" * 90, "")
+
+
+def rss_mb() -> float:
+    """Resident memory of this process, MB (Linux /proc)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+class Tab:
+    """One headless tab: sends GUI edits and button presses, drains what the server sends."""
+
+    def __init__(self, port: int):
+        self.ws = ws_client.connect(
+            f"ws://127.0.0.1:{port}",
+            subprotocols=[f"viser-v{viser.__version__}"],
+            max_size=None,
+            compression=None,
+        )
+        self.ws.send(msgspec.msgpack.encode(CAMERA))
+        self.lost = ""
+        threading.Thread(target=self._drain, daemon=True).start()
+
+    def _drain(self) -> None:
+        try:
+            for _ in self.ws:
+                pass
+        except Exception as err:  # counted as an error unless we closed it
+            self.lost = f"{type(err).__name__}: {err}"
+
+    def set(self, handle, value) -> None:
+        """Edit a widget (or press a button) as this tab."""
+        message = {
+            "type": "GuiUpdateMessage",
+            "uuid": handle._impl.uuid,
+            "updates": {"value": value},
+        }
+        self.ws.send(msgspec.msgpack.encode(message))
+
+
+def actions(app: StudioApp):
+    """The random things a user does, as (name, tab → None)."""
+    robot, obstacles = app.robot, app.obstacles
+    row = obstacles._rows[0]
+    run_panel, presets = app.live.panel, app.presets
+
+    def pick(options):
+        return random.choice(options)
+
+    return [
+        ("v0", lambda t: t.set(robot._speed, round(random.uniform(1.2, 3.6), 2))),
+        ("height", lambda t: t.set(row.height, round(random.uniform(0.1, 0.45), 3))),
+        ("distance", lambda t: t.set(row.distance, round(random.uniform(2.5, 7.0), 2))),
+        ("run", lambda t: t.set(run_panel._run, True)),
+        ("reset", lambda t: t.set(run_panel._reset, True)),
+        (
+            "rate",
+            lambda t: t.set(run_panel._rate, pick(["0.5×", "1×", "4×", "as fast as possible"])),
+        ),
+        ("preset name", lambda t: t.set(presets._name, pick(NAMES))),
+        ("run name", lambda t: t.set(run_panel._path, pick(NAMES))),
+        ("save preset", lambda _t: presets.save()),
+        ("load preset", lambda _t: presets.load()),
+        ("save run", lambda _t: run_panel.save(run_panel._path.value)),
+        ("load run", lambda _t: run_panel.load(run_panel._path.value)),
+    ]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--minutes", type=float, default=30.0)
+    parser.add_argument("--clients", type=int, default=3)
+    parser.add_argument("--period", type=float, default=0.2, help="s between one tab's actions")
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    random.seed(args.seed)
+
+    errors: list[str] = []
+    original = pool_errors.print_threadpool_errors
+
+    def count_pool_errors(future) -> None:
+        if not future.cancelled() and future.exception() is not None:
+            errors.append(f"callback: {future.exception()!r}"[:200])
+        original(future)
+
+    pool_errors.print_threadpool_errors = count_pool_errors
+    import viser._gui_api as gui_api
+
+    gui_api.print_threadpool_errors = count_pool_errors
+
+    scratch = Path(tempfile.mkdtemp(prefix="soak-"))
+    data = scratch / "data"
+    outside_before = {p.name for p in scratch.iterdir()}
+    escapes = [Path(f"/tmp/escape{suffix}") for suffix in (".toml", ".npz")]
+    for p in escapes:
+        p.unlink(missing_ok=True)
+    app = StudioApp(port=0, data_dir=data)
+    app.wait_idle(300)
+    tabs = [Tab(app.port) for _ in range(args.clients)]
+    todo = actions(app)
+    counts = {name: 0 for name, _ in todo}
+    t0 = time.monotonic()
+    end = t0 + 60.0 * args.minutes
+    next_report, baseline = t0 + 60.0, None
+    print(f"soak: {args.clients} tabs, {args.minutes:g} min, one action per tab every "
+          f"{args.period:g} s; data folder {data}")  # fmt: skip
+    print(f"{'min':>5} {'RSS [MB]':>9} {'growth':>7} {'threads':>7} {'errors':>6} {'runs':>5}")
+    runs_seen: set[int] = set()
+    while time.monotonic() < end:
+        for tab in tabs:
+            name, act = random.choice(todo)
+            try:
+                act(tab)
+                counts[name] += 1
+            except Exception as err:  # an action that raises is a bug: count it
+                errors.append(f"{name}: {type(err).__name__}: {err}"[:200])
+        time.sleep(args.period)  # pacing of the load generator, not a synchronisation
+        rec = app.live.runner.record
+        if rec is not None:
+            runs_seen.add(id(rec))
+            if rec.error:
+                errors.append(f"run crashed: {rec.error}"[:200])
+                rec.error = ""
+        if "PLANNER ERROR" in app.status_text:
+            errors.append("planner error on the status line")
+        now = time.monotonic()
+        if now >= next_report or now >= end:
+            rss = rss_mb()
+            baseline = rss if baseline is None else baseline
+            print(
+                f"{(now - t0) / 60:5.1f} {rss:9.1f} {rss - baseline:+7.1f} "
+                f"{threading.active_count():7d} {len(errors):6d} {len(runs_seen):5d}",
+                flush=True,
+            )
+            next_report = now + 60.0
+    lost = [t.lost for t in tabs if t.lost]
+    errors += [f"tab lost: {text}" for text in lost]
+    outside = {p.name for p in scratch.iterdir()} - outside_before - {"data"}
+    outside |= {str(p) for p in escapes if p.exists()}
+    errors += [f"written outside the data folder: {name}" for name in sorted(outside)]
+    for tab in tabs:
+        tab.ws.close()
+    app.stop()
+    print("actions: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    print(f"errors: {len(errors)}")
+    for text in errors[:20]:
+        print(f"  {text}")
+    sys.exit(1 if errors else 0)
+
+
+if __name__ == "__main__":
+    main()
