@@ -55,13 +55,18 @@ def bernstein_basis(n: int, s: Any) -> np.ndarray:
     s = np.atleast_1d(np.asarray(s, dtype=float))
     if s.ndim != 1:
         raise ValueError(f"s must be a scalar or 1-D array, got shape {s.shape}")
-    # Cumulative products give s^i and (1 − s)^(n−i) without calls to pow (and 0^0 = 1).
-    up = np.ones((s.size, n + 1))
-    down = np.ones((s.size, n + 1))
-    if n > 0:
-        up[:, 1:] = np.cumprod(np.broadcast_to(s[:, None], (s.size, n)), axis=1)
-        down[:, :-1] = np.cumprod(np.broadcast_to(1.0 - s[:, None], (s.size, n)), axis=1)[:, ::-1]
-    return _binomials(n) * up * down
+    # Running products give s^i and (1 − s)^(n−i) without calls to pow (and 0^0 = 1), the
+    # same products in the same order as a cumprod along the row, column by column (a
+    # row-wise cumprod over (len(s), n) was most of the verification's time).
+    up = np.empty((n + 1, s.size))
+    down = np.empty((n + 1, s.size))
+    up[0] = 1.0
+    down[n] = 1.0
+    r = 1.0 - s
+    for i in range(1, n + 1):
+        np.multiply(up[i - 1], s, out=up[i])
+        np.multiply(down[n - i + 1], r, out=down[n - i])
+    return (_binomials(n)[:, None] * up * down).T
 
 
 @cache

@@ -793,7 +793,7 @@ def box_clearance(
         """
         k = np.unique(np.r_[np.arange(0, t.size, stride), t.size - 1])
         tc = t[k]
-        state, feet = traj.state(tc), traj.feet(tc)
+        state, feet = traj.state_and_feet(tc)
         x, z, th = state[:, 0], state[:, 1], state[:, 2]
         diag = math.hypot(0.5 * robot.body_length_m, 0.5 * robot.body_height_m)
         l1 = robot.thigh_length_m
@@ -849,11 +849,10 @@ def clearance_at_times(
     )
     if t.size == 0:
         return out
-    feet = traj.feet(t)
+    state, feet = traj.state_and_feet(t)
     for name, (ix, iz) in (("front_foot", (0, 1)), ("hind_foot", (2, 3))):
         over = (feet[:, ix] >= near) & (feet[:, ix] <= far)
         out[name] = float(np.min(feet[over, iz]) - h) if np.any(over) else math.inf
-    state = traj.state(t)
     x, z, th = state[:, 0], state[:, 1], state[:, 2]
     half_l, half_h = 0.5 * robot.body_length_m, 0.5 * robot.body_height_m
     bx, bz = x + half_h * np.sin(th), z - half_h * np.cos(th)
@@ -998,6 +997,11 @@ class JumpPlanner:
         self._quick: dict[int, Any] = {}  # iteration-capped SQPs of refine(), built on first use
         self._g = ca.Function("g", [self.nlp.x, self.nlp.p], [self.nlp.g], {"cse": True})
         self._lbg, self._ubg = self.nlp.lbg, self.nlp.ubg
+        # The plain rows behind the elastic ones, in elastic_problem()'s order.
+        self._elastic_rows = (
+            np.flatnonzero(np.isfinite(self._lbg)),
+            np.flatnonzero(np.isfinite(self._ubg)),
+        )
         self._n = int(self.nlp.x.shape[0])
         self._last: dict[str, np.ndarray] | None = None
         # A solved reference problem. CasADi's SQP keeps state between calls: after a failed
@@ -1033,6 +1037,28 @@ class JumpPlanner:
             [viol, np.maximum(self.nlp.lbx - w, 0.0), np.maximum(w - self.nlp.ubx, 0.0)]
         )
         return float(np.max(viol)) if np.all(np.isfinite(g)) else math.inf
+
+    def _violation_of_result(self, res: dict[str, Any]) -> float:
+        """:meth:`_violation` of a solver result's point, from the g the solver returned.
+
+        The elastic rows are g + σ (rows with a lower bound) and g − σ (upper bound), so
+        the plain g is recovered from them without evaluating it again (0.9 ms a start).
+        """
+        x = np.asarray(res["x"]).ravel()
+        g = np.asarray(res["g"]).ravel()
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(g))):
+            return math.inf
+        w, sigma = x[: self._n], x[self._n]
+        lo, hi = self._elastic_rows
+        viol = np.concatenate(
+            [
+                np.maximum(self._lbg[lo] - (g[: lo.size] - sigma), 0.0),
+                np.maximum((g[lo.size :] + sigma) - self._ubg[hi], 0.0),
+                np.maximum(self.nlp.lbx - w, 0.0),
+                np.maximum(w - self.nlp.ubx, 0.0),
+            ]
+        )
+        return float(np.max(viol))
 
     def _starts(
         self, warm: bool, first: np.ndarray | None
@@ -1260,7 +1286,7 @@ class JumpPlanner:
                 watch.charge(kind, n_iter)
                 status = str(stats.get("return_status", "unknown"))
                 w = np.asarray(res["x"]).ravel()
-                viol = self._violation(w, p) if np.all(np.isfinite(w)) else math.inf
+                viol = self._violation_of_result(res)
                 if best is None or viol < best[0]:
                     best = (viol, w, status)
                 if viol > 10.0 * self.params.tolerance:

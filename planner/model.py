@@ -367,6 +367,7 @@ class StrideTrajectory:
             bezier.is_symbolic(c) for p in pieces for c in (p.x, p.pitch, p.duration_s)
         )
         self._elevated: np.ndarray | None = None  # (piece, state, degree 10) cache for state(t)
+        self._swing_tables: dict[str, np.ndarray] = {}  # per leg, for feet(t)
 
     # ------------------------------------------------------------------ phase times
     @property
@@ -520,6 +521,10 @@ class StrideTrajectory:
         (no per-piece Python loop).
         """
         _, k, s = self._locate(t)
+        return self._state_at(k, s)
+
+    def _state_at(self, k: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """:meth:`state` at pieces k and their normalised times s."""
         if self._elevated is None:
             top = max(bezier.degree(p.pitch) for p in self.pieces)
             self._elevated = np.array(
@@ -540,11 +545,65 @@ class StrideTrajectory:
 
     def shoulders(self, t: Any) -> np.ndarray:
         """Shoulder positions (x_f, z_f, x_h, z_h) at times t, shape (len(t), 4)."""
-        return self._gather(t, lambda k, s: self._both(self.sample_shoulder, k, s), 4)
+        pose = self.state(t)[:, :3].T
+        front = shoulder_position(*pose, FRONT, self.robot)
+        return np.column_stack([*front, *shoulder_position(*pose, HIND, self.robot)])
 
     def feet(self, t: Any) -> np.ndarray:
         """Foot positions (x_f, z_f, x_h, z_h) at times t, shape (len(t), 4)."""
-        return self._gather(t, lambda k, s: self._both(self.sample_foot, k, s), 4)
+        return self.state_and_feet(t)[1]
+
+    def state_and_feet(self, t: Any) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`state` and :meth:`feet` at times t, the state computed once for both.
+
+        The vectorised form of :meth:`sample_foot` (the same numbers to ~1e-15): one
+        state query for all t, and per leg one Bernstein basis of the swing curve at
+        every sample's phase τ, contracted with each sample's piece's control points.
+        The verification (``planner.jump.box_clearance``) spends most of its time here:
+        the per-piece loop took 18 ms of its 20.
+        """
+        _, k, s = self._locate(t)
+        # The absolute time as sample_time() forms it from (piece, s).
+        start = np.array([float(p.t_start_s) for p in self.pieces])
+        duration = np.array([float(p.duration_s) for p in self.pieces])
+        t = start[k] + s * duration[k]
+        state = self._state_at(k, s)
+        pose = state[:, :3].T
+        out = np.empty((s.size, 4))
+        for col, leg in ((0, FRONT), (2, HIND)):
+            xs, zs = shoulder_position(*pose, leg, self.robot)
+            table = self._swing_table(leg)
+            row = table[k]
+            stance, t_lift, t_land = row[:, 0] > 0.5, row[:, 1], row[:, 2]
+            span = self.gait.swing_fraction * (t_land - t_lift)
+            tau = np.clip((t - t_lift) / np.where(stance, 1.0, span), 0.0, 1.0)
+            curve = self.gait.swing_front if leg == FRONT else self.gait.swing_hind
+            nx, nz = len(curve.x_m), len(curve.z_m)  # degrees: one control point added
+            px = np.column_stack(
+                [row[:, 3], np.broadcast_to(curve.x_m[:-1], (s.size, nx - 1)), row[:, 5]]
+            )
+            pz = np.column_stack([row[:, 4], np.broadcast_to(curve.z_m, (s.size, nz))])
+            dx = np.einsum("ti,ti->t", bezier.bernstein_basis(nx, tau), px)
+            dz = np.einsum("ti,ti->t", bezier.bernstein_basis(nz, tau), pz)
+            out[:, col] = np.where(stance, row[:, 6], xs + dx)
+            out[:, col + 1] = np.where(stance, 0.0, zs + dz)
+        return state, out
+
+    def _swing_table(self, leg: str) -> np.ndarray:
+        """Per piece: (in stance, lift-off t, touchdown t, dx0, dz0, dx_land, stance foot x).
+
+        The numbers :meth:`sample_foot` takes from :meth:`_swing` and the piece, cached.
+        """
+        tables = self.__dict__.setdefault("_swing_tables", {})  # also on unpickled strides
+        if leg not in tables:
+            rows = []
+            for k, p in enumerate(self.pieces):
+                if p.leg == leg:
+                    rows.append([1.0, 0.0, 1.0, 0.0, 0.0, 0.0, float(p.foot_x_m)])
+                else:
+                    rows.append([0.0, *(float(v) for v in self._swing(k, leg)), 0.0])
+            tables[leg] = np.array(rows)
+        return tables[leg]
 
     @staticmethod
     def _both(fn, k: int, s: Any) -> tuple[Any, Any, Any, Any]:
