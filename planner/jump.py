@@ -1153,9 +1153,12 @@ class JumpPlanner:
         """Re-plan quickly, for a start state or obstacle a little off the last plan's.
 
         For when time is short (the loop's in-flight re-plan has the ~70 ms of the last
-        flight). Every start, the last solution first and then the cold guesses, runs
-        an SQP capped at ``max_iterations`` and its point is accepted when it satisfies
-        every constraint, optimal or not; no new start begins after ``time_budget_s``.
+        flight). Every start, the last solution and then the cold guesses, runs an SQP
+        capped at ``max_iterations`` and its point is accepted when it satisfies every
+        constraint, optimal or not; no new start begins after ``time_budget_s``. The first
+        cold guess goes before the last solution unless the last solution's constraint
+        violation at the new start is under half the guess's (after a landing the guess
+        is the better start: 38 of 40 single starts feasible, the last solution 18).
         Measured: a capped start takes 12–18 ms; from a start 2–3 cm and 0.03 rad off
         the last plan's the first one is feasible wherever the full solve is, and where
         the last plan is 9 cm off it often fails but a cold guess succeeds.
@@ -1198,7 +1201,8 @@ class JumpPlanner:
             # The last solution first, then the cold guesses, the continuation solutions (the
             # most widely feasible) first: on the in-flight re-plans of a two-box course,
             # 9 cm off the last plan, guesses 4-6 succeeded in 13 of 15 cases and 0-2 in 5.
-            # No IPOPT fallback (too slow).
+            # The last solution and the first guess swap unless the last is much closer to
+            # feasible (_solve_unlocked's _warm_if_closer). No IPOPT fallback (too slow).
             starts = [
                 (quick, g) for solver, g in self._starts(True, None) if solver is self._solver
             ]
@@ -1212,6 +1216,7 @@ class JumpPlanner:
                 clock=clock,
                 _starts=starts,
                 _budget_s=time_budget_s,
+                _warm_if_closer=bool(warm),
             )
 
     def _solve_unlocked(
@@ -1225,8 +1230,14 @@ class JumpPlanner:
         clock: ComputeClock | None = None,
         _starts: list[tuple[Any, dict[str, np.ndarray]]] | None = None,
         _budget_s: float | None = None,
+        _warm_if_closer: bool = False,
     ) -> JumpSolution:
-        """:meth:`solve` without the lock; ``_starts`` and ``_budget_s`` for :meth:`refine`."""
+        """:meth:`solve` without the lock; the underscored arguments are :meth:`refine`'s.
+
+        With ``_warm_if_closer`` the first of ``_starts`` (the warm start) is tried first
+        only if its constraint violation at the new parameters is under half that of the
+        second (the first cold guess); otherwise the two swap.
+        """
         if not isinstance(state, BodyState):
             raise ValueError(f"state must be a BodyState, got {state!r}")
         if not isinstance(obstacle, Obstacle):
@@ -1261,14 +1272,30 @@ class JumpPlanner:
         status = "precheck_failed" if reason else "not_solved"
         if not reason:
             budget = self.params.max_solve_time_s if _budget_s is None else _budget_s
-            for solver, guess in _starts or self._starts(warm_start, first):
+            starts_list = list(_starts or self._starts(warm_start, first))
+            known: dict[int, float] = {}  # start index → violation of its point at p
+            if _warm_if_closer and len(starts_list) > 1:
+                # Single capped starts from goal-box plans (bench/bench_jump.py's cases): the
+                # warm start is the better first start after a small move (2 cm, 0.02 rad:
+                # 24 of 24 feasible, the first cold guess 15; 4 cm, 0.05 rad: 20 vs 17 of 23)
+                # and the worse one after a landing (9 cm, 0.1 rad, 0.1 m/s: 18 vs 38 of 40;
+                # the two-box course's seeds 2 and 5: the warm start fails, the guess
+                # succeeds). Their violations at the new parameters tell the cases apart:
+                # warm/guess ~0.09 and 0.25-0.49 after the small moves, 0.7-1.6 after the
+                # landings. The warm start goes first only when it is under half the guess's.
+                known = {i: self._violation(starts_list[i][1]["x0"], p) for i in (0, 1)}
+                if not known[0] < 0.5 * known[1]:
+                    starts_list[:2] = starts_list[1::-1]
+                    known = {0: known[1], 1: known[0]}
+            for index, (solver, guess) in enumerate(starts_list):
                 if starts and watch.elapsed_s > budget:
                     break
                 starts += 1
                 watch.charge("jump_start")
                 lbx, ubx, lbg, ubg = self._bounds
                 if guess["x0"].size == self._n:  # a cold guess: start σ at its violation
-                    sigma0 = min(self._violation(guess["x0"], p), 9.0) + 1e-3
+                    viol0 = known[index] if index in known else self._violation(guess["x0"], p)
+                    sigma0 = min(viol0, 9.0) + 1e-3
                     guess = {"x0": np.r_[guess["x0"], sigma0]}
                 try:
                     res = solver(p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **guess)

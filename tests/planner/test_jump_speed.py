@@ -268,3 +268,29 @@ def test_violation_from_the_solver_result_is_a_fresh_evaluation(loop_planner):
         res = planner._quick[12](p=p, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         fresh = planner._violation(np.asarray(res["x"]).ravel(), p)
         assert planner._violation_of_result(res) == pytest.approx(fresh, rel=1e-12, abs=1e-15)
+
+
+@pytest.mark.parametrize(("speed", "distance", "height"), [(2.40, 0.76, 0.27), (2.60, 0.86, 0.34)])
+def test_refine_after_a_landing_starts_from_the_closer_guess(loop_planner, speed, distance, height):
+    """After a landing the first cold guess goes first and is feasible at once.
+
+    The warm start went first before and failed on these cases (2 starts, 19 and 23
+    iterations); the guess is far more often feasible from such starts (38 of 40 single
+    starts against 18, see ``JumpPlanner.refine``).
+    """
+    planner = loop_planner
+    start, obstacle = _biased_start(speed), Obstacle(distance, height)
+    planner.reset()
+    assert planner.solve(start, obstacle).success
+    moved = replace(start, pitch_rad=start.pitch_rad - 0.10, vx_mps=start.vx_mps - 0.10)
+    farther = replace(obstacle, distance_m=distance + 0.09)
+    ref = planner.refine(
+        moved,
+        farther,
+        landing_target=(start.pitch_rad, start.pitch_rate_radps),
+        max_iterations=12,
+        time_budget_s=5.0,
+    )
+    assert ref.success, ref.reason
+    assert ref.starts == 1 and ref.iterations <= 12
+    check_loop_plan(moved, farther, ref)
