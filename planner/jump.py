@@ -807,11 +807,13 @@ def box_clearance(
         else:
             margin = np.full(tc.size, 0.01)
         hit = (hi + margin >= near) & (lo - margin <= far)
-        keep = np.zeros(t.size, dtype=bool)
-        for i in np.flatnonzero(hit):
-            # The coarse intervals on both sides of a coarse sample that may touch the box.
-            keep[k[max(i - 1, 0)] : k[min(i + 1, k.size - 1)] + 1] = True
-        return t[keep]
+        # The coarse intervals on both sides of a coarse sample that may touch the box: the
+        # fine samples k[i - 1] … k[i + 1] of each hit i, marked by a running count.
+        i = np.flatnonzero(hit)
+        marks = np.zeros(t.size + 1, dtype=int)
+        np.add.at(marks, k[np.maximum(i - 1, 0)], 1)
+        np.add.at(marks, k[np.minimum(i + 1, k.size - 1)] + 1, -1)
+        return t[np.cumsum(marks[:-1]) > 0]
 
     t = near_box_samples(np.linspace(0.0, float(traj.duration_s), n))
     return clearance_at_times(
