@@ -21,7 +21,14 @@ import numpy as np
 import viser
 
 from studio.datafiles import DEFAULT_DATA_DIR, DataFolder
-from studio.guard import HandshakeGuard, guarded_server, is_loopback, new_token, public_address
+from studio.guard import (
+    HandshakeGuard,
+    InputFilter,
+    guarded_server,
+    is_loopback,
+    new_token,
+    public_address,
+)
 from studio.panels import (
     ApproachPanel,
     JumpPanel,
@@ -154,6 +161,8 @@ class StudioApp:
         self.server = guarded_server(
             self.guard, host=host, port=port, label="Cheetah Jump Studio", verbose=False
         )
+        self.inputs = InputFilter()
+        self.inputs.install(self.server)
         self._lock = threading.RLock()
         self._submit_lock = threading.Lock()
         self._published: list[PublishedPlan] = []

@@ -20,6 +20,10 @@ wrap is a patch of ``websockets.asyncio.server.serve`` held only while viser
 builds its server (under a lock), after which it is checked that viser did
 call it: if a viser version stops doing so, the studio refuses to start
 rather than run unguarded.
+
+:class:`InputFilter` is the same kind of check one level up: a GUI update
+from a tab must be a value its widget can hold (an option of a dropdown, a
+finite number in a slider's range), else it is dropped before viser applies it.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from __future__ import annotations
 import hmac
 import http
 import ipaddress
+import math
 import secrets
 import socket
 import threading
@@ -41,6 +46,7 @@ from websockets.datastructures import Headers
 from websockets.http11 import Request, Response
 
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
+MAX_TEXT_CHARS = 1000  # a text field's longest value a tab may send
 _SERVE_LOCK = threading.Lock()
 
 
@@ -220,3 +226,98 @@ def guarded_server(guard: HandshakeGuard, **kwargs: Any) -> viser.ViserServer:
         raise RuntimeError("this viser version cannot be guarded: the studio will not start")
     guard.port = server.get_port()
     return server
+
+
+# --------------------------------------------------------------------------- GUI inputs
+
+
+def _finite_number(value: Any) -> bool:
+    return (
+        isinstance(value, int | float)
+        and not isinstance(value, bool)
+        and math.isfinite(float(value))
+    )
+
+
+def _within(value: float, low: Any, high: Any) -> bool:
+    return (low is None or value >= low) and (high is None or value <= high)
+
+
+def acceptable_input(handle: Any, updates: dict[str, Any]) -> str:
+    """Why a tab's update of a GUI input cannot come from the page ("" when it can).
+
+    A browser sends what its widget can hold: a dropdown one of its options, a
+    slider or number a finite value in its range, a checkbox a bool. viser (1.1)
+    checks none of it and casts whatever arrives, so a hostile or broken client
+    could put a value no widget shows into a panel (or raise inside viser).
+    """
+    impl = handle._impl
+    if set(updates) - {"value"}:
+        return f"a tab may only change a value, not {sorted(updates)}"
+    value, current, props = updates.get("value"), impl.value, impl.props
+    if impl.is_button:
+        return "" if isinstance(value, bool) else "a button press is a bool"
+    if isinstance(current, bool):
+        return "" if isinstance(value, bool) else "a checkbox holds a bool"
+    if isinstance(current, int | float):
+        if not _finite_number(value):
+            return f"a number input got {type(value).__name__}"
+        low, high = getattr(props, "min", None), getattr(props, "max", None)
+        return "" if _within(float(value), low, high) else "a number out of the input's range"
+    if isinstance(current, str):
+        if not isinstance(value, str) or len(value) > MAX_TEXT_CHARS:
+            return "a text input holds at most a short string"
+        options = getattr(props, "options", None)
+        if options is not None and value not in options:
+            return "a dropdown value that is not one of its options"
+        return ""
+    if isinstance(current, tuple):
+        if not isinstance(value, list | tuple) or len(value) != len(current):
+            return "a vector input of the wrong length"
+        if not all(_finite_number(v) for v in value):
+            return "a vector input holds non-numbers"
+        low, high = getattr(props, "min", None), getattr(props, "max", None)
+        for k, v in enumerate(value):
+            lo = low[k] if isinstance(low, tuple | list) else low
+            hi = high[k] if isinstance(high, tuple | list) else high
+            if not _within(float(v), lo, hi):
+                return "a vector component out of the input's range"
+        return ""
+    return ""
+
+
+@dataclass
+class InputFilter:
+    """Drops GUI updates that no page could send (see :func:`acceptable_input`).
+
+    Attributes:
+        dropped: (widget label, reason) of each dropped update.
+    """
+
+    dropped: list[tuple[str, str]] = field(default_factory=list)
+
+    def install(self, server: viser.ViserServer) -> None:
+        """Put the check in front of viser's handler of GUI updates.
+
+        Raises:
+            RuntimeError: If viser's handler is not where viser 1.1 keeps it.
+        """
+        from viser._messages import GuiUpdateMessage
+
+        gui = server.gui
+        handlers = server._websock_server._incoming_handlers.get(GuiUpdateMessage, [])
+        original = gui._handle_gui_updates
+        if original not in handlers:
+            raise RuntimeError("this viser version cannot be guarded: the studio will not start")
+
+        async def checked(client_id: Any, message: Any) -> None:
+            handle = gui._gui_input_handle_from_uuid.get(message.uuid)
+            if handle is not None and isinstance(message.updates, dict):
+                why = acceptable_input(handle, message.updates)
+                if why:
+                    label = str(getattr(handle._impl, "label", message.uuid))[:40]
+                    self.dropped.append((label, why))
+                    return
+            await original(client_id, message)
+
+        handlers[handlers.index(original)] = checked

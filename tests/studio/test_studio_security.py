@@ -447,3 +447,74 @@ def test_the_printed_url_with_its_token_opens_the_studio_in_a_browser(chromium, 
         assert all("token" in why for _, why in app.guard.refused)
     finally:
         app.stop()
+
+
+def test_random_gui_messages_from_two_tabs_never_raise_in_the_studio(studio, monkeypatch):
+    """Junk values for every input of the panels, from two tabs at once: no callback of
+    ours raises, and the studio plans again once the panels are set."""
+    import asyncio
+    import random
+
+    import viser._gui_api as gui_api
+    from viser._messages import GuiUpdateMessage
+
+    failures: list[BaseException] = []
+    original = gui_api.print_threadpool_errors
+
+    def collect(future) -> None:
+        if not future.cancelled() and future.exception() is not None:
+            failures.append(future.exception())
+        original(future)
+
+    monkeypatch.setattr(gui_api, "print_threadpool_errors", collect)
+    inputs = [
+        h
+        for h in studio.server.gui._gui_input_handle_from_uuid.values()
+        if not h._impl.is_button and isinstance(h._impl.value, float | int | str | bool | tuple)
+    ]
+    rng = random.Random(18)
+    junk = [
+        float("nan"), float("inf"), -1e300, 0.0, -5.0, 1e9, 7, True, False, "", "x" * 300,
+        "../../etc/passwd", "3.5, nan", "auto", [1.0, float("nan")], [0.0, 0.0, 0.0],
+    ]  # fmt: skip
+    received = threading.Semaphore(0)
+    websock = studio.server._websock_server
+    # First in line, so it counts a message even when viser's own handler rejects it.
+    websock._incoming_handlers[GuiUpdateMessage].insert(0, lambda _c, _m: received.release())
+    connected = threading.Semaphore(0)
+    studio.server.on_client_connect(lambda _client: connected.release())
+    tabs = [_Tab(studio.port, "none"), _Tab(studio.port, "none")]
+    sent = 300
+    try:
+        assert connected.acquire(timeout=60) and connected.acquire(timeout=60)
+        for k in range(sent):
+            handle = rng.choice(inputs)
+            message = {
+                "type": "GuiUpdateMessage",
+                "uuid": handle._impl.uuid,
+                "updates": {"value": rng.choice(junk)},
+            }
+            tabs[k % 2].ws.send(msgspec.msgpack.encode(message))
+        for _ in range(sent):
+            assert received.acquire(timeout=60)
+        # Each message is handled in one step of viser's event loop: this runs after them.
+        loop = websock._background_event_loop
+        asyncio.run_coroutine_threadsafe(asyncio.sleep(0), loop).result(60)
+    finally:
+        websock._incoming_handlers[GuiUpdateMessage].pop(0)
+        for t in tabs:
+            t.close()
+    settings = relaxed_defaults()
+    studio.apply_settings(settings)  # callbacks still queued now read these values
+    assert studio.wait_idle(120)
+    assert studio.settings == settings
+    assert "PLANNER ERROR" not in studio.status_text
+    ours = [e for e in failures if any("/studio/" in f for f in _frames(e))]
+    assert not ours, ours[:3]
+    assert studio.inputs.dropped  # the junk was stopped before viser applied it
+
+
+def _frames(err: BaseException) -> list[str]:
+    import traceback
+
+    return [f.filename for f in traceback.extract_tb(err.__traceback__)]
