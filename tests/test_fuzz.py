@@ -209,6 +209,14 @@ def test_scenario_refuses_obstacles_that_are_not_a_list(obstacles):
         Scenario(obstacles=obstacles)
 
 
+@pytest.mark.xfail(
+    strict=True, raises=TypeError, reason="sim/episode.py: int(None) for the seed (full fuzz run)"
+)
+def test_scenario_refuses_a_seed_that_is_not_a_number():
+    with pytest.raises(ValueError, match="seed"):
+        Scenario(seed=None)
+
+
 _PLANNER = None
 
 
