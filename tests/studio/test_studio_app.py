@@ -193,23 +193,25 @@ def test_lidar_panel(app):
     assert clean.scan.detection.height_m == pytest.approx(0.40, abs=0.02)
 
 
-def test_presets_panel_save_load_reset(app, tmp_path):
+def test_presets_panel_save_load_reset(app):
     edited = dataclasses.replace(
         DEFAULTS,
         robot=RobotStart(2.0, 0.2),
         obstacles=ObstacleSet((Obstacle(5.0, 0.25, 0.1),)),
     )
     replan(app, edited)
-    assert app.presets.save(str(tmp_path / "p.toml")) is not None
+    # Presets are names in the app's data folder (studio/presets.py), not paths.
+    written = app.presets.save("p")
+    assert written is not None and written.parent == app.presets.folder.root
     replan(app, DEFAULTS)
     assert app.settings == DEFAULTS
-    app.presets.load(str(tmp_path / "p.toml"))
+    app.presets.load("p")
     plan = replan(app)
     assert app.settings == edited and plan.settings == edited
     assert plan.obstacle.height_m == pytest.approx(0.25)
     # A malformed file changes nothing and says why.
-    (tmp_path / "bad.toml").write_text("[robot]\nspeed_mps = 'fast'\n")
-    assert app.presets.load(str(tmp_path / "bad.toml")) is None
+    (app.presets.folder.root / "bad.toml").write_text("[robot]\nspeed_mps = 'fast'\n")
+    assert app.presets.load("bad") is None
     assert "preset not loaded" in app.presets.message and "speed_mps" in app.presets.message
     assert app.settings == edited
     app.presets.reset()
