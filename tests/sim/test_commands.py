@@ -173,3 +173,16 @@ def test_the_entry_point_exits_2_on_usage_errors_and_documents_the_codes():
         timeout=120,
     ).stdout  # fmt: skip
     assert "Exit status: 0" in help_text and "2 usage error" in help_text
+
+
+@pytest.mark.parametrize(
+    ("command", "flags"),
+    [("studio", {"port": 80}), ("studio", {"port": 70000}), ("studio", {"host": " "}),
+     ("stride", {"samples": 1}), ("stride", {"speed": float("nan")})],
+)  # fmt: skip
+def test_studio_and_stride_refuse_bad_flags(capsys, command, flags):
+    from studio import cli
+
+    with pytest.raises(SystemExit) as info:
+        cli.COMMANDS[command](**flags)
+    assert info.value.code == commands.EXIT_USAGE and "error:" in capsys.readouterr().err
