@@ -165,7 +165,9 @@ class StudioApp:
         self.inputs.install(self.server)
         self._lock = threading.RLock()
         self._submit_lock = threading.Lock()
-        self._published: list[PublishedPlan] = []
+        # Latencies only: keeping every published plan grew the memory by ~15 MB a minute
+        # under a storm of edits (bench/soak_studio.py).
+        self._latencies_s: list[float] = []
         self._first_response_s: list[float] = []
         self._last: PublishedPlan | None = None
         self._last_feasible: StudioPlan | None = None
@@ -306,7 +308,7 @@ class StudioApp:
     @property
     def latencies_s(self) -> list[float]:
         """Change → plan-sent latency of every published plan."""
-        return [p.latency_s for p in self._published]
+        return list(self._latencies_s)
 
     @property
     def status_text(self) -> str:
@@ -367,7 +369,7 @@ class StudioApp:
                 if self._time.value > self._time.max:
                     self._time.value = self._time.max
             published = PublishedPlan(job.seq, plan, time.perf_counter() - job.submitted_s)
-            self._published.append(published)
+            self._latencies_s.append(published.latency_s)
             self._last = published
             self._redraw_pose()
 

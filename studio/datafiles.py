@@ -205,7 +205,12 @@ class DataFolder:
         return target
 
     def names(self, suffix: str) -> list[str]:
-        """Regular files of the folder with this suffix, newest first (symlinks out left out)."""
+        """Regular files of the folder with this suffix, newest first (symlinks out left out).
+
+        Listing does not create the folder: the first save does.
+        """
+        if not self._given.is_dir():
+            return []
         root = self.root
         found = []
         try:
