@@ -91,8 +91,14 @@ class Scenario:
         check_range("speed_mps", self.speed_mps, 1.0, 4.0)
         check_range("lidar_noise_m", self.lidar_noise_m, 0.0, 0.2)
         check_range("lidar_dropout", self.lidar_dropout, 0.0, 0.9)
-        if int(self.seed) != self.seed:
-            raise ValueError(f"seed must be an integer, got {self.seed!r}")
+        seed = self.seed
+        if (
+            isinstance(seed, bool)
+            or not isinstance(seed, int | float | np.integer | np.floating)
+            or not math.isfinite(seed)
+            or int(seed) != seed
+        ):
+            raise ValueError(f"seed must be an integer, got {seed!r}")
         if self.duration_s is not None:
             check_range("duration_s", self.duration_s, 0.1, 600.0)
         make_clock(self.timing, self.compute_scale)  # raises on a bad name or scale

@@ -209,12 +209,10 @@ def test_scenario_refuses_obstacles_that_are_not_a_list(obstacles):
         Scenario(obstacles=obstacles)
 
 
-@pytest.mark.xfail(
-    strict=True, raises=TypeError, reason="sim/episode.py: int(None) for the seed (full fuzz run)"
-)
-def test_scenario_refuses_a_seed_that_is_not_a_number():
+@pytest.mark.parametrize("seed", [None, True, "3", 2.5, math.nan])
+def test_scenario_refuses_a_seed_that_is_not_an_integer(seed):
     with pytest.raises(ValueError, match="seed"):
-        Scenario(seed=None)
+        Scenario(seed=seed)
 
 
 _PLANNER = None
