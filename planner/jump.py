@@ -57,6 +57,13 @@ FRONT_STANCE, AERIAL_1, HIND_STANCE, AERIAL_2 = (0, 1), (2,), (3, 4), (5,)
 VARIABLE_NAMES = ("alpha_x_front", "alpha_x_hind", "alpha_z_front", "alpha_z_hind", "flight_time_s")
 STATE_SLICE = slice(0, 6)
 N_SHAPE = 32  # 4 channels × (rise, fall) × 4 cubic coefficients
+# The NLP's symbols. With MX each piece's constraint samples are one vector expression (the
+# stride's Bézier algebra and the sample bases are matrix products), so CasADi's virtual
+# machine steps once per vector operation instead of once per scalar (SX: 315 000
+# instructions for the Jacobian of the 1863 rows). Measured on the loop's planner (10
+# goal-box cases, same iterations): Jacobian 2.13 -> 0.89 ms a call, full solve 120 -> 61 ms
+# median, in-flight refine 53 -> 30 ms, build and warm-up 9.9 -> 1.9 s.
+SYMBOLS = {"MX": ca.MX, "SX": ca.SX}
 
 
 class PlannerError(RuntimeError):
@@ -99,14 +106,14 @@ class ConstraintBlock:
         number: The constraint's number in Table II ("22" … "33"), or a name
             for the ones we add ("body", "objective").
         name: Short description.
-        expr: CasADi column of constraint expressions.
+        expr: CasADi column of constraint expressions (MX, or SX if built so).
         lower: Lower bounds, one per row.
         upper: Upper bounds, one per row.
     """
 
     number: str
     name: str
-    expr: ca.SX
+    expr: Any
     lower: np.ndarray
     upper: np.ndarray
 
@@ -484,9 +491,9 @@ class JumpNLP:
         variable_names: Names of the entries of x.
     """
 
-    x: ca.SX
-    p: ca.SX
-    f: ca.SX
+    x: Any
+    p: Any
+    f: Any
     blocks: list[ConstraintBlock]
     lbx: np.ndarray
     ubx: np.ndarray
@@ -494,7 +501,7 @@ class JumpNLP:
     variable_names: tuple[str, ...]
 
     @property
-    def g(self) -> ca.SX:
+    def g(self) -> Any:
         """All constraints stacked."""
         return ca.vertcat(*[b.expr for b in self.blocks])
 
@@ -508,13 +515,11 @@ class JumpNLP:
         """Upper constraint bounds."""
         return np.concatenate([b.upper for b in self.blocks])
 
-    def problem(self) -> dict[str, ca.SX]:
+    def problem(self) -> dict[str, Any]:
         """The dict ``ca.nlpsol`` takes."""
         return {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
 
-    def elastic_problem(
-        self, weight: float = 1e3
-    ) -> tuple[dict[str, ca.SX], tuple[np.ndarray, ...]]:
+    def elastic_problem(self, weight: float = 1e3) -> tuple[dict[str, Any], tuple[np.ndarray, ...]]:
         """The same NLP with one elastic slack σ ≥ 0 on every constraint, and weight·σ added.
 
         lower − σ ≤ g ≤ upper + σ keeps every SQP subproblem feasible (a linearisation
@@ -525,7 +530,7 @@ class JumpNLP:
         Returns:
             The nlpsol dict and (lbx, ubx, lbg, ubg) of the augmented problem.
         """
-        sigma = ca.SX.sym("elastic_slack")
+        sigma = type(self.x).sym("elastic_slack")
         g, lb, ub = self.g, self.lbg, self.ubg
         lo = np.flatnonzero(np.isfinite(lb)).tolist()
         hi = np.flatnonzero(np.isfinite(ub)).tolist()
@@ -571,6 +576,7 @@ def build_jump_nlp(
     robot: RobotParams = RobotParams(),
     gait: GaitParams = GaitParams(),
     params: JumpParams = JumpParams(),
+    symbols: str = "MX",
 ) -> JumpNLP:
     """Formulate the jump NLP with symbolic state, obstacle and shapes.
 
@@ -578,15 +584,20 @@ def build_jump_nlp(
         robot: Robot parameters.
         gait: Running gait (timings); the jump's swing curves come from ``params``.
         params: Jump constraints and options.
+        symbols: "MX" (vector expressions, what :class:`JumpPlanner` solves) or "SX"
+            (scalar expressions, the same functions; see :data:`SYMBOLS`).
 
     Returns:
         The formulated :class:`JumpNLP`.
     """
+    if symbols not in SYMBOLS:
+        raise ValueError(f"symbols must be one of {tuple(SYMBOLS)}, got {symbols!r}")
+    sym = SYMBOLS[symbols]
     jump_gait = params.jump_gait(gait)
     force_max = params.force_limit_n(robot)
 
     # Variables (α's scaled to order one).
-    w = ca.SX.sym("w", 5)
+    w = sym.sym("w", 5)
     alphas = force_max * w[:4]
     scalings = StanceScalings(alphas[0], alphas[2], alphas[1], alphas[3])
     flight = w[4]
@@ -596,7 +607,7 @@ def build_jump_nlp(
     names = list(VARIABLE_NAMES)
     extra = None
     if params.objective not in ("none", "nominal_landing"):
-        extra = ca.SX.sym("objective_variable")
+        extra = sym.sym("objective_variable")
         w = ca.vertcat(w, extra)
         if params.objective == "min_peak_force":
             names.append("peak_force_scaled")
@@ -608,7 +619,7 @@ def build_jump_nlp(
             ubx.append(params.max_clearance_bonus_m)
 
     # Parameters.
-    p = ca.SX.sym("p", 11 + N_SHAPE)
+    p = sym.sym("p", 11 + N_SHAPE)
     state = tuple(p[i] for i in range(6))
     near, far, height = p[6], p[7], p[8]
     sh = [p[9 + 4 * i : 13 + 4 * i] for i in range(8)]
@@ -651,7 +662,7 @@ def build_jump_nlp(
 
     # Objective.
     if params.objective == "none":
-        f = ca.SX(0.0)
+        f = sym(0.0)
     elif params.objective == "min_peak_force":
         peaks = constraint_32_vertical_force(scalings, shapes, force_max).expr / force_max
         blocks.append(_block("objective", "peak force epigraph", [extra - peaks], 0.0, np.inf))
@@ -934,6 +945,9 @@ def _solver_options(params: JumpParams, solver: str | None = None) -> tuple[str,
 
 
 CASADI_LOCK = threading.RLock()  # see JumpPlanner.__init__
+# A failed solve's best point is polished on the plain NLP when its largest violation is at
+# most this (a start stopped just short of feasible; farther ones diverge when polished).
+POLISH_VIOLATION = 1e-3
 
 
 class JumpPlanner:
@@ -997,6 +1011,10 @@ class JumpPlanner:
             self._robust = ca.nlpsol("jump_fallback", plugin, problem, options)
         self._problem = problem
         self._quick: dict[int, Any] = {}  # iteration-capped SQPs of refine(), built on first use
+        # The plain (non-elastic) NLP's SQP, by iteration cap, that finishes a start the
+        # elastic SQP left just short of feasible (see _solve_unlocked).
+        self._polish: dict[int, Any] = {}
+        self._polisher(params.max_iterations)
         self._g = ca.Function("g", [self.nlp.x, self.nlp.p], [self.nlp.g], {"cse": True})
         self._lbg, self._ubg = self.nlp.lbg, self.nlp.ubg
         # The plain rows behind the elastic ones, in elastic_problem()'s order.
@@ -1075,6 +1093,18 @@ class JumpPlanner:
         if self._robust is not None:
             starts += [(self._robust, g) for g in cold[:1]]
         return starts
+
+    def _polisher(self, max_iterations: int) -> Any:
+        """The plain NLP's SQP capped at ``max_iterations`` (built on first use); None for IPOPT."""
+        if self._robust is None:
+            return None
+        if max_iterations not in self._polish:
+            plugin, options = _solver_options(self.params)
+            options["max_iter"] = max_iterations
+            self._polish[max_iterations] = ca.nlpsol(
+                "jump_polish", plugin, self.nlp.problem(), options
+            )
+        return self._polish[max_iterations]
 
     def _clear_solver_state(self, solver: Any) -> None:
         """Re-solve the reference problem from its solution so a failed start leaves no trace."""
@@ -1200,6 +1230,7 @@ class JumpPlanner:
                     "jump_quick", plugin, self._problem, options
                 )
             quick = self._quick[max_iterations]
+            self._polisher(max_iterations)  # built with the capped SQP, not while timed
             # The last solution first, then the cold guesses, the continuation solutions (the
             # most widely feasible) first: on the in-flight re-plans of a two-box course,
             # 9 cm off the last plan, guesses 4-6 succeeded in 13 of 15 cases and 0-2 in 5.
@@ -1219,6 +1250,7 @@ class JumpPlanner:
                 _starts=starts,
                 _budget_s=time_budget_s,
                 _warm_if_closer=bool(warm),
+                _polish_iterations=max_iterations,
             )
 
     def _solve_unlocked(
@@ -1233,12 +1265,14 @@ class JumpPlanner:
         _starts: list[tuple[Any, dict[str, np.ndarray]]] | None = None,
         _budget_s: float | None = None,
         _warm_if_closer: bool = False,
+        _polish_iterations: int | None = None,
     ) -> JumpSolution:
         """:meth:`solve` without the lock; the underscored arguments are :meth:`refine`'s.
 
         With ``_warm_if_closer`` the first of ``_starts`` (the warm start) is tried first
         only if its constraint violation at the new parameters is under half that of the
-        second (the first cold guess); otherwise the two swap.
+        second (the first cold guess); otherwise the two swap. ``_polish_iterations`` caps
+        the polishing start (``JumpParams.max_iterations`` when None).
         """
         if not isinstance(state, BodyState):
             raise ValueError(f"state must be a BodyState, got {state!r}")
@@ -1289,6 +1323,8 @@ class JumpPlanner:
                 if not known[0] < 0.5 * known[1]:
                     starts_list[:2] = starts_list[1::-1]
                     known = {0: known[1], 1: known[0]}
+            tol = 10.0 * self.params.tolerance
+            polish = self._polisher(_polish_iterations or self.params.max_iterations)
             for index, (solver, guess) in enumerate(starts_list):
                 if starts and watch.elapsed_s > budget:
                     break
@@ -1316,16 +1352,43 @@ class JumpPlanner:
                 status = str(stats.get("return_status", "unknown"))
                 w = np.asarray(res["x"]).ravel()
                 viol = self._violation_of_result(res)
+                last = {
+                    "x0": w,
+                    "lam_x0": np.asarray(res["lam_x"]).ravel(),
+                    "lam_g0": np.asarray(res["lam_g"]).ravel(),
+                }
+                if (
+                    polish is not None
+                    and tol < viol <= POLISH_VIOLATION
+                    and watch.elapsed_s <= budget
+                ):
+                    # The elastic SQP can stop just short of feasible, where the slack's
+                    # weight no longer pays for the objective (measured 1.8e-5 and 5.3e-5 on
+                    # two past-box cases of 105); the plain NLP's SQP from there reaches
+                    # feasibility (5 and 21 iterations). Charged as one more start, and like
+                    # one begun only within the budget (no longer than a start of the cap).
+                    watch.charge("jump_start")
+                    w0 = np.clip(w[: self._n], self.nlp.lbx, self.nlp.ubx)
+                    res = polish(
+                        p=p, x0=w0, lbx=self.nlp.lbx, ubx=self.nlp.ubx, lbg=self._lbg, ubg=self._ubg
+                    )
+                    n_iter = int(polish.stats().get("iter_count", 0))
+                    iterations += n_iter
+                    watch.charge("jump_iteration", n_iter)
+                    polished = np.asarray(res["x"]).ravel()
+                    viol_p = (
+                        self._violation(polished, p) if np.all(np.isfinite(polished)) else math.inf
+                    )
+                    if viol_p < viol:
+                        status = str(polish.stats().get("return_status", "unknown"))
+                        viol, w = viol_p, polished
+                        last = {"x0": np.r_[polished, 0.0]}  # for the elastic SQP: σ = 0
                 if best is None or viol < best[0]:
                     best = (viol, w, status)
-                if viol > 10.0 * self.params.tolerance:
+                if viol > tol:
                     self._clear_solver_state(solver)
                 else:
-                    self._last = {
-                        "x0": w,
-                        "lam_x0": np.asarray(res["lam_x"]).ravel(),
-                        "lam_g0": np.asarray(res["lam_g"]).ravel(),
-                    }
+                    self._last = last
                     break
         sol = self._finish(state, obstacle, near, shapes, best, status, reason, iterations, starts)
         # Timed after the verification in _finish: the loop waits for that too.

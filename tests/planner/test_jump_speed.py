@@ -212,12 +212,13 @@ OLD_OUTCOMES = {
     (2.60, 0.76, 0.27): (True, True),
     (2.60, 0.76, 0.34): (True, True),
     (2.60, 0.76, 0.405): (True, True),
+    (2.60, 0.84, 0.43): (True, True),  # lost by the MX planner without the polishing start
     (2.60, 0.86, 0.27): (True, True),
     (2.60, 0.86, 0.34): (True, True),
     (2.60, 0.86, 0.405): (True, True),
     (2.60, 1.00, 0.27): (True, True),
     (2.60, 1.00, 0.34): (True, False),
-    (2.60, 1.00, 0.405): (True, False),
+    (2.60, 1.00, 0.405): (True, False),  # lost without the polishing start, as the one above
 }
 
 
@@ -294,3 +295,30 @@ def test_refine_after_a_landing_starts_from_the_closer_guess(loop_planner, speed
     assert ref.success, ref.reason
     assert ref.starts == 1 and ref.iterations <= 12
     check_loop_plan(moved, farther, ref)
+
+
+def test_mx_and_sx_formulations_are_the_same_functions():
+    """The MX NLP (what the planner solves) and the SX one agree, values and Jacobians."""
+    import casadi as ca
+
+    from planner.jump import build_jump_nlp, pack_parameters
+    from planner.model import ForceShapes
+
+    funcs = {}
+    for symbols in ("MX", "SX"):
+        nlp = build_jump_nlp(params=ROBOT_JUMP, symbols=symbols)
+        g, x = nlp.g, nlp.x
+        funcs[symbols] = ca.Function("f", [x, nlp.p], [nlp.f, g, ca.jacobian(g, x)])
+        assert nlp.lbg.size == int(g.shape[0])
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        w = np.r_[rng.uniform(-0.3, 0.3, 2), rng.uniform(0.6, 1.0, 2), rng.uniform(0.2, 0.4)]
+        start = _biased_start(float(rng.uniform(2.3, 2.7)))
+        obstacle = Obstacle(float(rng.uniform(0.6, 1.1)), float(rng.uniform(0.2, 0.45)))
+        p = pack_parameters(start, obstacle, ForceShapes.from_gait(GaitParams()))
+        mx, sx = funcs["MX"](w, p), funcs["SX"](w, p)
+        for a, b in zip(mx, sx, strict=True):
+            a, b = np.asarray(a), np.asarray(b)
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * max(1.0, np.max(np.abs(b))))
+    with pytest.raises(ValueError, match="symbols"):
+        build_jump_nlp(params=ROBOT_JUMP, symbols="XX")
