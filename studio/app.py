@@ -439,7 +439,7 @@ def serve(
                 file=sys.stderr,
                 flush=True,
             )
-        print(f"data folder: {app.data.root}", flush=True)
+        print(f"data folder: {app.data.location}", flush=True)
         print(f"Cheetah Jump Studio: {app.url}  (Ctrl-C to stop)", flush=True)
         while True:
             time.sleep(0.5)

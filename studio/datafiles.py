@@ -144,6 +144,11 @@ class DataFolder:
         self._given = Path(root).expanduser()
 
     @property
+    def location(self) -> Path:
+        """Where the folder is (or will be, once something is saved), without creating it."""
+        return self._given.absolute()
+
+    @property
     def root(self) -> Path:
         """The folder, resolved (created when missing)."""
         try:
