@@ -1011,10 +1011,12 @@ class JumpPlanner:
             self._robust = ca.nlpsol("jump_fallback", plugin, problem, options)
         self._problem = problem
         self._quick: dict[int, Any] = {}  # iteration-capped SQPs of refine(), built on first use
-        # The plain (non-elastic) NLP's SQP, by iteration cap, that finishes a start the
-        # elastic SQP left just short of feasible (see _solve_unlocked).
-        self._polish: dict[int, Any] = {}
-        self._polisher(params.max_iterations)
+        # The plain (non-elastic) NLP's SQP, which finishes a start the elastic SQP left
+        # just short of feasible (see _solve_unlocked); None for IPOPT.
+        self._polisher = None
+        if self._robust is not None:
+            plugin, options = _solver_options(params)
+            self._polisher = ca.nlpsol("jump_polish", plugin, self.nlp.problem(), options)
         self._g = ca.Function("g", [self.nlp.x, self.nlp.p], [self.nlp.g], {"cse": True})
         self._lbg, self._ubg = self.nlp.lbg, self.nlp.ubg
         # The plain rows behind the elastic ones, in elastic_problem()'s order.
@@ -1093,18 +1095,6 @@ class JumpPlanner:
         if self._robust is not None:
             starts += [(self._robust, g) for g in cold[:1]]
         return starts
-
-    def _polisher(self, max_iterations: int) -> Any:
-        """The plain NLP's SQP capped at ``max_iterations`` (built on first use); None for IPOPT."""
-        if self._robust is None:
-            return None
-        if max_iterations not in self._polish:
-            plugin, options = _solver_options(self.params)
-            options["max_iter"] = max_iterations
-            self._polish[max_iterations] = ca.nlpsol(
-                "jump_polish", plugin, self.nlp.problem(), options
-            )
-        return self._polish[max_iterations]
 
     def _clear_solver_state(self, solver: Any) -> None:
         """Re-solve the reference problem from its solution so a failed start leaves no trace."""
@@ -1230,7 +1220,6 @@ class JumpPlanner:
                     "jump_quick", plugin, self._problem, options
                 )
             quick = self._quick[max_iterations]
-            self._polisher(max_iterations)  # built with the capped SQP, not while timed
             # The last solution first, then the cold guesses, the continuation solutions (the
             # most widely feasible) first: on the in-flight re-plans of a two-box course,
             # 9 cm off the last plan, guesses 4-6 succeeded in 13 of 15 cases and 0-2 in 5.
@@ -1250,7 +1239,7 @@ class JumpPlanner:
                 _starts=starts,
                 _budget_s=time_budget_s,
                 _warm_if_closer=bool(warm),
-                _polish_iterations=max_iterations,
+                _polish=False,
             )
 
     def _solve_unlocked(
@@ -1265,14 +1254,14 @@ class JumpPlanner:
         _starts: list[tuple[Any, dict[str, np.ndarray]]] | None = None,
         _budget_s: float | None = None,
         _warm_if_closer: bool = False,
-        _polish_iterations: int | None = None,
+        _polish: bool = True,
     ) -> JumpSolution:
         """:meth:`solve` without the lock; the underscored arguments are :meth:`refine`'s.
 
         With ``_warm_if_closer`` the first of ``_starts`` (the warm start) is tried first
         only if its constraint violation at the new parameters is under half that of the
-        second (the first cold guess); otherwise the two swap. ``_polish_iterations`` caps
-        the polishing start (``JumpParams.max_iterations`` when None).
+        second (the first cold guess); otherwise the two swap. ``_polish`` False: no
+        polishing start (refine: its time is better spent on the next capped start).
         """
         if not isinstance(state, BodyState):
             raise ValueError(f"state must be a BodyState, got {state!r}")
@@ -1324,7 +1313,7 @@ class JumpPlanner:
                     starts_list[:2] = starts_list[1::-1]
                     known = {0: known[1], 1: known[0]}
             tol = 10.0 * self.params.tolerance
-            polish = self._polisher(_polish_iterations or self.params.max_iterations)
+            polish = self._polisher if _polish else None
             for index, (solver, guess) in enumerate(starts_list):
                 if starts and watch.elapsed_s > budget:
                     break
