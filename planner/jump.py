@@ -1355,13 +1355,21 @@ class JumpPlanner:
                     # weight no longer pays for the objective (measured 1.8e-5 and 5.3e-5 on
                     # two past-box cases of 105); the plain NLP's SQP from there reaches
                     # feasibility (5 and 21 iterations). Charged as one more start, and like
-                    # one begun only within the budget (no longer than a start of the cap).
+                    # one begun only within the budget.
                     watch.charge("jump_start")
                     w0 = np.clip(w[: self._n], self.nlp.lbx, self.nlp.ubx)
-                    res = polish(
-                        p=p, x0=w0, lbx=self.nlp.lbx, ubx=self.nlp.ubx, lbg=self._lbg, ubg=self._ubg
-                    )
-                    n_iter = int(polish.stats().get("iter_count", 0))
+                    try:
+                        res = polish(
+                            p=p,
+                            x0=w0,
+                            lbx=self.nlp.lbx,
+                            ubx=self.nlp.ubx,
+                            lbg=self._lbg,
+                            ubg=self._ubg,
+                        )
+                        n_iter = int(polish.stats().get("iter_count", 0))
+                    except RuntimeError:  # as for a start: a backend failure is not fatal
+                        res, n_iter = {"x": np.full(self._n, np.nan)}, 0
                     iterations += n_iter
                     watch.charge("jump_iteration", n_iter)
                     polished = np.asarray(res["x"]).ravel()
