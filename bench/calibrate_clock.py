@@ -96,41 +96,60 @@ def main() -> None:
     planner = make_jump_planner()
     calls: list[tuple[float, int]] = []
     planner._solver = _Timed(planner._solver, calls)
+    ipopt_calls: list[tuple[float, int]] = []  # the IPOPT fallback's, inside whole calls
     if planner._robust is not None:
-        planner._robust = _Timed(planner._robust, [])
+        planner._robust = _Timed(planner._robust, ipopt_calls)
     cap = AutonomyParams().refine_max_iterations
     planner.refine(nominal_touchdown_state(2.4), Obstacle(0.8, 0.3), max_iterations=cap)
     planner._quick[cap] = _Timed(planner._quick[cap], calls)
+    if getattr(planner, "_polisher", None) is not None:  # its starts are charged as starts
+        planner._polisher = _Timed(planner._polisher, calls)
 
-    # Whole calls: (kind, CPU s, starts, iterations).
-    whole: list[tuple[str, float, int, int]] = []
+    # Whole calls: (kind, CPU s, solver calls, iterations, CPU s in the solver calls). The
+    # solver calls are counted from the log: a polishing start is charged but not in starts.
+    whole: list[tuple[str, float, int, int, float, int]] = []
+
+    def record(kind: str, t0: float, n0: int, k0: int) -> None:
+        mine, ipopt = calls[n0:], ipopt_calls[k0:]
+        whole.append(
+            (
+                kind,
+                time.thread_time() - t0,
+                len(mine) + len(ipopt),
+                sum(i for _, i in mine),
+                sum(t for t, _ in mine + ipopt),
+                sum(i for _, i in ipopt),
+            )
+        )
+
     for kind, state, obstacle in _jump_cases(rng, args.n):
         planner.reset()
-        t0 = time.thread_time()
+        t0, n0, k0 = time.thread_time(), len(calls), len(ipopt_calls)
         sol = planner.solve(state, obstacle)
-        whole.append((kind, time.thread_time() - t0, sol.starts, sol.iterations))
+        record(kind, t0, n0, k0)
         if not sol.success:
             continue
         last = copy.deepcopy(planner._last)
         moved = replace(state, pitch_rad=state.pitch_rad - 0.10, vx_mps=state.vx_mps - 0.10)
         far = replace(obstacle, distance_m=obstacle.distance_m + 0.09)
         planner._last = last
-        t0 = time.thread_time()
-        ref = planner.refine(
+        t0, n0, k0 = time.thread_time(), len(calls), len(ipopt_calls)
+        planner.refine(
             moved,
             far,
             landing_target=(state.pitch_rad, state.pitch_rate_radps),
             max_iterations=cap,
             time_budget_s=0.2,
         )
-        whole.append(("refine", time.thread_time() - t0, ref.starts, ref.iterations))
+        record("refine", t0, n0, k0)
 
-    # One start: CPU s = start part + iterations x iteration cost.
+    # One solver call: CPU s = its fixed part + iterations x iteration cost.
     per = np.array(calls)
-    _, c_iter = _fit(np.c_[np.ones(len(per)), per[:, 1]], per[:, 0])
-    # Whole calls with the iteration cost fixed: CPU s - c iters = call + start x starts.
-    w = np.array([(t, s, i) for _, t, s, i in whole])
-    call_s, start_s = _fit(np.c_[np.ones(len(w)), w[:, 1]], w[:, 0] - c_iter * w[:, 2])
+    a_start, c_iter = _fit(np.c_[np.ones(len(per)), per[:, 1]], per[:, 0])
+    # The rest of a call (pre-check, verification, per-start Python) against its starts.
+    w = np.array([(t, s, i, ts) for _, t, s, i, ts, _ in whole])
+    call_s, b_start = _fit(np.c_[np.ones(len(w)), w[:, 1]], w[:, 0] - w[:, 3])
+    start_s = a_start + b_start
 
     # IPOPT fallback: its own time per iteration.
     ipopt_log: list[tuple[float, int]] = []
@@ -140,7 +159,7 @@ def main() -> None:
             planner.reset()
             fallback = [st for st in planner._starts(False, None) if st[0] is planner._robust]
             planner._solve_unlocked(state, obstacle, _starts=fallback)
-    ip = np.array([r for r in ipopt_log if r[1] > 0])
+    ip = np.array([r for r in ipopt_log + ipopt_calls if r[1] > 0])
     ipopt_s = float(np.median(ip[:, 0] / ip[:, 1])) if ip.size else CALIBRATED.ipopt_iteration_s
 
     # Approach: CPU s against QPs.
@@ -173,7 +192,7 @@ def main() -> None:
     for name, model in (("committed", CALIBRATED), ("fitted", fitted)):
         clock = ModelledClock(model)
         for kind in ("goal box", "past box", "refine"):
-            rows = [(t, s, i) for k, t, s, i in whole if k == kind]
+            rows = [(t, s, i, j) for k, t, s, i, _, j in whole if k == kind]
             if not rows:
                 continue
             ratio = [
@@ -181,9 +200,10 @@ def main() -> None:
                     clock.cost_s("jump_call")
                     + clock.cost_s("jump_start", s)
                     + clock.cost_s("jump_iteration", i)
+                    + clock.cost_s("ipopt_iteration", j)
                 )
                 / t
-                for t, s, i in rows
+                for t, s, i, j in rows
             ]
             q = np.percentile(ratio, [5, 50, 95, 100])
             print(
@@ -198,7 +218,7 @@ def main() -> None:
             f"{'approach':<10} {name:<10} {len(ap):4d} {q[0]:6.2f} {q[1]:7.2f} {q[2]:6.2f} "
             f"{q[3]:6.2f}"
         )
-    med = {k: np.median([t for kk, t, _, _ in whole if kk == k]) for k in ("goal box", "refine")}
+    med = {k: np.median([w[1] for w in whole if w[0] == k]) for k in ("goal box", "refine")}
     print(
         f"\nmeasured CPU per call: goal box median {med['goal box'] * 1e3:.1f} ms, "
         f"refine median {med['refine'] * 1e3:.1f} ms; approach median "

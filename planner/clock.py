@@ -95,17 +95,18 @@ class LatencyModel:
 
 
 # Calibrated on the CI machine class (2-core AMD EPYC, CPython 3.11, CasADi 3.8.2 with DAQP,
-# PIQP 0.7.0) by `python bench/calibrate_clock.py`: a least-squares fit of each call's CPU time
-# on its work counts, over the loop's own planner (make_jump_planner: ROBOT_JUMP, the
-# nominal_landing objective, verification included) on goal-box and after-landing cases and
-# over plan_approach on the loop's starts. docs/design.md lists the fit's residuals.
+# PIQP 0.7.0; the jump NLP in MX symbols) by `python bench/calibrate_clock.py --n 60`: a
+# least-squares fit of each call's CPU time on its work counts, over the loop's own planner
+# (make_jump_planner: ROBOT_JUMP, the nominal_landing objective, verification included) on
+# goal-box and after-landing cases and over plan_approach on the loop's starts.
+# docs/design.md lists the fit's residuals.
 CALIBRATED = LatencyModel(
-    approach_call_s=0.000141,
-    approach_qp_s=0.000097,
-    jump_call_s=0.00999,
-    jump_start_s=0.00606,
-    jump_iteration_s=0.003117,
-    ipopt_iteration_s=0.02407,
+    approach_call_s=0.000103,
+    approach_qp_s=0.000092,
+    jump_call_s=0.00621,
+    jump_start_s=0.00494,
+    jump_iteration_s=0.001484,
+    ipopt_iteration_s=0.02013,
 )
 
 
