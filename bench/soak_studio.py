@@ -115,7 +115,15 @@ def main() -> None:
     parser.add_argument("--clients", type=int, default=3)
     parser.add_argument("--period", type=float, default=0.2, help="s between one tab's actions")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument(
+        "--trace", action="store_true", help="tracemalloc: print where memory grew (slower)"
+    )
     args = parser.parse_args()
+    if args.trace:
+        import tracemalloc
+
+        tracemalloc.start(8)
+    first_snapshot = None
     random.seed(args.seed)
 
     errors: list[str] = []
@@ -170,12 +178,20 @@ def main() -> None:
         if now >= next_report or now >= end:
             rss = rss_mb()
             baseline = rss if baseline is None else baseline
+            if args.trace and first_snapshot is None:
+                first_snapshot = tracemalloc.take_snapshot()
             print(
                 f"{(now - t0) / 60:5.1f} {rss:9.1f} {rss - baseline:+7.1f} "
                 f"{threading.active_count():7d} {len(errors):6d} {len(runs_seen):5d}",
                 flush=True,
             )
             next_report = now + 60.0
+    if args.trace and first_snapshot is not None:
+        print("memory grown since the first minute, by where it was allocated:")
+        for stat in tracemalloc.take_snapshot().compare_to(first_snapshot, "traceback")[:8]:
+            print(f"  {stat.size_diff / 1e6:+.1f} MB in {stat.count_diff:+d} blocks")
+            for line in stat.traceback.format()[-6:]:
+                print(f"      {line}")
     lost = [t.lost for t in tabs if t.lost]
     errors += [f"tab lost: {text}" for text in lost]
     outside = {p.name for p in scratch.iterdir()} - outside_before - {"data"}
