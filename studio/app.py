@@ -31,6 +31,7 @@ from studio.guard import (
 )
 from studio.panels import (
     ApproachPanel,
+    ComputePanel,
     JumpPanel,
     LidarPanel,
     ObstaclesPanel,
@@ -213,6 +214,7 @@ class StudioApp:
         with tabs.add_tab("Presets", viser.Icon.DEVICE_FLOPPY):
             self.presets = PresetsPanel(gui, lambda: self.settings, self.apply_settings, self.data)
         with tabs.add_tab("Run", viser.Icon.PLAYER_PLAY):
+            self.compute = ComputePanel(gui, self._on_change, settings.compute)
             self.live.build_tab(gui)
         self._time.on_update(lambda _e: self._redraw_pose())
 
@@ -251,6 +253,7 @@ class StudioApp:
             shapes=self.shapes.params,
             lidar=lidar.lidar,
             perception=lidar.perception,
+            compute=self.compute.params,
         )
 
     def apply_settings(self, settings: StudioSettings) -> None:
@@ -262,6 +265,7 @@ class StudioApp:
             self.jump.set_params(settings.jump)
         self.shapes.set_params(settings.shapes)
         self.lidar.set_params(LidarPanelParams(settings.lidar, settings.perception))
+        self.compute.set_params(settings.compute)
         self._on_change()
 
     def _on_change(self) -> None:

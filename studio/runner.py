@@ -228,6 +228,8 @@ def scenario_from_settings(settings: StudioSettings) -> tuple[Scenario, list[str
         lidar_noise_m=lidar.noise_m,
         lidar_dropout=lidar.dropout,
         seed=lidar.seed,
+        timing=settings.compute.timing,
+        compute_scale=settings.compute.scale,
     )
     return scenario, notes
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.clock import TIMINGS
 from planner.model import ForceShapes, Obstacle
 from planner.params import (
     ApproachParams,
@@ -213,6 +214,29 @@ class LidarSettings:
 
 
 @dataclass(frozen=True)
+class ComputeSettings:
+    """The compute clock a run's decisions use (docs/design.md, "Compute clock").
+
+    Attributes:
+        timing: "modelled" (each plan is charged for its work: the run is the same on
+            any machine) or "wall" (this machine's wall clock: runs differ).
+        scale: Multiplies the modelled clock's costs (3: an onboard computer 3×
+            slower than the CI machine); 1 with the wall clock.
+    """
+
+    timing: str = "modelled"  # reproducible by default, as the command line
+    scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.timing not in TIMINGS:
+            raise ValueError(f"timing must be one of {TIMINGS}, got {self.timing!r}")
+        scale = check_range("scale", self.scale, 0.01, 100.0)
+        if self.timing == "wall" and scale != 1.0:
+            raise ValueError(f"scale applies to the modelled clock only, got {scale!r}")
+        object.__setattr__(self, "scale", float(scale))
+
+
+@dataclass(frozen=True)
 class StudioSettings:
     """Everything the user can tune, one field per panel.
 
@@ -224,6 +248,7 @@ class StudioSettings:
         shapes: Bézier shapes panel.
         lidar: Lidar panel.
         perception: Perception parameters; None while ``planner.perception`` is not available.
+        compute: The runs' compute clock (Run tab).
     """
 
     obstacles: ObstacleSet = field(default_factory=ObstacleSet)
@@ -236,6 +261,7 @@ class StudioSettings:
     perception: Any = field(
         default_factory=lambda: PerceptionParams() if PerceptionParams is not None else None
     )
+    compute: ComputeSettings = field(default_factory=ComputeSettings)
 
 
 def paper_defaults() -> StudioSettings:

@@ -8,6 +8,7 @@ the panel and the last valid parameters are kept.
 """
 
 from studio.panels.approach import ApproachPanel
+from studio.panels.compute import ComputePanel
 from studio.panels.jump import JumpPanel
 from studio.panels.lidar import LidarPanel
 from studio.panels.obstacles import ObstaclesPanel
@@ -17,6 +18,7 @@ from studio.panels.shapes import ShapesPanel
 
 __all__ = [
     "ApproachPanel",
+    "ComputePanel",
     "JumpPanel",
     "LidarPanel",
     "ObstaclesPanel",
