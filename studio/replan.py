@@ -37,8 +37,11 @@ class Clock(Protocol):
         ...
 
 
-class WallClock:
-    """The real clock: ``time.perf_counter`` and a timed ``Condition.wait``."""
+class UiClock:
+    """The real clock of the GUI debounce: ``time.perf_counter`` and a timed wait.
+
+    A UI timer, not a planning decision (docs/design.md, "Reproducibility rules").
+    """
 
     def now(self) -> float:
         """``time.perf_counter()``."""
@@ -79,7 +82,7 @@ class LatestValueWorker(Generic[T, R]):
         name: str = "replan",
         clock: Clock | None = None,
     ):
-        self._clock = clock or WallClock()
+        self._clock = clock or UiClock()
         self._compute = compute
         self._publish = publish
         self._on_error = on_error
