@@ -36,6 +36,14 @@ WALL_NOTE = (
 )
 
 
+def _clock_name(scenario) -> str:
+    """The compute clock's name: modelled, modelled ×3 or wall (docs/design.md)."""
+    if scenario.timing == "wall":
+        return "wall"
+    scale = scenario.compute_scale
+    return "modelled" if scale == 1.0 else f"modelled ×{scale:g}"
+
+
 def _fmt(value: float | None, scale: float = 1.0, digits: int = 2) -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "-"
@@ -66,7 +74,8 @@ def print_result(result: EpisodeResult) -> None:
         )
     print(
         f"  simulated {result.sim_time_s:.2f} s in {result.wall_time_s:.2f} s wall; "
-        f"{len(result.jump_solve_times_s)} jump solves"
+        f"{len(result.jump_solve_times_s)} jump solves; solve times on the "
+        f"{_clock_name(result.scenario)} clock"
     )
     print(
         f"{'stride':>6} {'t [s]':>6} {'mode':>11} {'v [m/s]':>7} {'d [m]':>6} {'h [cm]':>6} "
