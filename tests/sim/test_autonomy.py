@@ -168,17 +168,18 @@ class SlowPlanner:
 
 
 def test_a_plan_slower_than_a_stride_is_not_applied(planner):
-    """Compute time counts: on a computer 10× slower every jump plan misses its stride.
+    """Compute time counts: on a computer 50× slower every jump plan misses its stride.
 
-    The modelled clock charges a jump solve 60–130 ms here, so 0.6–1.3 s at scale 10,
-    more than a stride's budget (0.9 × 0.33 s) and the precaution's (two of them).
+    The modelled clock charges any jump solve at least a call and a start with a few
+    iterations (~15 ms), so at least 0.75 s at scale 50: more than a stride's budget
+    (0.9 × 0.33 s) and the precaution's (two of them).
     """
     result = run_episode(
-        Scenario([Obstacle(4.0, 0.30)], seed=7, compute_scale=10.0), jump_planner=planner
+        Scenario([Obstacle(4.0, 0.30)], seed=7, compute_scale=50.0), jump_planner=planner
     )
     assert result.infeasible and not result.collided, result.reason  # stopped before the box
     late = [e for e in result.strides if "late" in e.note]
-    assert late and all(e.jump_solve_s > 0.9 * 0.33 for e in late)
+    assert late and all(e.jump_solve_s > 2 * 0.9 * 0.33 for e in late)
     assert "late" in result.reason
 
 

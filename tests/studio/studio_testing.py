@@ -22,11 +22,11 @@ def free_port() -> int:
 
 
 def relaxed_defaults():
-    """The paper's defaults with a generous wall-clock budget for the jump NLP.
+    """The paper's defaults with a generous compute budget for the jump NLP.
 
-    The jump planner gives up after ``JumpParams.max_solve_time_s`` (1 s), which a
-    loaded test machine can exceed on a cold start; the tests check the plans,
-    not the solver's speed (that is measured in bench/).
+    The jump planner begins no new start after ``JumpParams.max_solve_time_s`` of
+    its (modelled, so machine-independent) compute clock; the tests check the plans
+    a cold start finds, not the solver's speed (that is measured in bench/).
     """
     import dataclasses
 

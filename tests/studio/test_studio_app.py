@@ -267,7 +267,10 @@ def test_python_m_studio_prints_url_and_stops_on_ctrl_c():
                 break
         assert f"http://127.0.0.1:{port}" in lines[-1], lines
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=30)
+        # A hang guard, not a timing check: the handler runs once the preview worker's
+        # CasADi call (its first, cold plan; seconds, more on a loaded CI machine) gives
+        # the interpreter back.
+        out, _ = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
