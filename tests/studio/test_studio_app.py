@@ -244,6 +244,10 @@ def test_busy_port_moves_to_the_next_one():
             studio.stop()
 
 
+def _default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_python_m_studio_prints_url_and_stops_on_ctrl_c():
     from studio_testing import free_port
 
@@ -256,6 +260,9 @@ def test_python_m_studio_prints_url_and_stops_on_ctrl_c():
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
+        # Ctrl-C as a terminal delivers it: a runner started in the background by a
+        # shell without job control ignores SIGINT, and the studio would inherit that.
+        preexec_fn=_default_sigint,
     )
     lines = []
     try:
@@ -267,10 +274,7 @@ def test_python_m_studio_prints_url_and_stops_on_ctrl_c():
                 break
         assert f"http://127.0.0.1:{port}" in lines[-1], lines
         proc.send_signal(signal.SIGINT)
-        # A hang guard, not a timing check: the handler runs once the preview worker's
-        # CasADi call (its first, cold plan; seconds, more on a loaded CI machine) gives
-        # the interpreter back.
-        out, _ = proc.communicate(timeout=120)
+        out, _ = proc.communicate(timeout=60)  # a hang guard; it stops in 0.5-4 s
     finally:
         if proc.poll() is None:
             proc.kill()
