@@ -56,8 +56,7 @@ class LatencyModel:
             search, templates, the plan's distances and speeds).
         approach_qp_s: One horizon's PIQP QP (``len(plan.costs_by_horizon)`` of them).
         jump_call_s: One jump-NLP call, besides its starts: the pre-check, the
-            solution's stride and its verification (``box_clearance``), and for the
-            in-flight re-plan the ballistic touchdown prediction.
+            solution's stride and its verification (``box_clearance``).
         jump_start_s: One start of the NLP solver, besides its iterations: the
             elastic slack's initial violation, the call's set-up and the
             violation check of its point.
@@ -225,6 +224,13 @@ class WallClock(ComputeClock):
 WALL_CAPPED_START_S = 0.02
 
 MODELLED = ModelledClock()  # the default clock of the planners and the loop
+
+
+def clock_label(timing: str, scale: float = 1.0) -> str:
+    """How the command line and the studio name a clock: "modelled", "modelled ×3" or "wall"."""
+    if timing == "wall":
+        return "wall"
+    return "modelled" if scale == 1.0 else f"modelled ×{scale:g}"
 
 
 def make_clock(timing: str = "modelled", scale: float = 1.0) -> ComputeClock:

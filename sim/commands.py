@@ -20,6 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Literal, NoReturn
 
+from planner.clock import clock_label
 from planner.params import check_range
 from sim.autonomy import StrideLog
 from sim.episode import EpisodeResult, Scenario, run_episode
@@ -34,14 +35,6 @@ WALL_NOTE = (
     "timing: wall clock: decisions depend on this machine's speed and load, "
     "so results may differ from run to run"
 )
-
-
-def _clock_name(scenario) -> str:
-    """The compute clock's name: modelled, modelled ×3 or wall (docs/design.md)."""
-    if scenario.timing == "wall":
-        return "wall"
-    scale = scenario.compute_scale
-    return "modelled" if scale == 1.0 else f"modelled ×{scale:g}"
 
 
 def _fmt(value: float | None, scale: float = 1.0, digits: int = 2) -> str:
@@ -75,7 +68,7 @@ def print_result(result: EpisodeResult) -> None:
     print(
         f"  simulated {result.sim_time_s:.2f} s in {result.wall_time_s:.2f} s wall; "
         f"{len(result.jump_solve_times_s)} jump solves; solve times on the "
-        f"{_clock_name(result.scenario)} clock"
+        f"{clock_label(result.scenario.timing, result.scenario.compute_scale)} clock"
     )
     print(
         f"{'stride':>6} {'t [s]':>6} {'mode':>11} {'v [m/s]':>7} {'d [m]':>6} {'h [cm]':>6} "

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import viser
 
+from planner.clock import clock_label
 from studio.datafiles import DataFolder
 from studio.live import LiveStreamer
 from studio.panels.presets import literal
@@ -65,14 +66,6 @@ def _fmt(v: Any, scale: float = 1.0, digits: int = 2) -> str:
     return "–" if v is None else f"{float(v) * scale:.{digits}f}"
 
 
-def _clock_label(settings: Any) -> str:
-    """The compute clock of a run's lateness checks: modelled, modelled ×3 or wall."""
-    compute = getattr(settings, "compute", None)
-    if compute is None or compute.timing == "wall":
-        return "wall" if compute is not None else "modelled"
-    return "modelled" if compute.scale == 1.0 else f"modelled ×{compute.scale:g}"
-
-
 def banner_html(record: RunRecord | None, runner: LiveRunner, frame: Frame | None) -> str:
     """The outcome banner: live status, then one line per obstacle and the summary."""
     if record is None:
@@ -106,12 +99,13 @@ def banner_html(record: RunRecord | None, runner: LiveRunner, frame: Frame | Non
         if summary.get("fell") and "fell" not in lines[0]:
             lines.append("<span style='color:#cf222e'>✗ the robot fell</span>")
         solves = summary.get("jump_solve_times_s") or []
+        compute = record.settings.compute
         sim_t, wall = summary.get("sim_time_s"), summary.get("wall_time_s")
         lines.append(
             f"<small>{len(record.strides)} strides · {_fmt(sim_t)} s simulated in {_fmt(wall)} s"
             f" · {len(solves)} jump solves"
             + (f", longest {1e3 * max(solves):.0f} ms" if solves else "")
-            + f" on the {html.escape(_clock_label(record.settings))} clock"
+            + f" on the {html.escape(clock_label(compute.timing, compute.scale))} clock"
             + "</small>"
         )
     elif record.error:
