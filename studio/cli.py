@@ -1,8 +1,7 @@
 """The ``cheetah-jump`` command line (tyro subcommands).
 
-Each subcommand is a plain function with typed keyword arguments; tyro turns
-them into ``cheetah-jump <name> --flag value``. Later issues add ``studio``,
-``run`` and ``evaluate`` beside ``stride``.
+Each subcommand (``studio``, ``run``, ``evaluate``, ``stride``) is a plain function
+with typed keyword arguments; tyro turns them into ``cheetah-jump <name> --flag value``.
 """
 
 from __future__ import annotations
