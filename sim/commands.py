@@ -16,7 +16,6 @@ import os
 import sys
 import time
 from collections.abc import Iterable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Literal, NoReturn
 
@@ -24,7 +23,16 @@ from planner.clock import clock_label
 from planner.params import check_range
 from sim.autonomy import StrideLog
 from sim.episode import EpisodeResult, Scenario, run_episode
-from sim.evaluate import Sweep, _worker_episode, course, table, write_results
+from sim.evaluate import (
+    Sweep,
+    SweepProgress,
+    check_backend,
+    course,
+    iter_rows,
+    table,
+    write_results,
+)
+from sim.report import ReportFile
 
 EXIT_CLEARED = 0  # run: the course was cleared; evaluate: the sweep completed
 EXIT_NOT_CLEARED = 1  # run: collided, fell, stopped or incomplete; evaluate: interrupted
@@ -255,22 +263,11 @@ class ResultsFile:
         self._written_s = time.monotonic()
 
 
-def sweep_rows(scenarios: Sequence[Scenario], workers: int) -> Iterator[dict]:
+def sweep_rows(
+    scenarios: Sequence[Scenario], workers: int, backend: str = "local", address: str = ""
+) -> Iterator[dict]:
     """Each scenario's result row, in order, as soon as it (and those before it) finished."""
-    if workers == 1:
-        yield from map(_worker_episode, scenarios)
-        return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        yield from pool.map(_worker_episode, scenarios)
-
-
-def _progress(k: int, total: int, cleared: int, t0: float) -> None:
-    done = int(30 * k / total)
-    sys.stderr.write(
-        f"\r[{'#' * done}{'.' * (30 - done)}] {k}/{total} episodes, {cleared} cleared, "
-        f"{time.perf_counter() - t0:.0f} s"
-    )
-    sys.stderr.flush()
+    yield from iter_rows(scenarios, workers, backend=backend, address=address or None)
 
 
 def collect(
@@ -283,21 +280,19 @@ def collect(
         the rows finished until then are kept (and written).
     """
     done: list[dict] = []
-    t0 = time.perf_counter()
     completed = False
+    bar = SweepProgress(total, enabled=None if progress else False)
     try:
-        for row in rows:
-            done.append(row)
-            if out is not None:
-                out.add(row)
-            if progress:
-                _progress(len(done), total, sum(bool(r.get("cleared")) for r in done), t0)
+        with bar:
+            for row in rows:
+                done.append(row)
+                if out is not None:
+                    out.add(row)
+                bar.advance(row)
         completed = True
     except KeyboardInterrupt:
         pass
     finally:
-        if progress:
-            sys.stderr.write("\n")
         if out is not None:
             out.flush()
     return done, completed
@@ -318,6 +313,9 @@ def evaluate(
     timing: Literal["modelled", "wall"] = "modelled",
     compute_scale: float = 1.0,
     out: str = "",
+    backend: Literal["local", "ray"] = "local",
+    address: str = "",
+    report: str = "",
 ) -> None:
     """Monte Carlo sweep of episodes; prints success rates, clearance and solve times.
 
@@ -344,6 +342,14 @@ def evaluate(
             [0.01, 100].
         out: Write raw results to this .json or .csv file (checked before the sweep,
             rewritten as episodes finish).
+        backend: Where the episodes run: local (processes on this machine) or ray (Ray
+            actors; needs the [cluster] extra). Same seed, same episodes on both.
+        address: With --backend ray, a running Ray cluster to connect to ("auto",
+            "host:6379", "ray://host:10001"); empty: Ray starts on this machine with
+            --workers CPUs. --workers 0 then means one worker per CPU of the cluster.
+        report: Write a self-contained HTML report of the sweep to this file (plots,
+            every failed episode with the command that replays it); checked before the
+            sweep, written when it ends (also when interrupted).
     """
     try:
         check_range("episodes", episodes, 1, 100000)
@@ -359,6 +365,7 @@ def evaluate(
                 f"workers must be in [0, {MAX_WORKERS}] (0: one per core), got {workers}"
             )
         _check_clock(timing, compute_scale)
+        check_backend(backend, address or None)
         sweep = Sweep(
             episodes=episodes,
             height_range_m=(height_min, height_max),
@@ -371,18 +378,24 @@ def evaluate(
         )
         scenarios = [_timing(s, timing, compute_scale) for s in sweep.scenarios()]
         results = ResultsFile(out) if out else None
+        html_report = ReportFile(report) if report else None
     except ValueError as err:
         usage_error(str(err))
     if timing == "wall":
         print(WALL_NOTE, file=sys.stderr, flush=True)
+    # The local backend's default is one worker per core here; Ray's (with an address)
+    # one per CPU of the cluster, which only Ray knows.
+    n = workers or (0 if backend == "ray" and address else os.cpu_count() or 1)
+    cluster = {"backend": backend, "address": address} if backend != "local" else {}
     with stdout_to_stderr():
-        rows, completed = collect(
-            sweep_rows(scenarios, workers or os.cpu_count() or 1), len(scenarios), results
-        )
+        rows, completed = collect(sweep_rows(scenarios, n, **cluster), len(scenarios), results)
     if rows:
         print(table(rows))
     if results is not None:
         print(f"raw results ({len(rows)} episodes) written to {out}")
+    if html_report is not None:
+        html_report.write(rows, total=len(scenarios), title=f"cheetah-jump evaluate (seed {seed})")
+        print(f"report ({len(rows)} episodes) written to {report}")
     if not completed:
         print(f"interrupted after {len(rows)} of {len(scenarios)} episodes", file=sys.stderr)
         raise SystemExit(EXIT_NOT_CLEARED)

@@ -1,9 +1,12 @@
 """Monte Carlo evaluation of the autonomous running jump (``cheetah-jump evaluate``).
 
 A sweep draws scenarios (obstacle height, start distance, speed, lidar noise,
-seed), runs them in parallel processes (one :class:`~planner.jump.JumpPlanner`
-built per process and reused), and summarises success rates per height bin
-and speed, clearance statistics and solve-time percentiles.
+seed), runs them in parallel workers (one :class:`~planner.jump.JumpPlanner`
+built per worker and reused) and summarises success rates per height bin
+and speed, clearance statistics and solve-time percentiles. The workers are
+processes on this machine (``backend="local"``) or Ray actors, on this
+machine or on a Ray cluster (``backend="ray"``); the rows are the same either
+way, because an episode depends only on its scenario (docs/design.md, "Sweeps").
 """
 
 from __future__ import annotations
@@ -11,22 +14,36 @@ from __future__ import annotations
 import csv
 import json
 import math
+import multiprocessing
 import os
-import sys
-import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 
 from planner.clock import make_clock
+from planner.jump import JumpPlanner
 from planner.model import Obstacle
-from planner.params import check_range
-from sim.autonomy import make_jump_planner
+from planner.params import GaitParams, JumpParams, RobotParams, check_range
+from sim.autonomy import ROBOT_JUMP, make_jump_planner
 from sim.episode import EpisodeResult, Scenario, run_episode
 
-_PLANNER = None  # one jump planner per worker process
+BACKENDS = ("local", "ray")
+# Jump planners kept per worker process (the studio's sweeps may change the jump
+# parameters between sweeps; a worker keeps the last few).
+_MAX_PLANNERS = 2
+_PLANNERS: dict[tuple, JumpPlanner] = {}
 
 
 @dataclass(frozen=True)
@@ -110,12 +127,29 @@ def course(
     return [first, Obstacle(first.far_face_m + gap_m, height_m, depth_m)]
 
 
+def planner_for(
+    robot: RobotParams = RobotParams(),
+    gait: GaitParams = GaitParams(),
+    jump: JumpParams = ROBOT_JUMP,
+) -> JumpPlanner:
+    """This process's jump planner for these parameters: built once, then reused.
+
+    A worker (a pool process or a Ray actor) keeps the last few planners it built,
+    so a sweep builds one per worker, not one per episode (docs/design.md, "Sweeps").
+    """
+    key = (robot, gait, jump)
+    planner = _PLANNERS.pop(key, None)
+    if planner is None:
+        planner = make_jump_planner(robot, gait, jump)
+    _PLANNERS[key] = planner  # most recently used last
+    while len(_PLANNERS) > _MAX_PLANNERS:
+        _PLANNERS.pop(next(iter(_PLANNERS)))
+    return planner
+
+
 def _worker_episode(scenario: Scenario) -> dict:
-    global _PLANNER
-    if _PLANNER is None:  # built once per worker process
-        _PLANNER = make_jump_planner()
     try:
-        result = run_episode(scenario, jump_planner=_PLANNER)
+        result = run_episode(scenario, jump_planner=planner_for())
     except Exception as err:  # a crash is a result too: it must show in the table
         return {"error": f"{type(err).__name__}: {err}", "scenario": _scenario_row(scenario)}
     return summarise(result)
@@ -123,6 +157,8 @@ def _worker_episode(scenario: Scenario) -> dict:
 
 def _scenario_row(s: Scenario) -> dict:
     ob = s.obstacles[0] if s.obstacles else None
+    # Rounded: the replay command's --gap puts the box back at the same place.
+    gap = round(s.obstacles[1].distance_m - ob.far_face_m, 9) if len(s.obstacles) > 1 else 0.0
     return {
         "height_m": ob.height_m if ob else None,
         "distance_m": ob.distance_m if ob else None,
@@ -131,6 +167,10 @@ def _scenario_row(s: Scenario) -> dict:
         "seed": s.seed,
         "timing": s.timing,
         "compute_scale": s.compute_scale,
+        # What else `cheetah-jump run` needs to replay the episode (sim/report.py).
+        "depth_m": ob.depth_m if ob else None,
+        "lidar_dropout": s.lidar_dropout,
+        "gap_m": gap,
     }
 
 
@@ -169,37 +209,183 @@ def summarise(result: EpisodeResult) -> dict:
 
 
 def run_sweep(
-    scenarios: Sequence[Scenario], workers: int | None = None, progress: bool = True
+    scenarios: Sequence[Any],
+    workers: int | None = None,
+    progress: bool = True,
+    *,
+    backend: str = "local",
+    address: str | None = None,
+    episode: Callable[[Any], dict] | None = None,
 ) -> list[dict]:
-    """Run scenarios in parallel processes, in order, with a progress bar on stderr."""
+    """Run a sweep's episodes in parallel and return their rows, in order.
+
+    Args:
+        scenarios: What to run: :class:`Scenario` objects, or whatever ``episode`` takes.
+        workers: Parallel workers (None or 0: one per core of this machine; with
+            ``backend="ray"`` and an ``address``: one per CPU of the cluster).
+        progress: Show a progress bar on stderr (only when stderr is a terminal).
+        backend: "local" (processes on this machine) or "ray" (Ray actors, on this
+            machine or on the cluster at ``address``).
+        address: A running Ray cluster to connect to ("auto", "host:6379",
+            "ray://host:10001"); None starts Ray on this machine.
+        episode: The picklable function that turns one item into a row
+            (default: :func:`run_episode` of a Scenario, summarised).
+
+    Returns:
+        One row per item (:func:`summarise`), in the order of ``scenarios``.
+    """
+    rows = iter_rows(scenarios, workers, backend=backend, address=address, episode=episode)
+    out: list[dict] = []
+    with SweepProgress(len(scenarios), enabled=None if progress else False) as bar:
+        for row in rows:
+            out.append(row)
+            bar.advance(row)
+    return out
+
+
+def check_backend(backend: str, address: str | None = None) -> None:
+    """Refuse an unknown backend, or an address without Ray, with a message naming them.
+
+    Raises:
+        ValueError: If ``backend`` is not one of :data:`BACKENDS`, ``address`` is given
+            for the local backend, or Ray is not installed for the Ray backend.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if address and backend != "ray":
+        raise ValueError(f"address {address!r} needs backend 'ray', got {backend!r}")
+    if backend == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise ValueError(
+                "backend 'ray' needs Ray: pip install 'cheetah-jump-studio[cluster]'"
+            ) from None
+
+
+def iter_rows(
+    scenarios: Sequence[Any],
+    workers: int | None = None,
+    *,
+    backend: str = "local",
+    address: str | None = None,
+    episode: Callable[[Any], dict] | None = None,
+    start_method: str | None = None,
+) -> Iterator[dict]:
+    """Each item's row, in order, as soon as it (and those before it) finished.
+
+    Closing the generator early (Ctrl-C, a studio's stop) stops the workers.
+
+    Args:
+        scenarios: The items to run.
+        workers: See :func:`run_sweep`.
+        backend: "local" or "ray".
+        address: A running Ray cluster (Ray backend only).
+        episode: The function run on each item (default: a Scenario's summarised episode).
+        start_method: The local pool's multiprocessing start method (None: the
+            platform's; "spawn" from a process that runs threads, such as the studio).
+    """
+    check_backend(backend, address)
+    fn = episode or _worker_episode
+    if backend == "ray":
+        yield from _ray_rows(scenarios, workers, address, fn)
+        return
     workers = workers or os.cpu_count() or 1
-    rows: list[dict] = []
-    t0 = time.perf_counter()
     if workers == 1:
-        results: Iterable[dict] = map(_worker_episode, scenarios)
-        rows = _collect(results, len(scenarios), t0, progress)
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            rows = _collect(pool.map(_worker_episode, scenarios), len(scenarios), t0, progress)
-    return rows
+        yield from map(fn, scenarios)
+        return
+    context = multiprocessing.get_context(start_method) if start_method else None
+    pool = ProcessPoolExecutor(max_workers=min(workers, max(1, len(scenarios))), mp_context=context)
+    try:
+        yield from pool.map(fn, scenarios)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _collect(results: Iterable[dict], total: int, t0: float, progress: bool) -> list[dict]:
-    rows = []
-    for k, row in enumerate(results, 1):
-        rows.append(row)
-        if progress:
-            ok = sum(r.get("cleared", False) for r in rows)
-            done = int(30 * k / total)
-            elapsed = time.perf_counter() - t0
-            sys.stderr.write(
-                f"\r[{'#' * done}{'.' * (30 - done)}] {k}/{total} episodes, "
-                f"{ok} cleared, {elapsed:.0f} s"
-            )
-            sys.stderr.flush()
-    if progress:
-        sys.stderr.write("\n")
-    return rows
+class _EpisodeActor:
+    """A Ray actor: one worker process that keeps its jump planners between episodes."""
+
+    def run(self, fn: Callable[[Any], dict], item: Any) -> dict:
+        """One episode's row."""
+        return fn(item)
+
+
+def _ray_rows(
+    items: Sequence[Any], workers: int | None, address: str | None, fn: Callable[[Any], dict]
+) -> Iterator[dict]:
+    """Rows from Ray actors, one per worker, in the order of ``items``.
+
+    Each actor is a long-lived process, so :func:`planner_for` builds its planner
+    once. Without an address Ray starts here with ``workers`` CPUs and is shut
+    down at the end; a cluster that was running is left running.
+    """
+    import ray
+    from ray.util import ActorPool
+
+    started = False
+    if not ray.is_initialized():
+        quiet = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+        if address:
+            ray.init(address=address, **quiet)
+        else:
+            ray.init(num_cpus=workers or os.cpu_count() or 1, **quiet)
+            started = True
+    actors = []
+    try:
+        n = workers or int(ray.cluster_resources().get("CPU", 1))
+        actor = ray.remote(num_cpus=1)(_EpisodeActor)
+        actors = [actor.remote() for _ in range(max(1, min(n, len(items))))]
+        pool = ActorPool(actors)
+        yield from pool.map(lambda a, item: a.run.remote(fn, item), items)
+    finally:
+        for a in actors:
+            ray.kill(a)
+        if started:
+            ray.shutdown()
+
+
+class SweepProgress:
+    """A progress bar of a sweep on stderr (rich): episodes done, cleared so far, time left.
+
+    Quiet when stderr is not a terminal (a log file, CI, a pipe).
+
+    Args:
+        total: Episodes in the sweep.
+        enabled: Force it on or off; None: on when stderr is a terminal.
+    """
+
+    def __init__(self, total: int, enabled: bool | None = None):
+        self.total, self.done, self.cleared = total, 0, 0
+        self._console = Console(stderr=True)
+        on = self._console.is_terminal if enabled is None else enabled
+        self._bar = Progress(
+            TextColumn("sweep"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("episodes · [green]{task.fields[cleared]} cleared"),
+            TextColumn("·"),
+            TimeElapsedColumn(),
+            TextColumn("elapsed ·"),
+            TimeRemainingColumn(),
+            TextColumn("left"),
+            console=self._console,
+            disable=not on,
+            transient=False,
+        )
+        self._task = self._bar.add_task("sweep", total=total, cleared=0)
+
+    def __enter__(self) -> SweepProgress:
+        self._bar.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._bar.stop()
+
+    def advance(self, row: dict) -> None:
+        """Count one finished episode's row."""
+        self.done += 1
+        self.cleared += bool(row.get("cleared"))
+        self._bar.update(self._task, advance=1, cleared=self.cleared)
 
 
 def _pct(values: list[float], q: float) -> float:
