@@ -24,10 +24,14 @@ rather than run unguarded.
 :class:`InputFilter` is the same kind of check one level up: a GUI update
 from a tab must be a value its widget can hold (an option of a dropdown, a
 finite number in a slider's range), else it is dropped before viser applies it.
+It also re-sends each edited input's value to every tab once the edits settle:
+viser forwards a tab's edit to the other tabs only, so a tab whose edit crossed
+another tab's on the wire is left showing a value the server overwrote.
 """
 
 from __future__ import annotations
 
+import asyncio
 import hmac
 import http
 import ipaddress
@@ -47,6 +51,10 @@ from websockets.http11 import Request, Response
 
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
 MAX_TEXT_CHARS = 1000  # a text field's longest value a tab may send
+# Quiet time after a tab's last edit of an input before its value is re-sent to every
+# tab: long enough not to pull back a slider the user is still dragging, short enough
+# to be unnoticed. It only decides when the re-send goes out, never what it says.
+SETTLE_S = 0.1
 _SERVE_LOCK = threading.Lock()
 
 
@@ -288,13 +296,21 @@ def acceptable_input(handle: Any, updates: dict[str, Any]) -> str:
 
 @dataclass
 class InputFilter:
-    """Drops GUI updates that no page could send (see :func:`acceptable_input`).
+    """Drops impossible GUI updates; re-sends each edited input's value to every tab.
+
+    An update no page could send (see :func:`acceptable_input`) is dropped. Once
+    an input's edits settle, its value is re-sent to every tab, the editing one too.
 
     Attributes:
         dropped: (widget label, reason) of each dropped update.
+        settle_s: Quiet time after an input's last edit before its value is re-sent.
+        resent: How many re-sends went out.
     """
 
     dropped: list[tuple[str, str]] = field(default_factory=list)
+    settle_s: float = SETTLE_S
+    resent: int = 0
+    _pending: dict[str, asyncio.TimerHandle] = field(default_factory=dict, repr=False)
 
     def install(self, server: viser.ViserServer) -> None:
         """Put the check in front of viser's handler of GUI updates.
@@ -319,5 +335,35 @@ class InputFilter:
                     self.dropped.append((label, why))
                     return
             await original(client_id, message)
+            if handle is not None and not handle._impl.is_button:
+                self._settle(handle)
 
         handlers[handlers.index(original)] = checked
+
+    def _settle(self, handle: Any) -> None:
+        """(Re)arm the re-send of ``handle``'s value for ``settle_s`` after this edit.
+
+        Runs on viser's event loop, as do its handler and the timer, so the
+        re-send is queued after the forward of every edit handled before it: the
+        last message every tab gets for the input is the server's value.
+        """
+        uuid = handle._impl.uuid
+        pending = self._pending.pop(uuid, None)
+        if pending is not None:
+            pending.cancel()
+        loop = asyncio.get_running_loop()
+        self._pending[uuid] = loop.call_later(self.settle_s, self._resend, handle)
+
+    def _resend(self, handle: Any) -> None:
+        """Send the server's value of ``handle`` to every tab, the editing one too."""
+        from viser._messages import GuiUpdateMessage
+
+        impl = handle._impl
+        self._pending.pop(impl.uuid, None)
+        if impl.removed:
+            return
+        # Not ``handle.value = ...``: viser's setter skips a value equal to its own.
+        impl.gui_api._websock_interface.queue_message(
+            GuiUpdateMessage(impl.uuid, {"value": impl.value})
+        )
+        self.resent += 1
