@@ -40,6 +40,7 @@ from studio.panels import (
     ShapesPanel,
 )
 from studio.panels.lidar import LidarPanelParams
+from studio.panels.robustness import RobustnessPanel
 from studio.panels.run import LiveSession
 from studio.planning import (
     NOT_AVAILABLE,
@@ -216,6 +217,11 @@ class StudioApp:
         with tabs.add_tab("Run", viser.Icon.PLAYER_PLAY):
             self.compute = ComputePanel(gui, self._on_change, settings.compute)
             self.live.build_tab(gui)
+        with tabs.add_tab("Robustness", viser.Icon.CHART_DOTS):
+            self.robustness = RobustnessPanel(
+                gui, lambda: self.settings, self.apply_settings, self.live.panel.run,
+                self.live.runner.stop,
+            )  # fmt: skip
         self._time.on_update(lambda _e: self._redraw_pose())
 
         self.server.scene.set_up_direction("+z")
@@ -414,6 +420,7 @@ class StudioApp:
     # ------------------------------------------------------------------ lifetime
     def stop(self) -> None:
         """Stop the workers, the live run and the server."""
+        self.robustness.stop()
         self.live.stop()
         self.worker.stop()
         self.map_worker.stop()

@@ -1,0 +1,606 @@
+"""Robustness tab: how often do the panels' settings clear a box, and where do they fail?
+
+"Evaluate these settings" samples N courses of one box (height × start
+distance, each with its own lidar seed) around the panels' current parameters
+and runs them in background processes (:func:`sim.evaluate.iter_rows`, the
+local backend, started with ``spawn`` because the studio runs threads). Each
+worker runs an episode exactly as the Run view does (a
+:class:`~studio.runner.LiveRunner` without pacing, kept per process with its
+jump planners), so a replayed episode is the very episode of the map. The
+success map (plotly, via viser's ``add_plotly``) fills as rows come in; viser
+does not forward clicks on a plotly figure, so the map's cells are also a grid
+of buttons: a click loads the cell's first failed episode (else its first
+episode) into the panels and runs it in the Run view. "Keep as A" keeps a
+result as the baseline: the next sweep (same seed, same courses) is drawn
+beside it. See docs/design.md, "Sweeps".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import html
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import viser
+
+from planner.model import Obstacle
+from planner.params import check_range
+from sim.evaluate import iter_rows
+from sim.report import bin_index, heatmap, success_grid
+from studio.settings import ObstacleSet, StudioSettings
+
+HEIGHT_BINS, DISTANCE_BINS = 4, 5  # cells of the success map
+MAX_EPISODES = 500
+MAX_WORKERS = 16
+
+
+@dataclass(frozen=True)
+class SweepRequest:
+    """What the tab samples around the panels' settings.
+
+    Attributes:
+        episodes: Courses to run [1, 500].
+        height_range_m: Box heights, uniform (rounded to mm) in [0.05, 0.8] m.
+        distance_range_m: Start distances (robot start to the near face), uniform
+            (rounded to mm) in [1, 10] m.
+        seed: Seed of the sampling; episode k's lidar seed is seed + k.
+        workers: Background processes [1, 16].
+    """
+
+    episodes: int = 12
+    height_range_m: tuple[float, float] = (0.25, 0.45)
+    distance_range_m: tuple[float, float] = (3.0, 6.0)
+    seed: int = 0
+    workers: int = 2
+
+    def __post_init__(self) -> None:
+        for name, value, lo, hi in (
+            ("episodes", self.episodes, 1, MAX_EPISODES),
+            ("workers", self.workers, 1, MAX_WORKERS),
+            ("seed", self.seed, 0, 2**31 - 1 - MAX_EPISODES),
+        ):
+            check_range(name, value, lo, hi)
+            if int(value) != value:
+                raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+        h0, h1 = self.height_range_m
+        check_range("height min", h0, 0.05, 0.8)
+        check_range("height max", h1, h0, 0.8)
+        d0, d1 = self.distance_range_m
+        check_range("distance min", d0, 1.0, 10.0)
+        check_range("distance max", d1, d0, 10.0)
+
+    def edges(self) -> tuple[np.ndarray, np.ndarray]:
+        """The map's bin edges: (heights, distances), fixed by the ranges, not the data."""
+        h0, h1 = self.height_range_m
+        d0, d1 = self.distance_range_m
+        return (
+            np.linspace(h0, max(h1, h0 + 1e-3), HEIGHT_BINS + 1),
+            np.linspace(d0, max(d1, d0 + 1e-3), DISTANCE_BINS + 1),
+        )
+
+
+def sweep_settings(base: StudioSettings, request: SweepRequest) -> list[StudioSettings]:
+    """Each episode's whole parameter set: the panels' with one sampled box and lidar seed.
+
+    The box keeps the depth of the panels' first box; heights and distances are
+    rounded to the millimetre so the panels show them exactly when one is replayed.
+    """
+    rng = np.random.default_rng(request.seed)
+    depth = base.obstacles.obstacles[0].depth_m if base.obstacles.obstacles else 0.05
+    start = base.robot.start_x_m
+    out = []
+    for k in range(request.episodes):
+        h = round(float(rng.uniform(*request.height_range_m)), 3)
+        d = round(float(rng.uniform(*request.distance_range_m)), 3)
+        out.append(
+            dataclasses.replace(
+                base,
+                obstacles=ObstacleSet((Obstacle(round(start + d, 3), h, depth),)),
+                lidar=dataclasses.replace(base.lidar, seed=request.seed + k),
+            )
+        )
+    return out
+
+
+# ---------------------------------------------------------------------- the workers
+_RUNNER: Any = None  # one LiveRunner per worker process: it keeps its jump planners
+_CURRENT: StudioSettings | None = None
+
+
+def studio_episode(task: tuple[int, StudioSettings]) -> dict:
+    """Run one episode in a worker process as the Run view runs it; its summarised row.
+
+    Args:
+        task: (index in the sweep, the episode's parameters).
+    """
+    global _RUNNER, _CURRENT
+    from sim.evaluate import summarise
+    from studio.runner import LiveRunner, scenario_from_settings
+
+    index, settings = task
+    _CURRENT = settings
+    try:
+        if _RUNNER is None:
+            _RUNNER = LiveRunner(lambda: _CURRENT)
+            _RUNNER.set_rate(None)  # as fast as possible: nothing watches it
+        if not _RUNNER.start():
+            raise RuntimeError(_RUNNER.message)
+        _RUNNER.wait(timeout_s=1800.0)
+        rec = _RUNNER.record
+        if rec is None or rec.result is None:
+            raise RuntimeError((rec.error if rec else "") or "the run did not finish")
+        row = summarise(rec.result)
+    except Exception as err:  # the studio shows a crashed episode, it does not stop the sweep
+        from sim.evaluate import _scenario_row
+
+        try:
+            scenario = _scenario_row(scenario_from_settings(settings)[0])
+        except Exception:
+            scenario = {"height_m": None, "distance_m": None, "seed": settings.lidar.seed}
+        row = {"error": f"{type(err).__name__}: {err}", "scenario": scenario, "cleared": False}
+    row["index"] = index
+    return row
+
+
+# ---------------------------------------------------------------------- results
+@dataclass
+class SweepResult:
+    """One sweep of the tab: what was asked, each episode's settings, the rows so far.
+
+    Attributes:
+        request: The sampling.
+        base: The panels' settings it was started with.
+        tasks: Each episode's settings (what a replay loads into the panels).
+        rows: Finished rows by episode index.
+        finished: The sweep ended (all done, stopped, or failed).
+        stopped: Stopped by the user before the end.
+        error: Why the sweep itself failed ("" if it did not).
+    """
+
+    request: SweepRequest
+    base: StudioSettings
+    tasks: list[StudioSettings]
+    rows: dict[int, dict] = field(default_factory=dict)
+    finished: bool = False
+    stopped: bool = False
+    error: str = ""
+
+    @property
+    def cleared(self) -> int:
+        """Episodes cleared so far."""
+        return sum(bool(r.get("cleared")) for r in list(self.rows.values()))
+
+    def ordered(self) -> list[dict]:
+        """The finished rows, in episode order."""
+        return [self.rows[k] for k in sorted(self.rows)]
+
+    def grid(self) -> tuple[np.ndarray, np.ndarray]:
+        """(cleared, total) per (height, distance) cell of the map."""
+        h_e, d_e = self.request.edges()
+        rows = [r for r in self.ordered() if r["scenario"].get("height_m") is not None]
+        return success_grid(rows, "distance_m", d_e, "height_m", h_e)
+
+    def cell_of(self, row: dict) -> tuple[int, int]:
+        """The (height, distance) cell of a row."""
+        h_e, d_e = self.request.edges()
+        s = row["scenario"]
+        return bin_index(s["height_m"], h_e), bin_index(s["distance_m"], d_e)
+
+    def pick(self, cell: tuple[int, int]) -> int | None:
+        """The episode a click on a cell replays: its first failure, else its first episode."""
+        inside = [r for r in self.ordered() if self.cell_of(r) == cell]
+        failed = [r for r in inside if not r.get("cleared")]
+        chosen = (failed or inside or [None])[0]
+        return None if chosen is None else int(chosen["index"])
+
+
+def changed_panels(a: StudioSettings, b: StudioSettings) -> list[str]:
+    """The panels whose parameters differ between two sweeps' settings (the course aside)."""
+    names = []
+    for f in dataclasses.fields(StudioSettings):
+        if f.name != "obstacles" and getattr(a, f.name) != getattr(b, f.name):
+            names.append(f.name)
+    return names
+
+
+def _label(result: SweepResult, name: str) -> str:
+    n = len(result.rows)
+    return f"{name}: {result.cleared}/{n} cleared" + (
+        "" if result.finished else f" ({n} of {len(result.tasks)})"
+    )
+
+
+def map_figure(results: list[tuple[str, SweepResult]]) -> Any:
+    """The success map of each result side by side, with every finished episode marked."""
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    fig = make_subplots(
+        rows=1,
+        cols=max(1, len(results)),
+        subplot_titles=[_label(r, name) for name, r in results] or ["no sweep yet"],
+        shared_yaxes=True,
+        horizontal_spacing=0.06,
+    )
+    for col, (name, result) in enumerate(results, 1):
+        h_e, d_e = result.request.edges()
+        cleared, total = result.grid()
+        hm = heatmap(
+            cleared,
+            total,
+            (d_e[:-1] + d_e[1:]) / 2,
+            100 * (h_e[:-1] + h_e[1:]) / 2,
+            f"{name} · height %{{y:.0f}} cm · start %{{x:.1f}} m",
+            showscale=col == 1,
+            opacity=0.85,
+        )
+        fig.add_trace(hm, row=1, col=col)
+        rows = [r for r in result.ordered() if r["scenario"].get("height_m") is not None]
+        for ok, symbol, colour in ((True, "circle", "#0b3d1a"), (False, "x", "#000000")):
+            sel = [r for r in rows if bool(r.get("cleared")) == ok]
+            fig.add_trace(
+                go.Scatter(
+                    x=[r["scenario"]["distance_m"] for r in sel],
+                    y=[100 * r["scenario"]["height_m"] for r in sel],
+                    mode="markers",
+                    marker={"symbol": symbol, "size": 7, "color": colour},
+                    text=[f"#{r['index']} {r.get('outcome', 'error')}" for r in sel],
+                    hovertemplate="%{text}<extra></extra>",
+                    showlegend=False,
+                ),
+                row=1,
+                col=col,
+            )
+        fig.update_xaxes(title_text="start distance [m]", row=1, col=col)
+    fig.update_yaxes(title_text="box height [cm]", row=1, col=1)
+    fig.update_layout(margin={"l": 50, "r": 10, "t": 40, "b": 40}, height=330)
+    return fig
+
+
+# ---------------------------------------------------------------------- the panel
+class RobustnessPanel:
+    """The Robustness tab's widgets and its background sweep.
+
+    Args:
+        gui: Where to add the widgets (inside the tab).
+        settings: Returns the panels' current parameters.
+        apply: Shows a parameter set in every panel (a replay loads its episode so).
+        replay: Starts a run of the panels' parameters in the Run view (True: started).
+        stop_run: Stops the Run view's run, waiting up to the given seconds.
+        start_method: The worker processes' start method ("spawn": the studio runs
+            threads, and a forked copy of them could deadlock).
+    """
+
+    def __init__(
+        self,
+        gui: viser.GuiApi,
+        settings: Callable[[], StudioSettings],
+        apply: Callable[[StudioSettings], None],
+        replay: Callable[[], bool],
+        stop_run: Callable[[float], Any] | None = None,
+        start_method: str = "spawn",
+    ):
+        self._settings, self._apply, self._replay = settings, apply, replay
+        self._stop_run = stop_run or (lambda _t: None)
+        self.start_method = start_method
+        self.current: SweepResult | None = None
+        self.baseline: SweepResult | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._lock = threading.RLock()
+        self.message = ""
+        d = SweepRequest()
+        with gui.add_folder("Sweep"):
+            self._episodes = gui.add_number("episodes", d.episodes, min=1, max=MAX_EPISODES, step=1)
+            self._h = gui.add_vector2(
+                "height min/max [cm]",
+                tuple(100 * v for v in d.height_range_m),
+                min=(5.0, 5.0), max=(80.0, 80.0), step=0.5,
+                hint="Box heights, uniform in this range.",
+            )  # fmt: skip
+            self._d = gui.add_vector2(
+                "start distance min/max [m]", d.distance_range_m,
+                min=(1.0, 1.0), max=(10.0, 10.0), step=0.1,
+                hint="From the robot's start to the box's near face, uniform in this range.",
+            )  # fmt: skip
+            self._seed = gui.add_number(
+                "seed", d.seed, min=0, max=2**31 - 1 - MAX_EPISODES, step=1,
+                hint="Sampling seed; episode k's lidar seed is seed + k. Keep it to compare.",
+            )  # fmt: skip
+            self._workers = gui.add_number("processes", d.workers, min=1, max=MAX_WORKERS, step=1)
+            self._run = gui.add_button(
+                "Evaluate these settings", icon=viser.Icon.CHART_DOTS, color="green",
+                hint="Runs the episodes in background processes with every panel's parameters.",
+            )  # fmt: skip
+            self._stop_button = gui.add_button("Stop the sweep", icon=viser.Icon.PLAYER_STOP)
+            self._progress = gui.add_progress_bar(0.0, animated=False)
+            self._status = gui.add_html(self._status_html())
+        self._plot = gui.add_plotly(map_figure([]), aspect=1.6)
+        with gui.add_folder("Replay an episode"):
+            gui.add_markdown(
+                "Click a cell: its first failed episode (else its first) runs in the Run view."
+            )
+            self._cells = [
+                gui.add_button_group(f"h{i}", self._cell_options(i, None))
+                for i in reversed(range(HEIGHT_BINS))
+            ]  # fmt: skip
+            self._failures = gui.add_dropdown("failed episode", ("(none yet)",))
+            self._replay_button = gui.add_button("Replay this failure", icon=viser.Icon.PLAYER_PLAY)
+        with gui.add_folder("Compare"):
+            self._keep = gui.add_button(
+                "Keep as A (before)", icon=viser.Icon.PIN,
+                hint="Keep it; the next sweep (same seed, same courses) is drawn beside it.",
+            )  # fmt: skip
+            self._clear = gui.add_button("Clear A", icon=viser.Icon.TRASH)
+            self._compare = gui.add_markdown("")
+        self._run.on_click(lambda _e: self.start())
+        self._stop_button.on_click(lambda _e: self.stop_sweep())
+        for k, group in enumerate(self._cells):
+            row = HEIGHT_BINS - 1 - k
+            group.on_click(lambda e, row=row: self._on_cell(row, e.target.value))
+        self._replay_button.on_click(lambda _e: self._on_failure())
+        self._keep.on_click(lambda _e: self.keep_as_baseline())
+        self._clear.on_click(lambda _e: self.clear_baseline())
+        self._refresh()
+
+    # ------------------------------------------------------------------ reading the form
+    def request(self) -> SweepRequest:
+        """The sweep the widgets describe (ValueError naming a bad field)."""
+        h0, h1 = (float(v) / 100.0 for v in self._h.value)
+        d0, d1 = (float(v) for v in self._d.value)
+        return SweepRequest(
+            episodes=_integer("episodes", self._episodes.value),
+            height_range_m=(h0, h1),
+            distance_range_m=(d0, d1),
+            seed=_integer("seed", self._seed.value),
+            workers=_integer("processes", self._workers.value),
+        )
+
+    def set_request(self, request: SweepRequest) -> None:
+        """Fill the form with a request (as a user would type it)."""
+        self._episodes.value = request.episodes
+        self._h.value = tuple(100.0 * v for v in request.height_range_m)
+        self._d.value = tuple(request.distance_range_m)
+        self._seed.value = request.seed
+        self._workers.value = request.workers
+
+    # ------------------------------------------------------------------ the sweep
+    @property
+    def running(self) -> bool:
+        """A sweep is going."""
+        t = self._thread
+        return t is not None and t.is_alive()
+
+    def start(self) -> bool:
+        """Start a sweep of the panels' settings; refused (with a message) when one runs."""
+        with self._lock:
+            if self.running:
+                self.message = "a sweep is going: stop it first"
+                self._refresh()
+                return False
+            try:
+                request = self.request()
+                base = self._settings()
+                tasks = sweep_settings(base, request)
+            except (ValueError, TypeError) as err:
+                self.message = f"cannot evaluate: {err}"
+                self._refresh()
+                return False
+            self.current = SweepResult(request, base, tasks)
+            self.message = ""
+            self._stop.clear()
+            self._thread = threading.Thread(
+                target=self._sweep, args=(self.current,), name="robustness", daemon=True
+            )
+            self._thread.start()
+            self._refresh()
+            return True
+
+    def _sweep(self, result: SweepResult) -> None:
+        rows = iter_rows(
+            list(enumerate(result.tasks)),
+            result.request.workers,
+            episode=studio_episode,
+            start_method=self.start_method,
+        )
+        try:
+            for row in rows:
+                result.rows[int(row["index"])] = row
+                self._refresh()
+                if self._stop.is_set():
+                    result.stopped = True
+                    break
+        except Exception as err:  # a broken pool: say so, the studio goes on
+            result.error = f"{type(err).__name__}: {err}"
+        finally:
+            rows.close()  # stops the workers (those running finish their episode)
+            result.finished = True
+            self._refresh()
+
+    def stop_sweep(self) -> None:
+        """Stop the sweep after the episodes being run (what finished stays on the map)."""
+        self._stop.set()
+
+    def wait(self, timeout_s: float = 600.0) -> bool:
+        """Block until the sweep ends (tests and scripts; never from a GUI callback)."""
+        t = self._thread
+        if t is not None:
+            t.join(timeout_s)
+        return not self.running
+
+    def stop(self) -> None:
+        """Stop the sweep when the studio stops."""
+        self.stop_sweep()
+        self.wait(30.0)
+
+    # ------------------------------------------------------------------ compare
+    def keep_as_baseline(self) -> None:
+        """Keep the current result as A; the next sweep is drawn beside it."""
+        with self._lock:
+            if self.current is None:
+                self.message = "no sweep to keep yet"
+            else:
+                self.baseline, self.current = self.current, None
+                self.message = "A kept: change the settings and evaluate again"
+            self._refresh()
+
+    def clear_baseline(self) -> None:
+        """Forget A."""
+        with self._lock:
+            self.baseline = None
+            self._refresh()
+
+    # ------------------------------------------------------------------ replay
+    def shown(self) -> list[tuple[str, SweepResult]]:
+        """The results on the map, left to right."""
+        out = []
+        if self.baseline is not None:
+            out.append(("A", self.baseline))
+        if self.current is not None:
+            out.append(("B" if self.baseline is not None else "this sweep", self.current))
+        return out
+
+    def replay(self, index: int, which: SweepResult | None = None) -> bool:
+        """Load episode ``index`` of a result into the panels and run it in the Run view."""
+        result = which or self.current or self.baseline
+        if result is None or not 0 <= index < len(result.tasks):
+            self.message = f"no episode #{index} to replay"
+            self._refresh()
+            return False
+        settings = result.tasks[index]
+        self._stop_run(5.0)
+        self._apply(settings)
+        ok = bool(self._replay())
+        ob = settings.obstacles.obstacles[0]
+        start = settings.robot.start_x_m
+        row = result.rows.get(index, {})
+        self.message = (
+            f"replaying #{index} ({row.get('outcome', 'not run yet')}): {100 * ob.height_m:.1f} cm "
+            f"box {ob.distance_m - start:.3f} m ahead, lidar seed {settings.lidar.seed}; the "
+            "panels now hold its settings"
+            if ok
+            else f"could not start the replay of #{index}"
+        )
+        self._refresh()
+        return ok
+
+    def click_cell(self, height_bin: int, distance_bin: int) -> bool:
+        """A click on a map cell (0, 0: lowest, nearest): replays its pick."""
+        target = self._cell_result()
+        index = None if target is None else target.pick((height_bin, distance_bin))
+        if index is None:
+            self.message = "no episode in that cell yet"
+            self._refresh()
+            return False
+        return self.replay(index, target)
+
+    def _cell_result(self) -> SweepResult | None:
+        return self.current or self.baseline
+
+    def _on_cell(self, row: int, label: str) -> None:
+        try:
+            col = self._cell_options(row, self._cell_result()).index(label)
+        except ValueError:
+            return
+        self.click_cell(row, col)
+
+    def _on_failure(self) -> None:
+        value = str(self._failures.value)
+        if value.startswith("#"):
+            self.replay(int(value[1:].split(" ", 1)[0]), self._cell_result())
+
+    def failures(self) -> tuple[str, ...]:
+        """The failed-episode dropdown's options."""
+        return tuple(o for o in self._failures.options if o.startswith("#"))
+
+    # ------------------------------------------------------------------ drawing
+    def _cell_options(self, row: int, result: SweepResult | None) -> tuple[str, ...]:
+        _, d_e = (result.request if result else SweepRequest()).edges()
+        cleared, total = result.grid() if result else (None, None)
+        out = []
+        width = d_e[1] - d_e[0]
+        digits = 1 if width >= 0.2 else 2 if width >= 0.02 else 3  # distinct labels
+        for j in range(DISTANCE_BINS):
+            centre = (d_e[j] + d_e[j + 1]) / 2
+            n = 0 if total is None else int(total[row, j])
+            ok = 0 if cleared is None else int(cleared[row, j])
+            out.append(f"{centre:.{digits}f} m: " + (f"{ok}/{n}" if n else "–"))
+        return tuple(out)
+
+    def _status_html(self) -> str:
+        result = self.current
+        parts = []
+        if result is None:
+            parts.append("<b>● READY</b> — evaluate the panels' settings over many courses")
+        else:
+            n, total = len(result.rows), len(result.tasks)
+            if result.error:
+                state = f"<b style='color:#cf222e'>● FAILED</b> {html.escape(result.error)}"
+            elif not result.finished:
+                state = "<b style='color:#0969da'>● RUNNING</b>"
+            elif result.stopped:
+                state = "<b style='color:#9a6700'>● STOPPED</b>"
+            else:
+                state = "<b style='color:#1a7f37'>● DONE</b>"
+            parts.append(f"{state} {n}/{total} episodes · {result.cleared} cleared")
+            errors = [r["error"] for r in result.ordered() if "error" in r]
+            if errors:
+                parts.append(f"<small style='color:#cf222e'>{html.escape(errors[0])}</small>")
+        if self.message:
+            parts.append(f"<small>{html.escape(self.message)}</small>")
+        return "<div id='cheetah-robustness'>" + "<br>".join(parts) + "</div>"
+
+    def _refresh(self) -> None:
+        with self._lock:
+            result = self.current
+            self._progress.value = (
+                100.0 * len(result.rows) / len(result.tasks) if result and result.tasks else 0.0
+            )
+            self._status.content = self._status_html()
+            self._plot.figure = map_figure(self.shown())
+            target = self._cell_result()
+            for k, group in enumerate(self._cells):
+                options = self._cell_options(HEIGHT_BINS - 1 - k, target)
+                if tuple(group.options) != options:
+                    group.options = options
+            h_e, _ = (target.request if target else SweepRequest()).edges()
+            for k, group in enumerate(self._cells):
+                i = HEIGHT_BINS - 1 - k
+                group.label = f"{100 * h_e[i]:.0f}–{100 * h_e[i + 1]:.0f} cm"
+            failed = tuple(
+                f"#{r['index']} {r.get('outcome', 'error')}: {100 * r['scenario']['height_m']:.1f} "
+                f"cm at {r['scenario']['distance_m']:.2f} m"
+                for r in (target.ordered() if target else [])
+                if not r.get("cleared") and r["scenario"].get("height_m") is not None
+            ) or ("(none yet)",)
+            if tuple(self._failures.options) != failed:
+                self._failures.options = failed
+            self._compare.content = self._compare_text()
+
+    def _compare_text(self) -> str:
+        a, b = self.baseline, self.current
+        if a is None:
+            return "No A kept: the map shows this sweep only."
+        if b is None:
+            return f"A: {a.cleared}/{len(a.rows)} cleared. Change a panel and evaluate again."
+        same = a.request == b.request
+        diff = ", ".join(changed_panels(a.base, b.base)) or "nothing"
+        return (
+            f"A {a.cleared}/{len(a.rows)} → B {b.cleared}/{len(b.rows)} cleared; changed: "
+            f"**{diff}**" + ("; the same courses" if same else "; **different courses**")
+        )
+
+    @property
+    def status_text(self) -> str:
+        """The status line's HTML."""
+        return self._status.content
+
+
+def _integer(name: str, value: Any) -> int:
+    if isinstance(value, bool) or value is None or float(value) != int(float(value)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    return int(float(value))
