@@ -20,11 +20,13 @@ Not run in CI. Run: ``python bench/soak_studio.py [--minutes 30] [--clients 3]``
 from __future__ import annotations
 
 import argparse
+import gc
 import random
 import sys
 import tempfile
 import threading
 import time
+from collections import Counter
 from pathlib import Path
 
 import msgspec
@@ -48,6 +50,12 @@ def rss_mb() -> float:
         if line.startswith("VmRSS:"):
             return int(line.split()[1]) / 1024.0
     return float("nan")
+
+
+def object_counts() -> Counter[str]:
+    """Live objects tracked by the garbage collector, by type (after a collection)."""
+    gc.collect()
+    return Counter(f"{type(o).__module__!s}.{type(o).__qualname__!s}" for o in gc.get_objects())
 
 
 class Tab:
@@ -118,6 +126,12 @@ def main() -> None:
     parser.add_argument(
         "--trace", action="store_true", help="tracemalloc: print where memory grew (slower)"
     )
+    parser.add_argument(
+        "--objects", action="store_true", help="print the types whose live count grew (gc)"
+    )
+    parser.add_argument(
+        "--only", default="", help="comma-separated action names to draw from (default: all)"
+    )
     args = parser.parse_args()
     if args.trace:
         import tracemalloc
@@ -149,6 +163,13 @@ def main() -> None:
     app.wait_idle(300)
     tabs = [Tab(app.port) for _ in range(args.clients)]
     todo = actions(app)
+    if args.only:
+        wanted = {w.strip() for w in args.only.split(",")}
+        unknown = wanted - {name for name, _ in todo}
+        if unknown:
+            parser.error(f"--only: unknown actions {sorted(unknown)}")
+        todo = [(name, act) for name, act in todo if name in wanted]
+    first_counts: Counter[str] | None = None
     counts = {name: 0 for name, _ in todo}
     t0 = time.monotonic()
     end = t0 + 60.0 * args.minutes
@@ -180,6 +201,13 @@ def main() -> None:
             baseline = rss if baseline is None else baseline
             if args.trace and first_snapshot is None:
                 first_snapshot = tracemalloc.take_snapshot()
+            if args.objects:
+                counts_now = object_counts()
+                if first_counts is None:
+                    first_counts = counts_now
+                else:
+                    grown = (counts_now - first_counts).most_common(6)
+                    print("      grown: " + ", ".join(f"{k} +{v}" for k, v in grown))
             print(
                 f"{(now - t0) / 60:5.1f} {rss:9.1f} {rss - baseline:+7.1f} "
                 f"{threading.active_count():7d} {len(errors):6d} {len(runs_seen):5d}",

@@ -143,6 +143,26 @@ class DataFolder:
     def __init__(self, root: str | Path = DEFAULT_DATA_DIR):
         self._given = Path(root).expanduser()
 
+    def problem(self) -> str:
+        """Why the folder could never be used ("" when it can be, or be created).
+
+        Checked at start-up, so a studio told to keep its files in ``/dev/null``
+        or under a read-only folder says so then, not at the first save.
+        """
+        path = self.location
+        if path.exists() or path.is_symlink():
+            if not path.is_dir():
+                return f"{path} exists and is not a folder"
+            return "" if os.access(path, os.W_OK | os.X_OK) else f"{path} is not writable"
+        parent = path.parent
+        while not parent.exists():
+            parent = parent.parent
+        if not parent.is_dir():
+            return f"{parent} is not a folder, so {path} cannot be created"
+        if not os.access(parent, os.W_OK | os.X_OK):
+            return f"{parent} is not writable, so {path} cannot be created"
+        return ""
+
     @property
     def location(self) -> Path:
         """Where the folder is (or will be, once something is saved), without creating it."""

@@ -68,6 +68,25 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def bind_problem(host: str, port: int) -> str:
+    """Why the studio could not listen on ``host`` ("" when it can, or the port is busy).
+
+    viser retries the next port when a bind fails, whatever the cause, so a host
+    that is not an address of this machine would hang it: this asks first.
+    """
+    try:
+        infos = socket.getaddrinfo(host.strip("[]"), port, type=socket.SOCK_STREAM)
+    except (OSError, UnicodeError) as err:
+        return f"cannot resolve {host[:80]!r}: {err}"
+    for family, kind, proto, _name, address in infos:
+        with socket.socket(family, kind, proto) as s:
+            try:
+                s.bind((address[0], 0, *address[2:]))  # any free port: only the host matters
+            except OSError as err:
+                return f"cannot listen on {host[:80]!r} ({address[0]}): {err.strerror or err}"
+    return ""
+
+
 def _split_host(value: str) -> tuple[str, int | None]:
     """("name or IP", port) of a Host header value or an Origin's netloc."""
     try:

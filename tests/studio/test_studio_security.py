@@ -24,7 +24,7 @@ from websockets.datastructures import Headers
 from websockets.http11 import Request
 
 from studio.datafiles import DataFileError, DataFolder, check_name
-from studio.guard import HandshakeGuard, is_loopback
+from studio.guard import HandshakeGuard, bind_problem, is_loopback
 from studio.panels._base import Panel
 from studio.runner import run_bytes
 
@@ -208,6 +208,37 @@ def test_a_token_guards_every_connection(tmp_path):
         assert _handshake(app.port, path="/?token=tok-123")[0].endswith("101 Switching Protocols")
     finally:
         app.stop()
+
+
+@pytest.mark.parametrize(
+    ("flags", "why"),
+    [({"host": "evil.example"}, "--host: cannot resolve 'evil.example'"),
+     ({"host": "192.0.2.77"}, "--host: cannot listen on '192.0.2.77'"),  # TEST-NET-1: not ours
+     ({"data_dir": "/dev/null"}, "--data-dir: /dev/null exists and is not a folder"),
+     ({"data_dir": "/etc/hostname/data"}, "is not a folder, so /etc/hostname/data cannot")],
+)  # fmt: skip
+def test_the_studio_command_refuses_a_host_or_data_folder_it_cannot_use(
+    capsys, monkeypatch, flags, why
+):
+    """Before: a foreign host hung the studio (viser retried port after port), and a data
+    folder in /dev/null was accepted until the first save."""
+    import studio.app
+    from studio import cli
+
+    def reached(**_kw):
+        raise AssertionError("the studio was started")
+
+    monkeypatch.setattr(studio.app, "serve", reached)
+    with pytest.raises(SystemExit) as info:
+        cli.COMMANDS["studio"](**{"port": free_port(), **flags})
+    assert info.value.code == 2 and why in capsys.readouterr().err
+
+
+def test_a_host_and_a_data_folder_the_studio_can_use_pass(tmp_path):
+    assert bind_problem("127.0.0.1", free_port()) == ""
+    assert bind_problem("localhost", free_port()) == ""
+    assert DataFolder(tmp_path / "new" / "data").problem() == ""
+    assert not (tmp_path / "new").exists()  # asking does not create it
 
 
 # --------------------------------------------------------------------------- the file fields
