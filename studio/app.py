@@ -55,8 +55,16 @@ from studio.plots import PlotsPanel, map_grids
 from studio.replan import Job, LatestValueWorker, describe
 from studio.scene import StudioScene, display_trajectory
 from studio.settings import ApproachSettings, StudioSettings
+from studio.view import DEFAULT_REGION, CameraRig, ViewPanel, frame_region, lidar_step
 
 DEFAULT_HOST = "127.0.0.1"
+# Tabs on one row (scrolling sideways when they do not fit) and tighter run controls.
+COMPACT_CSS = (
+    "<style>[role=tablist]{flex-wrap:nowrap!important;overflow-x:auto;scrollbar-width:thin}"
+    "[role=tab]{padding:5px 6px!important;font-size:0.8em!important;flex:0 0 auto!important;"
+    "min-width:0!important}[role=tab] svg{display:none}</style>"
+)
+PANEL_WIDTH_PX = 400
 DEFAULT_PORT = 8080
 
 
@@ -178,6 +186,10 @@ class StudioApp:
 
         gui = self.server.gui
         gui.configure_theme(control_width="large", show_share_button=False)
+        # Docked beside the canvas, the panel covers none of the 3-D view; tabs on one row.
+        gui.main_panel.dock_right()
+        gui.main_panel.set_width(PANEL_WIDTH_PX)
+        gui.add_html(COMPACT_CSS)
         self._status = gui.add_html("<div id='cheetah-status'>planning…</div>")
         self.scene = StudioScene(self.server.scene)
         self.plots = PlotsPanel()
@@ -200,12 +212,16 @@ class StudioApp:
                     initial_value=0.0,
                     hint="Scrub the planned robot pose along the jump (or the nominal stride).",
                 )
+                # Camera buttons, overlay toggles and the legend (docs/design.md, "Studio view").
+                self.camera = CameraRig(self.server, self._course)
+                self.view = ViewPanel(gui, self.camera, self._on_layers)
+                self.live.streamer.frame_camera = self.camera.follow
         with tabs.add_tab("Approach", viser.Icon.ROUTE):
             self.approach = ApproachPanel(gui, self._on_change, settings.approach)
             self.plots.build_approach(gui)
         with tabs.add_tab("Jump", viser.Icon.JUMP_ROPE):
             self.jump = JumpPanel(gui, self._on_change, settings.jump)
-            self.plots.build_forces(gui)
+            self.plots.build_forces(gui, on_scrub=self.set_plan_time)
         with tabs.add_tab("Shapes", viser.Icon.WAVE_SINE):
             self.shapes = ShapesPanel(gui, self._on_change, settings.shapes)
         with tabs.add_tab("Lidar", viser.Icon.RADAR):
@@ -222,13 +238,14 @@ class StudioApp:
                 gui, lambda: self.settings, self.apply_settings, self.live.panel.run,
                 self.live.runner.stop,
             )  # fmt: skip
-        self._time.on_update(lambda _e: self._redraw_pose())
+        self._time.on_update(lambda _e: self._on_plan_time())
 
         self.server.scene.set_up_direction("+z")
-        # A side view of the first ~5.5 m of track (the control panel covers the right).
-        self.server.initial_camera.fov = float(np.radians(45.0))
-        self.server.initial_camera.position = (3.6, -6.5, 2.0)
-        self.server.initial_camera.look_at = (3.6, 0.0, 0.3)
+        # The first view: the start and a box 4 m ahead (CameraRig.reset's framing).
+        first = frame_region(DEFAULT_REGION, side=False)
+        self.server.initial_camera.fov = first.fov_rad
+        self.server.initial_camera.position = first.position
+        self.server.initial_camera.look_at = first.look_at
 
         self.worker: LatestValueWorker[StudioSettings, StudioPlan] = LatestValueWorker(
             self._compute, self._publish, self._on_error, debounce_s, name="replan"
@@ -236,6 +253,7 @@ class StudioApp:
         self.map_worker: LatestValueWorker[ApproachSettings, np.ndarray] = LatestValueWorker(
             self._compute_map, self._publish_map, self._on_map_error, 0.3, name="n-star-map"
         )
+        self.live.panel.planning = self.planning
         self._on_change()
         # The approach ends in its goal box, so the jump starts at a speed in v_F: find
         # the orbits the jump start is interpolated from now, not during the first edits.
@@ -274,7 +292,29 @@ class StudioApp:
         self.compute.set_params(settings.compute)
         self._on_change()
 
+    def planning(self) -> bool:
+        """The newest parameter change is not planned and shown yet."""
+        last = self._last
+        return last is None or last.seq < self.worker.latest_seq
+
+    def _course(self) -> tuple[float, list[tuple[float, float, float]]]:
+        """The start x and the (near, far, height) of each box, for the camera."""
+        settings = self.settings
+        boxes = [(o.distance_m, o.far_face_m, o.height_m) for o in settings.obstacles.obstacles]
+        return settings.robot.start_x_m, boxes
+
+    def _on_layers(self, layers: dict[str, bool], lidar_mode: str) -> None:
+        """Apply the View panel's overlay toggles to the workbench and the run view."""
+        with self._lock:
+            self.scene.set_layers(layers, lidar_mode)
+            last = self._last
+            if last is not None:  # the fan is drawn from the plan: redraw it
+                self.scene.draw_plan(last.plan, "/plan", paths=last.plan.feasible)
+                self.scene.apply_layers()
+        self.live.set_layers(layers, lidar_step(lidar_mode))
+
     def _on_change(self) -> None:
+        self.live.panel.scene_edited()
         # Read and submit as one step: two panels' callbacks racing here must not
         # submit their snapshots out of order (the worker keeps the last one submitted).
         with self._submit_lock:
@@ -382,6 +422,11 @@ class StudioApp:
             self._latencies_s.append(published.latency_s)
             self._last = published
             self._redraw_pose()
+
+    def _on_plan_time(self) -> None:
+        """One time cursor for the plan: the 3-D pose and the force chart's marker."""
+        self.plots.set_plan_time(float(self._time.value))
+        self._redraw_pose()
 
     def _redraw_pose(self) -> None:
         with self._lock:

@@ -149,6 +149,26 @@ class LiveView:
         self._trace_len = -1
         self.drawn = 0  # frames drawn so far
         self.last_frame: Frame | None = None
+        # Overlay toggles and the lidar fan (studio/view.py): set by the View panel.
+        self.layers: dict[str, bool] = {
+            "plan": True, "trace": True, "lidar": True, "segments": True, "forces": True
+        }  # fmt: skip
+        self.lidar_beam_step = 0  # 0: hits only; k: every k-th beam
+
+    def set_layers(self, layers: dict[str, bool], beam_step: int | None = None) -> None:
+        """Show or hide overlays (and redraw the fan) from the next frame drawn."""
+        self.layers.update({k: bool(v) for k, v in layers.items() if k in self.layers})
+        if beam_step is not None:
+            self.lidar_beam_step = int(beam_step)
+        self._shown_scan = self._shown_detection = "redraw"
+        self._shown_jump = "redraw"
+        self._trace_len = -1
+        self._trace_rec = None
+        if not self.layers["forces"]:
+            for handle in self._forces.values():
+                handle.visible = False
+        if not self.layers["trace"]:
+            self._trace.visible = False
 
     # ------------------------------------------------------------------ drawing
     def set_visible(self, visible: bool) -> None:
@@ -204,7 +224,7 @@ class LiveView:
         if scan is self._shown_scan:
             return
         self._shown_scan = scan
-        if scan is None:
+        if scan is None or not self.layers["lidar"]:
             self._beams.visible = self._hits.visible = False
             return
         world = scan.angles_rad + scan.pitch_rad
@@ -214,9 +234,11 @@ class LiveView:
         ends = np.column_stack([ox + r * np.cos(world), np.zeros_like(r), oz + r * np.sin(world)])
         start = np.tile([ox, 0.0, oz], (len(r), 1))
         colors = np.where(ok[:, None], COLORS["beam"], COLORS["miss"]).astype(np.uint8)
-        self._beams.points = _ok(np.stack([start, ends], axis=1))
-        self._beams.colors = np.repeat(colors[:, None, :], 2, axis=1)
-        self._beams.visible = True
+        step = self.lidar_beam_step
+        if step:  # every k-th beam: a dense fan hides the robot behind a wall of lines
+            self._beams.points = _ok(np.stack([start, ends], axis=1)[::step])
+            self._beams.colors = np.repeat(colors[::step, None, :], 2, axis=1)
+        self._beams.visible = bool(step)
         hits = ends[ok]
         if len(hits):
             self._hits.points = _ok(hits)
@@ -228,7 +250,7 @@ class LiveView:
         if det is self._shown_detection:
             return
         self._shown_detection = det
-        if det is None or scan is None:
+        if det is None or scan is None or not self.layers["segments"]:
             self._points.visible = self._segments.visible = False
             return
         offset = np.asarray(scan.origin_m, dtype=float)
@@ -258,7 +280,7 @@ class LiveView:
             ):
                 handle = self._forces[leg, kind]
                 length = math.hypot(float(force[0]), float(force[1])) * FORCE_SCALE_M_PER_N
-                show = bool(stance and length > 0.01)
+                show = bool(stance and length > 0.01 and self.layers["forces"])
                 if show:
                     y = 0.0 if kind == "applied" else 0.06
                     tip = foot + np.array([force[0], 0.0, force[1]]) * FORCE_SCALE_M_PER_N
@@ -268,6 +290,8 @@ class LiveView:
                     handle.visible = show
 
     def _draw_trace(self, frame: Frame, record: RunRecord) -> None:
+        if not self.layers["trace"]:
+            return
         if record is not self._trace_rec or frame.index < self._trace_len:
             self._trace_rec = record
             self._trace_pts = []
@@ -292,9 +316,9 @@ class LiveView:
             for node in self._plan_nodes:
                 node.remove()
             self._plan_nodes = []
-            if jump is not None:
+            if jump is not None and self.layers["plan"]:
                 self._plan_nodes = self._add_plan(jump)
-        if jump is None:
+        if jump is None or not self.layers["plan"]:
             self._plan_now.visible = False
             return
         t0 = _stride_start(record, jump.stride_index)
@@ -388,6 +412,9 @@ class LiveStreamer:
         self.sent: list[tuple[float, int]] = []  # (wall time, frame index) of every sent frame
         self._last: Frame | None = None
         self._follow_x: float | None = None
+        # Set by the studio (studio/view.py CameraRig.follow): frames the robot and the
+        # next box in the canvas the panel leaves free; None: the fixed side view below.
+        self.frame_camera: Callable[[float, list[tuple[float, float, float]]], None] | None = None
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._loop, name="live-stream", daemon=True)
@@ -429,7 +456,11 @@ class LiveStreamer:
                 self.view.draw(frame, record)
             self._last = frame
             self.sent.append((time.perf_counter(), frame.index))
-            if self.follow():
+            if self.follow() and self.frame_camera is not None:
+                off = float(record.x_offset_m)
+                boxes = [(n + off, n + d + off, h) for n, d, h in (frame.course or ())]
+                self.frame_camera(float(frame.com[0]) + off, boxes)
+            elif self.follow():
                 self._follow(float(frame.com[0] + record.x_offset_m))
             else:
                 self._follow_x = None

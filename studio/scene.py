@@ -14,6 +14,7 @@ from planner.model import FRONT, HIND, shoulder_position
 from planner.params import RobotParams
 from studio.planning import StudioPlan
 from studio.robot_pose import RobotPose, pose_at
+from studio.view import LAYERS, LIDAR_MODES, lidar_step
 
 TRACK_LENGTH_M = 16.0
 LEG_Y_M = 0.16  # lateral offset of each drawn leg (estimate: Cheetah 2 body width)
@@ -72,6 +73,45 @@ class StudioScene:
         self._plan_nodes: dict[str, object] = {}
         self._used: set[str] = set()  # nodes (re)drawn by the current draw_plan
         self._lidar_scan: object = None  # the scan the lidar nodes show now
+        self.layers: dict[str, bool] = dict.fromkeys(LAYERS, True)
+        self.lidar_mode = LIDAR_MODES[0]
+        self.suppressed = False  # True while a run is shown: the workbench's plan is hidden
+
+    # ------------------------------------------------------------------ layers
+    @staticmethod
+    def layer_of(name: str) -> str:
+        """The overlay a plan node belongs to (its visibility toggle)."""
+        if name.startswith(("/plan/lidar/rays", "/plan/lidar/hits")):
+            return "lidar"
+        if name.startswith("/plan/lidar/"):
+            return "segments"
+        return "plan"
+
+    def set_layers(self, layers: dict[str, bool], lidar_mode: str | None = None) -> None:
+        """Show or hide the overlays; a new lidar fan mode is drawn at the next plan."""
+        self.layers.update({k: bool(v) for k, v in layers.items() if k in self.layers})
+        if lidar_mode is not None and lidar_mode != self.lidar_mode:
+            lidar_step(lidar_mode)
+            self.lidar_mode = lidar_mode
+            self._lidar_scan = None  # redraw the fan
+        self.apply_layers()
+
+    def apply_layers(self) -> None:
+        """Set every plan node's visibility from its layer's toggle."""
+        for name, node in list(self._plan_nodes.items()):
+            self._show(name, node)
+
+    def visible(self, name: str) -> bool:
+        """Whether a plan node is shown: its layer is on and no run hides the workbench."""
+        return self.layers[self.layer_of(name)] and not self.suppressed
+
+    def _show(self, name: str, node: object) -> None:
+        shown = self.visible(name)
+        try:
+            if node.visible != shown:
+                node.visible = shown
+        except Exception:  # a node removed meanwhile by a redraw
+            return
 
     # ------------------------------------------------------------------ ground
     def _draw_ground(self) -> None:
@@ -92,7 +132,8 @@ class StudioScene:
             half = 0.25 if k % 4 == 0 else 0.08
             ticks.append([[x, -half, 0.002], [x, half, 0.002]])
             if k % 4 == 0:
-                s.add_label(f"/ground/mark_{k // 4}", f"{k // 4} m", position=(x, -0.45, 0.0))
+                # Below the ground line: stride labels sit above it (no overlap in side view).
+                s.add_label(f"/ground/mark_{k // 4}", f"{k // 4} m", position=(x, -0.45, -0.12))
         s.add_line_segments("/ground/ticks", np.array(ticks), colors=(90, 90, 90), thickness=0.01)
 
     # ------------------------------------------------------------------ robot
@@ -134,12 +175,14 @@ class StudioScene:
             node.points = segs
             if not np.array_equal(node.colors, np.asarray(color, dtype=np.uint8)):
                 node.colors = np.asarray(color, dtype=np.uint8)
+            self._show(name, node)
             return
         if node is not None:
             node.remove()
         self._plan_nodes[name] = self._scene.add_line_segments(
-            name, segs, colors=color, thickness=thickness
-        )
+            name, segs, colors=color, thickness=thickness,
+            visible=self.visible(name),
+        )  # fmt: skip
 
     def clear(self, prefix: str, keep: set[str] | None = None) -> None:
         """Remove every plan node under ``prefix`` (except the names in ``keep``)."""
@@ -224,7 +267,7 @@ class StudioScene:
             point_shape="diamond",
         )
         for i, (x, v) in enumerate(zip(xs, speeds, strict=True)):
-            name, text, where = f"{prefix}/stride_label_{i}", f"{i}: {v:.2f} m/s", (x, -0.35, 0.0)
+            name, text, where = f"{prefix}/stride_label_{i}", f"{v:.2f} m/s", (x, -0.35, 0.12)
             node = self._plan_nodes.get(name)
             self._used.add(name)
             if isinstance(node, viser.LabelHandle):
@@ -253,8 +296,9 @@ class StudioScene:
         hits = np.column_stack(
             [sx + r * np.cos(world), np.zeros_like(world), sz + r * np.sin(world)]
         )[ok]
-        if len(hits):
-            rays = hits[:: max(1, len(hits) // 60)]  # a readable fan, not all 541 beams
+        step = lidar_step(self.lidar_mode)
+        if len(hits) and step:
+            rays = hits[::step]  # every k-th beam: the robot stays visible through the fan
             origin = np.tile([sx, 0.0, sz], (len(rays), 1))
             self._add(
                 "/plan/lidar/rays",
@@ -263,6 +307,7 @@ class StudioScene:
                 colors=COLORS["ray"],
                 thickness=0.003,
             )
+        if len(hits):
             self._add(
                 "/plan/lidar/hits",
                 "point_cloud",
@@ -326,12 +371,13 @@ class StudioScene:
         self._used.add(name)
         old = self._plan_nodes.get(name)
         if old is not None and self._update(old, kind, args, kwargs):
+            self._show(name, old)
             return
         self._plan_nodes.pop(name, None)
         if old is not None:
             old.remove()
         add = getattr(self._scene, f"add_{kind}")
-        self._plan_nodes[name] = add(name, *args, **kwargs)
+        self._plan_nodes[name] = add(name, *args, visible=self.visible(name), **kwargs)
 
     @staticmethod
     def _update(node: object, kind: str, args: tuple, kwargs: dict) -> bool:

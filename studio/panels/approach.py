@@ -25,91 +25,95 @@ class ApproachPanel(Panel[ApproachSettings]):
         p = params.params
         with gui.add_folder("Approach MPC"):
             self._beta = gui.add_slider(
-                "β",
+                "max speed change per stride β",
                 min=0.02,
                 max=0.95,
                 step=0.01,
                 initial_value=p.beta,
-                hint="Largest speed change per stride, |Δv_i| ≤ β v_i (Table I: 0.3).",
+                hint="β (Table I): the largest speed change per stride, |Δv_i| ≤ β v_i (0.3).",
             )
             self._mu = gui.add_number(
-                "μ",
+                "input weight discount μ",
                 initial_value=p.mu,
                 min=0.05,
                 max=5.0,
                 step=0.05,
-                hint="Discount base of the input weights r_i = max(μ^(i−(N−1)), μ_min).",
+                hint="μ (Table I): discount base of the input weights "
+                "r_i = max(μ^(i−(N−1)), μ_min).",
             )
             self._mu_min = gui.add_number(
-                "μ_min",
+                "input weight floor μ_min",
                 initial_value=p.mu_min,
                 min=0.01,
                 max=5.0,
                 step=0.05,
-                hint="Floor of the input weights (must be below μ).",
+                hint="μ_min (Table I): floor of the input weights (must be below μ).",
             )
             self._q = gui.add_vector2(
-                "Q_F diag (d, v)",
+                "final weights (distance, speed)",
                 initial_value=(p.q_final[0][0], p.q_final[1][1]),
                 min=(0.01, 0.01),
                 max=(100.0, 100.0),
                 step=0.1,
-                hint="Terminal weight on the final distance and speed.",
+                hint="Q_F = diag(q_d, q_v) (eq. 6): terminal weight on the final distance and "
+                "speed.",
             )
             self._goal_d = gui.add_vector2(
-                "goal d_F [m]",
+                "goal distance range [m]",
                 initial_value=p.goal_distance_m,
                 min=(0.0, 0.0),
                 max=(5.0, 5.0),
                 step=0.05,
-                hint="Goal box on the distance at the jump stride.",
+                hint="d_F (Sec. IV-B): goal box on the distance at the jump stride.",
             )
             self._goal_v = gui.add_vector2(
-                "goal v_F [m/s]",
+                "goal speed range [m/s]",
                 initial_value=p.goal_speed_mps,
                 min=(0.0, 0.0),
                 max=(6.0, 6.0),
                 step=0.05,
-                hint="Goal box on the speed at the jump stride.",
+                hint="v_F (Sec. IV-B): goal box on the speed at the jump stride.",
             )
             self._bounds = gui.add_vector2(
-                "v bounds [m/s]",
+                "speed range [m/s]",
                 initial_value=p.speed_bounds_mps,
                 min=(0.05, 0.05),
                 max=(8.0, 8.0),
                 step=0.05,
-                hint="v_min ≤ v_i ≤ v_max on every stride.",
+                hint="v_min ≤ v_i ≤ v_max (eq. 7) on every stride.",
             )
             self._period = gui.add_number(
-                "T* [s]",
+                "stride period [s]",
                 initial_value=p.step_period_s,
                 min=0.05,
                 max=2.0,
                 step=0.005,
-                hint="Stride period of the approach model (eq. 2).",
+                hint="T* (eq. 2): stride period of the approach model.",
             )
             self._kappa = gui.add_slider(
-                "κ (Δv travel)",
+                "speed-change travel share",
                 min=0.0,
                 max=1.0,
                 step=0.05,
                 initial_value=p.speed_change_travel,
-                hint="Share of a stride's speed change in its travel, d ← d − T*(v + κΔv); "
+                hint="κ (ours): share of a stride's speed change in its travel, "
+                "d ← d − T*(v + κΔv); "
                 "eq. 2: ½, the MuJoCo robot: 0 (its speed-change stride covers ~v T*).",
             )
             self._max_steps = gui.add_number(
-                "max N",
+                "longest horizon [strides]",
                 initial_value=p.max_steps,
                 min=1,
                 max=500,
                 step=1,
-                hint="Longest horizon the MPC considers.",
+                hint="N_max: the longest horizon the MPC considers.",
             )
             self._search = gui.add_dropdown(
-                "N search",
+                "horizon search",
                 options=APPROACH_SEARCHES,
                 initial_value=params.search,
-                hint="window: N̂ ± 1 (eq. 9); estimate: the window extended until it brackets the "
+                hint="N* search. window: N̂ ± 1 (eq. 9); estimate: the window extended until it "
+                "brackets the "
                 "optimum; exhaustive: every feasible horizon (eq. 8).",
             )
             self._add_message(gui)

@@ -16,27 +16,74 @@ from studio.panels._base import Panel
 from studio.panels._form import DataclassForm
 from studio.settings import JumpParams
 
-# Display labels for the fields DESIGN.md names (others show their field name).
+# Human-readable labels with units for every field (a nested SwingCurve keeps its own).
 LABELS = {
-    "max_pitch_rad": "Θ max |pitch| [rad]",
-    "window_m": "w0 window [m]",
-    "sigmoid_sharpness_per_m": "h_obs sharpness [1/m]",
-    "safety_margin_m": "margin [m]",
-    "body_safety_margin_m": "body margin [m]",
-    "shoulder_height_bounds_m": "shoulder z at lift-off [m]",
-    "hind_touchdown_shoulder_bounds_m": "hind shoulder z at touchdown [m]",
-    "landing_pitch_bounds_rad": "landing pitch [rad]",
-    "landing_foot_offset_m": "z̃_f landing foot [m]",
-    "max_force_n": "F_max [N]",
-    "friction_coefficient": "friction μ",
-    "flight_time_bounds_s": "T_air2 bounds [s]",
-    "samples_per_phase": "samples / phase",
+    "max_pitch_rad": "max body pitch [rad]",
+    "window_m": "clearance window [m]",
+    "sigmoid_sharpness_per_m": "clearance curve sharpness [1/m]",
+    "safety_margin_m": "foot clearance margin [m]",
+    "body_safety_margin_m": "body clearance margin [m]",
+    "check_body": "check the body's clearance",
+    "check_legs": "check the legs' clearance",
+    "shoulder_height_bounds_m": "shoulder height at lift-off [m]",
+    "hind_touchdown_shoulder_bounds_m": "hind shoulder height at touchdown [m]",
+    "landing_pitch_bounds_rad": "landing pitch range [rad]",
+    "landing_foot_offset_m": "landing foot height [m]",
+    "max_force_n": "max leg force [N]",
+    "friction_coefficient": "friction coefficient",
+    "flight_time_bounds_s": "flight time range [s]",
+    "samples_per_phase": "constraint samples per phase",
     "swing_front": "front swing curve",
     "swing_hind": "hind swing curve",
-    "objective": "objective",
-    "solver": "solver",
+    "solver": "NLP solver",
     "qp_solver": "SQP's QP solver",
+    "objective": "objective",
+    "hessian_approximation": "IPOPT Hessian",
+    "tolerance": "solver tolerance",
+    "max_iterations": "max solver iterations",
+    "max_solve_time_s": "compute budget per solve [s]",
+    "max_clearance_bonus_m": "clearance reward cap [m]",
+    "leg_window_m": "leg clearance window [m]",
+    "leg_pad_m": "leg clearance pad [m]",
+    "front_knee_backward": "front knee bends backward",
+    "hind_knee_backward": "hind knee bends backward",
+    "hind_leg_past_at_landing": "hind leg past the box at landing",
 }
+# The paper's symbol (RSS 2015) or the planner's name, prefixed to each widget's tooltip.
+SYMBOLS = {
+    "max_pitch_rad": "Θ, eq. (22)",
+    "window_m": "w0, eq. (34)",
+    "sigmoid_sharpness_per_m": "σ sharpness of h_obs, eq. (34)",
+    "safety_margin_m": "margin on h0 in h_obs, eqs. (23)-(24)",
+    "body_safety_margin_m": "body margin (ours)",
+    "shoulder_height_bounds_m": "z_s at lift-off, eqs. (27), (29)",
+    "hind_touchdown_shoulder_bounds_m": "z_s^h at touchdown, eq. (28)",
+    "landing_pitch_bounds_rad": "θ at landing, eq. (30)",
+    "landing_foot_offset_m": "z̃_f, eq. (31)",
+    "max_force_n": "F_max, eq. (32)",
+    "friction_coefficient": "μ, eq. (33)",
+    "flight_time_bounds_s": "T_air2",
+    "samples_per_phase": "constraint samples (Sec. V-D)",
+    "solver": "CasADi nlpsol plugin",
+    "qp_solver": "QP solver of CasADi's sqpmethod",
+    "hessian_approximation": "IPOPT hessian_approximation",
+    "max_iterations": "max_iter",
+    "max_solve_time_s": "budget on the compute clock",
+    "max_clearance_bonus_m": "max_clearance_bonus_m (objective 'clearance')",
+    "leg_window_m": "leg_window_m",
+    "leg_pad_m": "leg_pad_m",
+}
+
+
+def add_symbols(form: DataclassForm, symbols: dict[str, str]) -> None:
+    """Put each field's symbol at the head of its widget's tooltip."""
+    for name, widget in getattr(form, "_widgets", {}).items():
+        symbol = symbols.get(name)
+        if symbol is None or not hasattr(widget, "hint"):
+            continue
+        hint = widget.hint or ""
+        if not hint.startswith(symbol):
+            widget.hint = f"{symbol} — {hint}" if hint else symbol
 
 
 def _choices() -> dict[str, tuple[str, ...]]:
@@ -64,11 +111,12 @@ class JumpPanel(Panel[Any]):
         with gui.add_folder("Jump NLP"):
             if not available:
                 gui.add_markdown(
-                    "Jump NLP: **not available yet** (`planner.jump` has not landed on this "
-                    "branch). The plan shows the nominal stride instead."
+                    "Jump NLP: **missing** (`planner.jump` is not installed). The plan "
+                    "shows the nominal stride instead."
                 )
             else:
                 self._form = DataclassForm(gui, params, self._changed, LABELS, _choices())
+                add_symbols(self._form, SYMBOLS)
             self._add_message(gui)
 
     @property

@@ -26,6 +26,29 @@ class LidarPanelParams:
     perception: Any
 
 
+# Human-readable labels with units for the detection's fields (their tooltips: the docstring).
+PERCEPTION_LABELS = {
+    "fov_min_rad": "lowest beam angle [rad]",
+    "fov_max_rad": "highest beam angle [rad]",
+    "min_range_m": "shortest range [m]",
+    "max_range_m": "longest range [m]",
+    "range_jump_m": "range jump that splits [m]",
+    "max_distance_m": "farthest point used [m]",
+    "cluster_tolerance_m": "cluster tolerance [m]",
+    "split_threshold_m": "IEPF split threshold [m]",
+    "min_segment_length_m": "shortest segment [m]",
+    "min_ground_length_m": "shortest ground segment [m]",
+    "ground_max_slope_rad": "steepest ground [rad]",
+    "face_min_angle_rad": "least face angle [rad]",
+    "vertical_tolerance_rad": "face vertical tolerance [rad]",
+    "sensor_x_in_body_m": "lidar x in the body [m]",
+    "sensor_z_in_body_m": "lidar z in the body [m]",
+    "track_window": "tracking window [scans]",
+    "track_gate_m": "tracking gate [m]",
+    "track_switch_count": "scans to switch track",
+}
+
+
 class LidarPanel(Panel[LidarPanelParams]):
     """Scan noise and drop-outs, and the detection parameters when perception is installed."""
 
@@ -67,18 +90,22 @@ class LidarPanel(Panel[LidarPanelParams]):
                 step=0.05,
                 hint="Angle between beams (0.25° gives 541 beams over +45°…−90°).",
             )
-            self._seed = gui.add_number("seed", initial_value=lidar.seed, min=0, step=1)
+            self._seed = gui.add_number(
+                "noise seed", initial_value=lidar.seed, min=0, step=1,
+                hint="Seed of the noise and drop-outs (the same seed: the same scan).",
+            )  # fmt: skip
             if PerceptionParams is None:
                 self._note = gui.add_markdown(
-                    "Lidar scan and detection: **not available yet** (`planner.perception` has "
-                    "not landed on this branch); the plan uses the true obstacle."
+                    "Lidar scan and detection: **missing** (`planner.perception` is not "
+                    "installed); the plan uses the true obstacle."
                 )
             else:
                 with gui.add_folder("Detection", expand_by_default=False):
                     # The beam resolution is the "resolution" field above.
                     self._form = DataclassForm(
-                        gui, params.perception, self._changed, exclude=("resolution_rad",)
-                    )
+                        gui, params.perception, self._changed, PERCEPTION_LABELS,
+                        exclude=("resolution_rad",),
+                    )  # fmt: skip
             self._add_message(gui)
         for widget in (self._noise, self._dropout, self._resolution, self._seed):
             widget.on_update(self._changed)

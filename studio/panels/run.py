@@ -23,6 +23,7 @@ from planner.clock import clock_label
 from studio.datafiles import DataFolder
 from studio.live import LiveStreamer
 from studio.panels.presets import literal
+from studio.plots import Chart
 from studio.runner import (
     RATES,
     RUN_SUFFIX,
@@ -34,6 +35,7 @@ from studio.runner import (
 )
 
 FAST = "as fast as possible"
+RUN_BUTTONS = ("Run", "Pause", "Step", "Reset")
 RATE_LABELS = (*(f"{r:g}×" for r in RATES), FAST)
 DEFAULT_SAVE = "last-run"
 NONE_SAVED = "(no runs saved yet)"
@@ -66,11 +68,38 @@ def _fmt(v: Any, scale: float = 1.0, digits: int = 2) -> str:
     return "–" if v is None else f"{float(v) * scale:.{digits}f}"
 
 
-def banner_html(record: RunRecord | None, runner: LiveRunner, frame: Frame | None) -> str:
-    """The outcome banner: live status, then one line per obstacle and the summary."""
-    if record is None:
-        body = "<b>● READY</b> — press <b>Run</b> to simulate the course in MuJoCo"
-        return f"<div id='cheetah-run-banner'>{body}</div>"
+def banner_html(
+    record: RunRecord | None,
+    runner: LiveRunner,
+    frame: Frame | None,
+    planning: bool = False,
+    stale: str | None = None,
+) -> str:
+    """The outcome banner: live status, then one line per obstacle and the summary.
+
+    Args:
+        record: The run shown (None: none yet).
+        runner: The simulation runner.
+        frame: The frame shown.
+        planning: The workbench is still planning the course (never READY then).
+        stale: The scene was edited after the shown run ended: what that run's outcome
+            was (the banner then says it no longer applies, instead of showing it).
+    """
+    if record is None or stale is not None:
+        if planning:
+            body = (
+                "<b style='color:#9a6700'>○ PLANNING</b> the course in the workbench… "
+                "(<b>Run</b> can start meanwhile: the run plans for itself)"
+            )
+        else:
+            body = "<b>● READY</b> — press <b>Run</b> to simulate the course in MuJoCo"
+        if stale is not None:
+            body += (
+                "<br><small style='color:#777'>the scene was edited after the last run "
+                f"({html.escape(stale)}): its outcome and layers are cleared (Replay "
+                "shows it again)</small>"
+            )
+        return f"<div id='cheetah-run-banner' style='font-size:0.85em'>{body}</div>"
     lines = []
     start = record.settings.robot.start_x_m
     summary = record.summary
@@ -174,6 +203,20 @@ def timeline(record: RunRecord) -> dict[str, np.ndarray]:
     }
 
 
+def jump_start_time(record: RunRecord) -> float | None:
+    """Run time at which the last executed jump stride began (None: no jump executed)."""
+    jump = next(
+        (f.jump for f in reversed(record.frames) if f.jump is not None and f.jump.executed), None
+    )
+    if jump is None:
+        return None
+    return next(
+        (float(stride_value(e, "time_s")) for e in record.strides
+         if stride_value(e, "index") == jump.stride_index),
+        None,
+    )  # fmt: skip
+
+
 def jump_forces(record: RunRecord) -> tuple[np.ndarray, ...] | None:
     """Applied (measured in MuJoCo) and planned forces over the last executed jump stride.
 
@@ -226,22 +269,24 @@ class RunPanel:
         self._on_show = on_show or (lambda _shown: None)
         self.controls = RunControls()
         self._banner = gui.add_html(banner_html(None, runner, None))
-        with gui.add_folder("Run controls"):
-            self._run = gui.add_button("Run", icon=viser.Icon.PLAYER_PLAY, color="green")
-            self._pause = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
-            self._step = gui.add_button("Step one stride", icon=viser.Icon.PLAYER_TRACK_NEXT)
-            self._reset = gui.add_button("Reset", icon=viser.Icon.PLAYER_STOP, color="red")
-            self._rate = gui.add_dropdown(
-                "playback rate", RATE_LABELS, initial_value="1×",
-                hint="Simulated time per wall second; 'as fast as possible' does not wait.",
-            )  # fmt: skip
-            self._follow = gui.add_checkbox("camera follows", initial_value=True)
-        self._run.on_click(lambda _e: self.run())
-        self._pause.on_click(lambda _e: self.toggle_pause())
-        self._step.on_click(lambda _e: self.step())
-        self._reset.on_click(lambda _e: self.reset())
+        # One row of buttons under the status line (docs/design.md, "Studio view").
+        self._buttons = gui.add_button_group(
+            "run", RUN_BUTTONS,
+            hint="Run the course in MuJoCo · Pause/Resume · Step one stride · Reset (stop).",
+        )  # fmt: skip
+        self._buttons.on_click(lambda e: self.press(e.target.value))
+        self._rate = gui.add_dropdown(
+            "playback rate", RATE_LABELS, initial_value="1×",
+            hint="Simulated time per wall second; 'as fast as possible' does not wait.",
+        )  # fmt: skip
+        self._follow = gui.add_checkbox(
+            "camera follows", initial_value=True,
+            hint="Keep the robot and the next box in the view while a run streams.",
+        )  # fmt: skip
         self._rate.on_update(lambda _e: self._apply_rate())
         self._follow.on_update(lambda _e: self._apply_follow())
+        self.planning: Callable[[], bool] = lambda: False  # the workbench is planning
+        self._stale: str | None = None  # the edited-away run's outcome
         streamer.follow = lambda: self.controls.follow
         streamer.on_frame = self._on_frame
         streamer.on_idle = self._on_idle
@@ -268,71 +313,87 @@ class RunPanel:
             self._save = gui.add_button("Save run (.npz)", icon=viser.Icon.DEVICE_FLOPPY)
             self._load = gui.add_button("Load run", icon=viser.Icon.FOLDER_OPEN)
             self._file_msg = gui.add_markdown("")
+        scrub = self.replay_at
         with gui.add_folder("Stride timeline (Fig. 9)"):
-            self._chart_perception = gui.add_uplot(
-                data=(np.zeros(1),) * 3,
+            gui.add_markdown(
+                "<small>Per stride at its front touchdown; the grey line is the replay "
+                "time (one cursor for the 3-D view and every chart).</small>"
+            )
+            self.chart_perception = Chart(
+                gui, "run-detection", "detection",
                 series=(
                     {"label": "t [s]"},
-                    {"label": "detected d [m]", "stroke": "#1f77b4", "width": 2},
-                    {"label": "detected h [m]", "stroke": "#d62728", "width": 2, "scale": "h"},
+                    {"label": "distance d [m]", "stroke": "#1f77b4", "width": 2},
+                    {"label": "height h [m]", "stroke": "#d62728", "width": 2, "scale": "h"},
                 ),
-                scales={"x": {"time": False}, "h": {"auto": True}},
-                axes=({"label": "time [s]"}, {"label": "d [m]"}, {"scale": "h", "side": 1}),
-                aspect=2.0,
-            )
-            self._chart_speed = gui.add_uplot(
-                data=(np.zeros(1),) * 5,
+                axes=(
+                    {"label": "time [s]"},
+                    {"label": "detected distance d [m]"},
+                    {"label": "detected height h [m]", "scale": "h", "side": 1,
+                     "grid": {"show": False}},
+                ),
+                spans={"y": 1.0, "h": 0.1}, floors={"y": 0.0, "h": 0.0},
+                on_scrub=scrub, empty="No run yet.",
+            )  # fmt: skip
+            self.chart_speed = Chart(
+                gui, "run-speed", "speed",
                 series=(
                     {"label": "t [s]"},
                     {"label": "speed [m/s]", "stroke": "#333333", "width": 2},
                     {"label": "command [m/s]", "stroke": "#2ca02c", "width": 2},
-                    {"label": "Δv* [m/s]", "stroke": "#9467bd", "width": 2},
-                    {"label": "N* (0: no plan)", "stroke": "#ff7f0e", "width": 2, "scale": "n"},
                 ),
-                scales={"x": {"time": False}, "n": {"auto": True}},
-                axes=({"label": "time [s]"}, {"label": "m/s"}, {"scale": "n", "side": 1}),
-                aspect=2.0,
-            )
-            self._chart_solve = gui.add_uplot(
-                data=(np.zeros(1),) * 3,
+                axes=({"label": "time [s]"}, {"label": "forward speed [m/s]"}),
+                spans={"y": 0.5}, floors={"y": 0.0}, on_scrub=scrub, empty="No run yet.",
+            )  # fmt: skip
+            self.chart_horizon = Chart(
+                gui, "run-approach", "approach decisions",
                 series=(
                     {"label": "t [s]"},
-                    {
-                        "label": "jump NLP [ms]",
-                        "stroke": "#d62728",
-                        "width": 2,
-                        "points": {"show": True, "size": 6},
-                    },
-                    {
-                        "label": "approach MPC [ms]",
-                        "stroke": "#1f77b4",
-                        "width": 2,
-                        "points": {"show": True, "size": 4},
-                    },
+                    {"label": "N* [strides]", "stroke": "#ff7f0e", "width": 2},
+                    {"label": "Δv* [m/s]", "stroke": "#9467bd", "width": 2, "scale": "dv"},
                 ),
-                scales={"x": {"time": False}},
-                axes=({"label": "time [s]"}, {"label": "solve time [ms]"}),
-                aspect=2.0,
-            )
+                axes=(
+                    {"label": "time [s]"},
+                    {"label": "horizon N* [strides] (0: no plan)"},
+                    {"label": "speed change Δv* [m/s]", "scale": "dv", "side": 1,
+                     "grid": {"show": False}},
+                ),
+                spans={"y": 4.0, "dv": 0.2}, floors={"y": 0.0},
+                on_scrub=scrub, empty="No run yet.",
+            )  # fmt: skip
+            self.chart_solve = Chart(
+                gui, "run-solve-times", "solve times",
+                series=(
+                    {"label": "t [s]"},
+                    {"label": "jump NLP [ms]", "stroke": "#d62728", "width": 2},
+                    {"label": "approach MPC [ms]", "stroke": "#1f77b4", "width": 2},
+                ),
+                axes=({"label": "time [s]"}, {"label": "solve time [ms] (compute clock)"}),
+                spans={"y": 5.0}, floors={"y": 0.0}, on_scrub=scrub, empty="No run yet.",
+            )  # fmt: skip
         with gui.add_folder("Jump forces: applied vs planned"):
             self._force_note = gui.add_markdown("No jump executed yet.")
-            self._chart_forces = gui.add_uplot(
-                data=(np.zeros(1),) * 9,
+            self.chart_forces = Chart(
+                gui, "run-jump-forces", "jump forces",
                 series=(
                     {"label": "t [s]"},
-                    {"label": "Fx f", "stroke": "#1f77b480", "width": 3},
-                    {"label": "Fz f", "stroke": "#d6272880", "width": 3},
-                    {"label": "Fx h", "stroke": "#2ca02c80", "width": 3},
-                    {"label": "Fz h", "stroke": "#ff7f0e80", "width": 3},
-                    {"label": "plan Fx f", "stroke": "#1f77b4", "width": 2, "dash": [3, 5]},
-                    {"label": "plan Fz f", "stroke": "#d62728", "width": 2, "dash": [3, 5]},
-                    {"label": "plan Fx h", "stroke": "#2ca02c", "width": 2, "dash": [3, 5]},
-                    {"label": "plan Fz h", "stroke": "#ff7f0e", "width": 2, "dash": [3, 5]},
+                    {"label": "Fx front [N]", "stroke": "#1f77b480", "width": 3},
+                    {"label": "Fz front [N]", "stroke": "#d6272880", "width": 3},
+                    {"label": "Fx hind [N]", "stroke": "#2ca02c80", "width": 3},
+                    {"label": "Fz hind [N]", "stroke": "#ff7f0e80", "width": 3},
+                    {"label": "plan Fx front [N]", "stroke": "#1f77b4", "width": 2, "dash": [3, 5]},
+                    {"label": "plan Fz front [N]", "stroke": "#d62728", "width": 2, "dash": [3, 5]},
+                    {"label": "plan Fx hind [N]", "stroke": "#2ca02c", "width": 2, "dash": [3, 5]},
+                    {"label": "plan Fz hind [N]", "stroke": "#ff7f0e", "width": 2, "dash": [3, 5]},
                 ),
-                scales={"x": {"time": False}},
-                axes=({"label": "time in the jump stride [s]"}, {"label": "force [N]"}),
-                aspect=1.6,
-            )
+                axes=(
+                    {"label": "time in the jump stride [s]"},
+                    {"label": "force per leg pair [N]"},
+                ),
+                spans={"y": 100.0}, aspect=1.6, empty="No jump executed yet.",
+                on_scrub=lambda t: self.replay_at(t + self._jump_t0),
+            )  # fmt: skip
+        self._jump_t0 = 0.0  # run time of the shown jump stride's start
         self._slider.on_update(lambda _e: self._scrub())
         self._save.on_click(lambda _e: self.save(self._path.value))
         self._load.on_click(lambda _e: self.load(self._path.value))
@@ -341,13 +402,55 @@ class RunPanel:
         self.refresh_files()
 
     # ------------------------------------------------------------------ actions
+    def press(self, button: str) -> None:
+        """Act on a run button, as a click does ("Run", "Pause"/"Resume", "Step", "Reset")."""
+        if button == "Run":
+            self.run()
+        elif button in ("Pause", "Resume"):
+            self.toggle_pause()
+        elif button == "Step":
+            self.step()
+        elif button == "Reset":
+            self.reset()
+        else:
+            raise ValueError(f"run button must be one of {RUN_BUTTONS} or 'Resume', got {button!r}")
+
+    def _set_pause_label(self, label: str) -> None:
+        options = ("Run", label, "Step", "Reset")
+        if tuple(self._buttons.options) != options:
+            self._buttons.options = options
+
+    @property
+    def pause_label(self) -> str:
+        """What the pause button says now ("Pause" or "Resume")."""
+        return str(self._buttons.options[1])
+
+    def scene_edited(self) -> None:
+        """A panel changed: a finished run shown no longer matches the scene; clear it.
+
+        A running run takes the change from its next stride, so it stays.
+        """
+        rec = self.runner.record
+        if rec is None or self.runner.running or self._stale is not None:
+            return
+        summary = rec.summary or {}
+        self._stale = str(summary.get("outcome") or ("stopped" if rec.stopped else "ended"))
+        self._on_show(False)
+        self.refresh(force=True)
+
+    @property
+    def stale(self) -> bool:
+        """The shown run was cleared by an edit of the scene."""
+        return self._stale is not None
+
     def run(self) -> bool:
         """Start a run with the current panels (refused with a message while one runs)."""
         ok = self.runner.start()
         if ok:
+            self._stale = None
             self.streamer.live = True
             self._disable_replay()
-            self._pause.label = "Pause"
+            self._set_pause_label("Pause")
             self._finished_shown = None
             self._on_show(True)
         self.refresh(force=True)
@@ -359,10 +462,10 @@ class RunPanel:
             return
         if self.runner.paused:
             self.runner.resume()
-            self._pause.label = "Pause"
+            self._set_pause_label("Pause")
         else:
             self.runner.pause()
-            self._pause.label = "Resume"
+            self._set_pause_label("Resume")
         self.refresh(force=True)
 
     def step(self) -> None:
@@ -370,18 +473,19 @@ class RunPanel:
         started = not self.runner.running
         self.runner.step_stride()
         if started and self.runner.running:
+            self._stale = None
             self.streamer.live = True
             self._disable_replay()
             self._finished_shown = None
             self._on_show(True)
-        self._pause.label = "Resume"
+        self._set_pause_label("Resume")
         self.refresh(force=True)
 
     def reset(self) -> None:
         """Stop the run (without waiting for it) and hide it."""
         self.runner.stop()
         self.runner.message = ""
-        self._pause.label = "Pause"
+        self._set_pause_label("Pause")
         self._disable_replay()
         self.streamer.live = True
         self._on_show(False)
@@ -411,8 +515,35 @@ class RunPanel:
             return
         frame = rec.frame_at(float(self._slider.value))
         if frame is not None:
+            if self._stale is not None:  # scrubbing an edited-away run shows it again
+                self._stale = None
+                self._on_show(True)
             self.streamer.live = False
             self.streamer.show(frame, rec)
+            self.set_cursor(frame.time_s)
+            self.refresh(force=True)
+
+    @property
+    def charts(self) -> tuple[Chart, ...]:
+        """The Run tab's charts (each with the time cursor's marker)."""
+        if not self._tab_built:
+            return ()
+        return (
+            self.chart_perception, self.chart_speed, self.chart_horizon, self.chart_solve,
+            self.chart_forces,
+        )  # fmt: skip
+
+    def set_cursor(self, t_s: float) -> None:
+        """Put every chart's time marker at a run time (the jump chart: in its stride)."""
+        for chart in self.charts[:4]:
+            chart.set_cursor(t_s)
+        if self._tab_built:
+            self.chart_forces.set_cursor(t_s - self._jump_t0)
+
+    @property
+    def replay_time(self) -> float:
+        """The replay slider's time [s]."""
+        return float(self._slider.value)
 
     def replay_at(self, t_s: float) -> None:
         """Move the replay slider, as a user would."""
@@ -495,11 +626,13 @@ class RunPanel:
             self._last_refresh = now
             rec = self.runner.record
             frame = self.streamer.view.last_frame if rec is not None else None
-            content = banner_html(rec, self.runner, frame)
+            content = banner_html(rec, self.runner, frame, self.planning(), self._stale)
             if content != self._banner.content:
                 self._banner.content = content
             if rec is not None:
                 self._update_charts(rec)
+                if frame is not None and self.runner.running:
+                    self.set_cursor(frame.time_s)
                 ended = not self.runner.running and self._finished_shown is not rec
                 if ended and rec.frames and not rec.stopped:
                     self._finish(rec)
@@ -511,7 +644,7 @@ class RunPanel:
     def _finish(self, rec: RunRecord) -> None:
         """A run ended (or was loaded): enable the replay at its last frame."""
         self._finished_shown = rec
-        self._pause.label = "Pause"
+        self._set_pause_label("Pause")
         if self._tab_built:
             end = round(rec.frames[-1].time_s, 2)
             self._slider.max = max(end, 0.01)
@@ -519,8 +652,10 @@ class RunPanel:
             self._slider.disabled = False
         self.streamer.live = False
         self.streamer.show(rec.frames[-1], rec)
+        self._stale = None
         self._banner.content = banner_html(rec, self.runner, rec.frames[-1])
         self._update_charts(rec, force=True)
+        self.set_cursor(rec.frames[-1].time_s)
 
     def _update_charts(self, rec: RunRecord, force: bool = False) -> None:
         if not self._tab_built:
@@ -532,13 +667,15 @@ class RunPanel:
         if not rec.strides:
             return
         s = timeline(rec)
-        if len(s["t_det"]):
-            self._chart_perception.data = (s["t_det"], s["d"], s["h"])
-        self._chart_speed.data = (s["t"], s["v"], s["cmd"], s["dv"], s["n"])
-        self._chart_solve.data = (s["t"], s["jump_ms"], s["approach_ms"])
+        if len(s["t_det"]) >= 2:
+            self.chart_perception.set_data((s["t_det"], s["d"], s["h"]))
+        self.chart_speed.set_data((s["t"], s["v"], s["cmd"]))
+        self.chart_horizon.set_data((s["t"], s["n"], s["dv"]))
+        self.chart_solve.set_data((s["t"], s["jump_ms"], s["approach_ms"]))
         forces = jump_forces(rec)
         if forces is not None:
-            self._chart_forces.data = forces
+            self._jump_t0 = jump_start_time(rec) or 0.0
+            self.chart_forces.set_data(forces)
             self._force_note.content = (
                 "Solid (pale): ground forces measured in MuJoCo per leg pair (the robot's "
                 "momentum change; touchdown impacts included); dashed: the jump plan."
@@ -580,10 +717,21 @@ class LiveSession:
 
         def show(shown: bool) -> None:
             if workbench_scene is not None:
+                workbench_scene.suppressed = shown
                 hide_plan_robot(workbench_scene, shown)
+                if not shown:  # back to the workbench: its layer toggles hold again
+                    workbench_scene.apply_layers()
             self.view.set_visible(shown)
 
         self.panel = RunPanel(gui, self.runner, self.streamer, on_show=show, folder=folder)
+
+    def set_layers(self, layers: dict[str, bool], beam_step: int) -> None:
+        """Apply the View panel's toggles to the run view (and redraw a replayed frame)."""
+        self.view.set_layers(layers, beam_step)
+        rec, frame = self.runner.record, self.view.last_frame
+        if rec is not None and frame is not None and not self.runner.running:
+            if not self.panel.stale:
+                self.streamer.show(frame, rec)
 
     def build_tab(self, gui: viser.GuiApi) -> None:
         """Add the replay and the charts (inside the Run tab)."""
