@@ -52,6 +52,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 import piqp
@@ -71,6 +72,7 @@ PIQP_EPS_GAP = 1e-13
 FEASIBILITY_TOL = 1e-7
 _CACHE_LIMIT = 256  # workspaces kept (one per parameter set and horizon)
 _EMPTY = np.empty(0)
+_SOLVED = piqp.PIQP_SOLVED
 
 
 # --------------------------------------------------------------------------- the condensed QP
@@ -320,17 +322,20 @@ def build_approach_qp(
 # --------------------------------------------------------------------------- PIQP workspace
 
 
-@dataclass(frozen=True)
-class HorizonSolution:
+class HorizonSolution(NamedTuple):
     """One horizon's QP answer.
+
+    A named tuple rather than a frozen dataclass: one is built per QP, and a
+    frozen dataclass's ``__init__`` costs several µs (bench/bench_approach.py).
 
     Attributes:
         n_steps: Horizon N.
         feasible: Whether PIQP solved it within tolerance.
         speed_changes_mps: Δv_0 … Δv_{N−1} (empty when infeasible).
         cost: c(N), ∞ when infeasible.
-        status: PIQP's status name.
-        iterations: Interior-point iterations.
+        status: PIQP's status name ("SCREENED_INFEASIBLE" when the horizon test
+            ruled it out without a QP, see :meth:`HorizonWorkspace.solve`).
+        iterations: Interior-point iterations (0 when screened).
     """
 
     n_steps: int
@@ -339,6 +344,14 @@ class HorizonSolution:
     cost: float
     status: str
     iterations: int
+
+
+def _solution(*fields: object) -> HorizonSolution:
+    # The fields in order, without the named tuple's keyword-parsing __new__ (µs per QP).
+    return _TUPLE_NEW(HorizonSolution, fields)
+
+
+_TUPLE_NEW = tuple.__new__
 
 
 class HorizonWorkspace:
@@ -351,9 +364,9 @@ class HorizonWorkspace:
     def __init__(self, params: ApproachParams, n_steps: int) -> None:
         """Prepare the workspace; the PIQP setup itself happens at the first solve."""
         self.params = _check_params(params)
-        self.n_steps = _check_steps(n_steps, params)
-        self._tpl = _template(self.params, self.n_steps)
-        self._m = self._tpl.constraint_matrix.shape[0]
+        self.n_steps = n = _check_steps(n_steps, params)
+        self._tpl = self.template = tpl = _template(self.params, self.n_steps)
+        self._m = m = tpl.constraint_matrix.shape[0]
         self._solver = piqp.DenseSolver()
         s = self._solver.settings
         s.eps_abs = PIQP_EPS_ABS
@@ -364,40 +377,66 @@ class HorizonWorkspace:
         # skipping it saves ~1.5 of ~9.5 iterations (bench/bench_approach.py).
         s.preconditioner_iter = 0
         self._is_setup = False
-        self._lock = threading.Lock()  # a PIQP workspace is not re-entrant
+        self._lock = threading.Lock()  # a PIQP workspace (and the buffers below) is not re-entrant
         self.solves = 0
+        # Buffers reused by every solve (PIQP copies what ``update`` is given), with views
+        # for the gradient, both row bounds and the residual offsets: no allocation per
+        # QP but the answer's own copy.
+        self._theta = np.array([0.0, 0.0, 1.0])
+        self._stacked = np.empty(tpl.stacked_map.shape[0])
+        self._grad = self._stacked[:n]
+        self._lower = self._stacked[n : n + m]
+        self._upper = self._stacked[n + m : n + 2 * m]
+        self._offsets = self._stacked[n + 2 * m :]
+        self._residual = np.empty(2 * m)
 
     def solve(self, d0: float, v0: float) -> HorizonSolution:
         """Solve the QP of this horizon from a validated start (d0, v0)."""
-        tpl, n, m = self._tpl, self.n_steps, self._m
-        # One matvec gives the gradient, both row bounds and the offsets of the
-        # feasibility residual [G z − lower; upper − G z] (small numpy calls cost µs).
-        stacked = tpl.stacked_map @ np.array([d0, v0, 1.0]) + tpl.stacked_inf
-        grad, lower, upper = stacked[:n], stacked[n : n + m], stacked[n + m : n + 2 * m]
+        tpl, n = self._tpl, self.n_steps
         with self._lock:
+            # One matvec gives the gradient, both row bounds and the offsets of the
+            # feasibility residual [G z − lower; upper − G z] (small numpy calls cost µs).
+            theta, stacked = self._theta, self._stacked
+            theta[0] = d0
+            theta[1] = v0
+            tpl.stacked_map.dot(theta, stacked)
+            np.add(stacked, tpl.stacked_inf, out=stacked)  # `+=` costs twice as much
+            solver = self._solver
             if self._is_setup:
-                self._solver.update(c=grad, h_l=lower, h_u=upper)
+                # Positional (P, c, A, b, G, h_l, h_u): keywords cost PIQP's binding ~2 µs.
+                solver.update(None, self._grad, None, None, None, self._lower, self._upper)
             else:
-                self._solver.setup(
-                    tpl.hessian, grad, None, None, tpl.constraint_matrix, lower, upper, None, None
+                solver.setup(
+                    tpl.hessian,
+                    self._grad,
+                    None,
+                    None,
+                    tpl.constraint_matrix,
+                    self._lower,
+                    self._upper,
+                    None,
+                    None,
                 )
                 self._is_setup = True
-            status = self._solver.solve()
-            result = self._solver.result
-            z = result.x.copy()  # a view into PIQP's workspace otherwise
+            status = solver.solve()
+            result = solver.result
             info = result.info
             iterations = info.iter
-            objective = info.primal_obj
             self.solves += 1
-        if status != piqp.PIQP_SOLVED:
-            return HorizonSolution(n, False, _EMPTY, math.inf, status.name, iterations)
-        violation = -float((tpl.residual_matrix @ z + stacked[n + 2 * m :]).min())
+            if status != _SOLVED:
+                return _solution(n, False, _EMPTY, math.inf, status.name, iterations)
+            z = result.x.copy()  # a view into PIQP's workspace otherwise
+            objective = info.primal_obj
+            residual = self._residual
+            tpl.residual_matrix.dot(z, residual)
+            np.add(residual, self._offsets, out=residual)
+            violation = -float(residual.min())
         if not violation <= FEASIBILITY_TOL:
             name = f"{status.name}, violation {violation:.1e}"
             return HorizonSolution(n, False, _EMPTY, math.inf, name, iterations)
         c = tpl.const_coeffs  # constant term θᵀCθ, in plain floats
         constant = (c[0] * d0 + c[1] * v0 + c[2]) * d0 + (c[3] * v0 + c[4]) * v0 + c[5]
-        return HorizonSolution(n, True, z, objective + constant, "PIQP_SOLVED", iterations)
+        return _solution(n, True, z, objective + constant, "PIQP_SOLVED", iterations)
 
 
 _WORKSPACES: dict[tuple[ApproachParams, int], HorizonWorkspace] = {}
@@ -416,6 +455,54 @@ def workspace(params: ApproachParams, n_steps: int) -> HorizonWorkspace:
                     _WORKSPACES.clear()  # a studio session sweeping parameters
                 ws = _WORKSPACES[key] = HorizonWorkspace(params, n_steps)
     return ws
+
+
+class _Workspaces:
+    """The workspaces of one parameter set by horizon, without hashing the params per QP."""
+
+    def __init__(self, params: ApproachParams) -> None:
+        self.params = params
+        self._by_n: list[HorizonWorkspace | None] = [None] * (params.max_steps + 1)
+        self.powers = _scalar_powers(params)
+        self.goal_distance = float(params.goal_center[0])
+        self._limits: dict[int, tuple[tuple[float, ...], tuple[float, ...]]] = {}
+        self._range: tuple[np.ndarray, ...] | None = None
+
+    def speed_limits(self, n: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Per stride start i of horizon n, the speed bounds that do not depend on v0.
+
+        ``floor[i] = max(v̲, v̲_F / (1 + β)^(n−i))`` and ``ceiling[i] = min(v̄, v̄_F /
+        (1 − β)^(n−i))``, the goal speeds added at i = n (index 0 unused).
+        """
+        limits = self._limits.get(n)
+        if limits is None:
+            p = self.params
+            (vf_lo, vf_hi), (v_min, v_max) = p.goal_speed_mps, p.speed_bounds_mps
+            up, down = self.powers
+            floor = [0.0] + [max(v_min, vf_lo / up[n - i]) for i in range(1, n + 1)]
+            ceiling = [0.0] + [min(v_max, vf_hi / down[n - i]) for i in range(1, n + 1)]
+            floor[n], ceiling[n] = max(floor[n], vf_lo), min(ceiling[n], vf_hi)
+            limits = self._limits[n] = (tuple(floor), tuple(ceiling))
+        return limits
+
+    def __getitem__(self, n: int) -> HorizonWorkspace:
+        ws = self._by_n[n]
+        if ws is None:
+            ws = self._by_n[n] = workspace(self.params, n)
+        return ws
+
+
+# The last parameter set's table, compared by identity: the loop passes the same
+# ApproachParams object every stride, and hashing a frozen dataclass costs µs.
+_LAST_TABLE: _Workspaces | None = None
+
+
+def _workspaces(params: ApproachParams) -> _Workspaces:
+    global _LAST_TABLE
+    table = _LAST_TABLE
+    if table is None or table.params is not params:
+        table = _LAST_TABLE = _Workspaces(params)
+    return table
 
 
 # --------------------------------------------------------------------------- horizon range
@@ -505,24 +592,54 @@ def horizon_possible(n_steps: int, d0: float, v0: float, params: ApproachParams)
     The same necessary condition, for walking the horizon one step at a time
     without building the whole range. Inputs are not validated.
     """
-    t, beta = params.step_period_s, params.beta
-    (d_lo, d_hi), (vf_lo, vf_hi) = params.goal_distance_m, params.goal_speed_mps
-    v_min, v_max = params.speed_bounds_mps
+    return _horizon_test(n_steps, d0, v0, params, 1e-12, 1e-9)
+
+
+# A window horizon failing the test of horizon_range by more than these margins is
+# infeasible by more than anything PIQP's tolerances (FEASIBILITY_TOL on each row) could
+# accept, so plan_approach records it as infeasible without a QP: the same c(N) = ∞ that
+# PIQP would return, in a few µs instead of ~5 interior-point iterations.
+_SCREEN_SPEED_TOL = 1e-5  # m/s
+_SCREEN_DISTANCE_TOL = 1e-3  # m
+
+
+@lru_cache(maxsize=64)
+def _scalar_powers(params: ApproachParams) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    # Python's float ** (not NumPy's), so the test is bit for bit the per-stride one.
+    k = range(params.max_steps + 1)
+    return tuple((1.0 + params.beta) ** i for i in k), tuple((1.0 - params.beta) ** i for i in k)
+
+
+def _horizon_test(
+    n_steps: int, d0: float, v0: float, params: ApproachParams, speed_tol: float, dist_tol: float
+) -> bool:
+    """The test of :func:`horizon_possible` with the given margins (speeds, distance)."""
+    table = _workspaces(params)
+    up, down = table.powers
+    floor, ceiling = table.speed_limits(n_steps)
     kappa = params.speed_change_travel
+    k1 = 1.0 - kappa
     shortest = longest = 0.0
     prev_low = prev_high = v0
     for i in range(1, n_steps + 1):
-        back = n_steps - i
-        low = max(v_min, v0 * (1.0 - beta) ** i, vf_lo / (1.0 + beta) ** back)
-        high = min(v_max, v0 * (1.0 + beta) ** i, vf_hi / (1.0 - beta) ** back)
-        if i == n_steps:
-            low, high = max(low, vf_lo), min(high, vf_hi)
-        if low > high + 1e-12:
+        # max(v_min, v0 (1 − β)^i, v̲_F / (1 + β)^(N−i)) with the part free of v0 cached
+        # (max and min are exact, so grouping them differently changes no bit).
+        low = v0 * down[i]
+        a = floor[i]
+        if a > low:
+            low = a
+        high = v0 * up[i]
+        a = ceiling[i]
+        if a < high:
+            high = a
+        if low > high + speed_tol:
             return False
-        shortest += (1.0 - kappa) * prev_low + kappa * low
-        longest += (1.0 - kappa) * prev_high + kappa * high
+        shortest += k1 * prev_low + kappa * low
+        longest += k1 * prev_high + kappa * high
         prev_low, prev_high = low, high
-    return t * shortest <= d0 - d_lo + 1e-9 and t * longest >= d0 - d_hi - 1e-9
+    t = params.step_period_s
+    d_lo, d_hi = params.goal_distance_m
+    return t * shortest <= d0 - d_lo + dist_tol and t * longest >= d0 - d_hi - dist_tol
 
 
 def paper_horizon_bounds(distance_m: float, params: ApproachParams = ApproachParams()) -> tuple:
@@ -546,7 +663,11 @@ def estimate_horizon(
 ) -> int:
     """N̂ = round((d0 − d_F^d)/(v0 T*)) (eq. 9), clipped to [1, max_steps]; halves round up."""
     d0, v0 = _check_start(distance_m, speed_mps)
-    n_hat = math.floor((d0 - params.goal_center[0]) / (v0 * params.step_period_s) + 0.5)
+    return _estimate(d0, v0, params)
+
+
+def _estimate(d0: float, v0: float, params: ApproachParams) -> int:
+    n_hat = math.floor((d0 - _workspaces(params).goal_distance) / (v0 * params.step_period_s) + 0.5)
     return min(max(n_hat, 1), params.max_steps)
 
 
@@ -635,12 +756,17 @@ class _Search:
 
     def __init__(self, d0: float, v0: float, params: ApproachParams, prune: bool) -> None:
         self.d0, self.v0, self.params, self.prune = d0, v0, params, prune
+        self.workspaces = _workspaces(params)
         self.solutions: dict[int, HorizonSolution] = {}
         self.pruned: set[int] = set()
         self.best: HorizonSolution | None = None
 
-    def solve(self, n: int) -> None:
-        """Solve horizon n unless done already or, pruning, it cannot beat the best."""
+    def solve(self, n: int, screen: bool = False) -> None:
+        """Solve horizon n unless done already or, pruning, it cannot beat the best.
+
+        With ``screen``, a horizon the test of :func:`horizon_range` rules out (with
+        margins) is recorded as infeasible without solving its QP.
+        """
         if n in self.solutions or n in self.pruned:
             return
         if self.prune and self.best is not None:
@@ -648,15 +774,22 @@ class _Search:
             if bound - 1e-9 * (1.0 + abs(bound)) >= self.best.cost:  # margin for rounding
                 self.pruned.add(n)
                 return
-        sol = workspace(self.params, n).solve(self.d0, self.v0)
+        if screen and not _horizon_test(
+            n, self.d0, self.v0, self.params, _SCREEN_SPEED_TOL, _SCREEN_DISTANCE_TOL
+        ):
+            self.solutions[n] = HorizonSolution(
+                n, False, _EMPTY, math.inf, "SCREENED_INFEASIBLE", 0
+            )
+            return
+        sol = self.workspaces[n].solve(self.d0, self.v0)
         self.solutions[n] = sol
         if sol.feasible and (self.best is None or sol.cost < self.best.cost):
             self.best = sol
 
-    def solve_all(self, horizons: Sequence[int]) -> None:
+    def solve_all(self, horizons: Sequence[int], screen: bool = False) -> None:
         """Solve every horizon, pruning (when on) in the given order."""
         for n in horizons:
-            self.solve(n)
+            self.solve(n, screen)
 
     def branch_and_bound(self) -> None:
         """Every horizon 1…max_steps best bound first; skip those eq. (8) rules out."""
@@ -721,16 +854,20 @@ def plan_approach(
     """
     start = time.perf_counter()
     params = _check_params(params)
-    d0, v0 = _check_start(distance_m, speed_mps)
+    d0, v0 = distance_m, speed_mps
+    # The loop's plain positive floats skip the general checks (µs each); NaN fails both.
+    plain = type(d0) is float and type(v0) is float
+    if not (plain and 0.0 < d0 < math.inf and 0.0 < v0 < math.inf):
+        d0, v0 = _check_start(distance_m, speed_mps)
     if search not in SEARCHES:
         raise ValueError(f"search must be one of {SEARCHES}, got {search!r}")
     run = _Search(d0, v0, params, bool(prune))
     used = search
     if search != "exhaustive":
-        n_hat = estimate_horizon(d0, v0, params)
+        n_hat = _estimate(d0, v0, params)
         lo, hi = max(n_hat - 1, 1), min(n_hat + 1, params.max_steps)
         # N̂ first: with pruning, the likeliest optimum makes the best incumbent.
-        run.solve_all([n_hat] + [n for n in (n_hat - 1, n_hat + 1) if lo <= n <= hi])
+        run.solve_all([n_hat] + [n for n in (n_hat - 1, n_hat + 1) if lo <= n <= hi], True)
         if search == "window" and run.best is None:
             reason = (
                 f"no feasible horizon in the window N = {lo}…{hi} of eq. (9) from "
@@ -795,7 +932,7 @@ def _plan(
             search=used,
             pruned_horizons=pruned,
         )
-    tpl = _template(params, best.n_steps)
+    tpl = run.workspaces[best.n_steps].template
     theta = np.array([d0, v0, 1.0])
     z = best.speed_changes_mps
     return ApproachPlan(
