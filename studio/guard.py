@@ -39,6 +39,7 @@ import math
 import secrets
 import socket
 import threading
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from http.cookies import CookieError, SimpleCookie
@@ -55,6 +56,7 @@ MAX_TEXT_CHARS = 1000  # a text field's longest value a tab may send
 # tab: long enough not to pull back a slider the user is still dragging, short enough
 # to be unnoticed. It only decides when the re-send goes out, never what it says.
 SETTLE_S = 0.1
+MAX_KEPT = 1000  # refused requests and dropped updates kept for the log
 _SERVE_LOCK = threading.Lock()
 
 
@@ -122,13 +124,14 @@ class HandshakeGuard:
         host: The interface bound ("127.0.0.1", "0.0.0.0", an address or a name).
         port: The port bound (set by :func:`guarded_server` once it is known).
         token: The token required (None: loopback, no token).
-        refused: (path, reason) of the requests refused so far, for the log and tests.
+        refused: (path, reason) of the last ``MAX_KEPT`` requests refused, for the log
+            and tests (bounded: a hostile page may knock for as long as it likes).
     """
 
     host: str
     port: int = 0
     token: str | None = None
-    refused: list[tuple[str, str]] = field(default_factory=list)
+    refused: deque[tuple[str, str]] = field(default_factory=lambda: deque(maxlen=MAX_KEPT))
 
     @property
     def cookie_name(self) -> str:
@@ -321,12 +324,12 @@ class InputFilter:
     an input's edits settle, its value is re-sent to every tab, the editing one too.
 
     Attributes:
-        dropped: (widget label, reason) of each dropped update.
+        dropped: (widget label, reason) of the last ``MAX_KEPT`` dropped updates.
         settle_s: Quiet time after an input's last edit before its value is re-sent.
         resent: How many re-sends went out.
     """
 
-    dropped: list[tuple[str, str]] = field(default_factory=list)
+    dropped: deque[tuple[str, str]] = field(default_factory=lambda: deque(maxlen=MAX_KEPT))
     settle_s: float = SETTLE_S
     resent: int = 0
     _pending: dict[str, asyncio.TimerHandle] = field(default_factory=dict, repr=False)

@@ -198,6 +198,62 @@ def test_a_foreign_page_gets_nothing(studio):
     assert studio.url == f"http://127.0.0.1:{port}"
 
 
+def test_a_page_from_another_port_gets_nothing_in_chromium(studio, chromium):
+    """A real page served from another origin (here: another port of 127.0.0.1) opens a
+    websocket to the studio and fetches its page: the browser sends its Origin, the
+    handshake is refused, and the page learns nothing (the studio's own page works)."""
+    import http.server
+
+    from playwright.sync_api import sync_playwright
+    from studio_testing import CHROMIUM_ARGS
+
+    target = f"127.0.0.1:{studio.port}"
+    page_html = f"""<!doctype html><script>
+      window.result = new Promise((done) => {{
+        const ws = new WebSocket("ws://{target}", "viser-v{viser.__version__}");
+        ws.binaryType = "arraybuffer";
+        let got = 0;
+        ws.onmessage = () => {{ got += 1; }};
+        ws.onopen = () => setTimeout(() => done("open, " + got + " messages"), 500);
+        ws.onclose = (e) => done("closed " + e.code + ", " + got + " messages");
+      }});
+      window.fetched = fetch("http://{target}/").then((r) => r.text()).then(
+        (t) => "read " + t.length + " characters", (e) => "fetch failed");
+    </script>""".encode()
+
+    class Page(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):  # the http.server API
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.end_headers()
+            self.wfile.write(page_html)
+
+        def log_message(self, *_args):
+            pass
+
+    foreign = http.server.ThreadingHTTPServer(("127.0.0.1", free_port()), Page)
+    threading.Thread(target=foreign.serve_forever, daemon=True).start()
+    before = len(studio.guard.refused)
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=chromium, headless=True,
+                                         args=CHROMIUM_ARGS)  # fmt: skip
+            page = browser.new_page()
+            page.goto(f"http://127.0.0.1:{foreign.server_address[1]}/", timeout=120_000)
+            result = page.evaluate("window.result")
+            fetched = page.evaluate("window.fetched")
+            own = browser.new_page()  # the studio's own page still connects
+            own.goto(studio.url, timeout=120_000)
+            own.wait_for_selector("#cheetah-status", timeout=120_000)
+            browser.close()
+    finally:
+        foreign.shutdown()
+    assert result == "closed 1006, 0 messages", result
+    assert fetched == "fetch failed", fetched
+    reasons = [why for _, why in list(studio.guard.refused)[before:]]
+    assert len(reasons) >= 2 and all("Origin" in why for why in reasons), reasons
+
+
 def test_a_token_guards_every_connection(tmp_path):
     from studio.app import StudioApp
 
