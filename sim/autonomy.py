@@ -48,7 +48,6 @@ from planner.model import (
     BodyState,
     ForceShapes,
     Obstacle,
-    nominal_touchdown_state,
     shoulder_position,
 )
 from planner.params import (
@@ -62,7 +61,7 @@ from planner.params import (
 )
 from planner.perception import ObstacleEstimate, ObstacleEstimator, detect_obstacle
 from sim.bounding import StrideOverride
-from sim.simulator import Simulator
+from sim.simulator import Simulator, orbit_touchdown_state
 
 # Goal box of the approach for this robot: where the knee-aware jump NLP is feasible from
 # the nominal bound's touchdown state for every height 27.5–40 cm (+3 cm margin). Measured
@@ -427,7 +426,7 @@ def landing_override(
     """
     check_range("front_share", front_share, 0.0, 1.0)
     landing_vz = float(solution.trajectory.final_state()[4])
-    bound = nominal_touchdown_state(speed_mps, robot, gait)
+    bound = orbit_touchdown_state(speed_mps, robot, gait)
     needed = robot.mass_kg * (bound.vz_mps - landing_vz + robot.gravity_mps2 * gait.stride_period_s)
     total = needed / gait.stance_duration_s  # Σ α: the full shape's impulse is α·T_stance
     f_max = robot.max_leg_force_n
@@ -497,7 +496,7 @@ def make_jump_planner(
     would do both before it starts running, so the loop never pays them mid-run.
     """
     planner = JumpPlanner(robot, gait, params)
-    start = nominal_touchdown_state(2.4, robot, gait)
+    start = orbit_touchdown_state(2.4, robot, gait)
     planner.solve(start, Obstacle(0.8, 0.3))
     planner.refine(start, Obstacle(0.8, 0.3), max_iterations=AutonomyParams.refine_max_iterations)
     return planner
@@ -567,6 +566,9 @@ class Autonomy:
         self._pending: tuple[StrideLog, BodyState, tuple[float, float], float] | None = None
         # Deviation of the measured touchdown state from the model's orbit (z, θ, ż, θ̇).
         self.touchdown_bias = np.array(params.touchdown_bias, dtype=float)
+        # Strides learned but not yet folded into the bias: an orbit solve per stride costs
+        # ~40 ms, and the bias is read only when a jump is planned (_jump_start_state).
+        self._bias_pending: list[tuple[BodyState, RobotParams, GaitParams, int]] = []
         self._fallback_approach = (
             None
             if params.fallback_goal_distance_m is None
@@ -839,21 +841,29 @@ class Autonomy:
         """
         if not self.params.bias_window_strides:
             return
-        orbit = nominal_touchdown_state(max(state.vx_mps, 0.5), self.robot, self.gait)
-        dev = np.array(
-            [
-                state.z_m - orbit.z_m,
-                state.pitch_rad - orbit.pitch_rad,
-                state.vz_mps - orbit.vz_mps,
-                state.pitch_rate_radps - orbit.pitch_rate_radps,
-            ]
-        )
-        if np.all(np.isfinite(dev)):
-            self.touchdown_bias += (dev - self.touchdown_bias) / self.params.bias_window_strides
+        # Deferred to the next read, in the same order with the same inputs: the same bits.
+        self._bias_pending.append((state, self.robot, self.gait, self.params.bias_window_strides))
+
+    def _fold_touchdown_bias(self) -> None:
+        """Fold the strides learned since the last read into ``touchdown_bias``."""
+        for state, robot, gait, window in self._bias_pending:
+            orbit = orbit_touchdown_state(max(state.vx_mps, 0.5), robot, gait)
+            dev = np.array(
+                [
+                    state.z_m - orbit.z_m,
+                    state.pitch_rad - orbit.pitch_rad,
+                    state.vz_mps - orbit.vz_mps,
+                    state.pitch_rate_radps - orbit.pitch_rate_radps,
+                ]
+            )
+            if np.all(np.isfinite(dev)):
+                self.touchdown_bias += (dev - self.touchdown_bias) / window
+        self._bias_pending.clear()
 
     def _jump_start_state(self, speed_mps: float) -> BodyState:
         """Predicted touchdown state of the jump stride: the orbit at that speed plus the bias."""
-        s = nominal_touchdown_state(max(speed_mps, 0.5), self.robot, self.gait)
+        s = orbit_touchdown_state(max(speed_mps, 0.5), self.robot, self.gait)
+        self._fold_touchdown_bias()
         b = self.touchdown_bias
         return replace(
             s,

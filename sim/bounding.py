@@ -617,7 +617,7 @@ class BoundingController:
             self._prepare_swing(leg)
         # Before the first front touchdown the hind pair is treated as landing on schedule.
 
-    def start_on_orbit(self, t_s: float, traj) -> None:
+    def start_on_orbit(self, t_s: float, traj=None) -> None:
         """Set the swing clocks as the model has them at a front touchdown at ``t_s``.
 
         The front pair has just finished its swing; the hind pair lifted off one

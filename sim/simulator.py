@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import mujoco
 import numpy as np
@@ -59,6 +60,28 @@ class ContactEvent:
     other_geom: str
     kind: str
     position_m: tuple[float, float, float]
+
+
+@lru_cache(maxsize=256)
+def orbit_touchdown_state(speed_mps: float, robot: RobotParams, gait: GaitParams) -> BodyState:
+    """:func:`planner.model.nominal_touchdown_state`, cached by its (hashable) inputs.
+
+    The periodic orbit is a pure function of the exact speed and the frozen
+    parameter sets, and a solve costs ~60 stride integrations; the cached object
+    is the one the solver returned (a frozen BodyState), so results are the same
+    bit for bit. Every episode of a sweep starts at the same speed.
+    """
+    return nominal_touchdown_state(speed_mps, robot, gait)
+
+
+@lru_cache(maxsize=64)
+def _orbit_feet(speed_mps: float, robot: RobotParams, gait: GaitParams) -> np.ndarray:
+    """Feet (x, z front, x, z hind) at the orbit's front touchdown; cached, read-only."""
+    pb = periodic_bound(speed_mps, robot, gait)
+    traj = build_stride(pb.state, pb.scalings, gait.aerial_duration_s, robot, gait)
+    feet = np.array(traj.feet(0.0)[0])
+    feet.setflags(write=False)
+    return feet
 
 
 class Simulator:
@@ -152,14 +175,11 @@ class Simulator:
         d.qpos[0] = x_m
         self.controller.reset(max(speed_mps, 0.1))
         if not standing:
-            s = nominal_touchdown_state(max(speed_mps, 0.1), self.robot, self.gait)
+            s = orbit_touchdown_state(max(speed_mps, 0.1), self.robot, self.gait)
             d.qpos[0:3] = (x_m, s.z_m + 0.001, s.pitch_rad)
             d.qvel[0:3] = (speed_mps, s.vz_mps, s.pitch_rate_radps)
             # Feet where the model has them at front touchdown (hind pair still in flight).
-            gait = self.gait
-            pb = periodic_bound(max(speed_mps, 0.1), self.robot, gait)
-            traj = build_stride(pb.state, pb.scalings, gait.aerial_duration_s, self.robot, gait)
-            feet = traj.feet(0.0)[0]
+            feet = _orbit_feet(max(speed_mps, 0.1), self.robot, self.gait)
             c, sn = math.cos(s.pitch_rad), math.sin(s.pitch_rad)
             for leg, (fx, fz) in ((C.FRONT, feet[0:2]), (C.HIND, feet[2:4])):
                 xs, zs = shoulder_position(s.x_m, s.z_m, s.pitch_rad, leg, self.robot)
@@ -170,7 +190,7 @@ class Simulator:
                 )
                 d.qpos[m.jnt_qposadr[m.joint(C.hip_joint(leg)).id]] = hip
                 d.qpos[m.jnt_qposadr[m.joint(C.knee_joint(leg)).id]] = knee
-            self.controller.start_on_orbit(0.0, traj)
+            self.controller.start_on_orbit(0.0)
         if standing:
             self.controller.launch_from_standing(float(d.time), speed_mps)
         mujoco.mj_forward(m, d)
