@@ -22,7 +22,7 @@ from typing import Literal, NoReturn
 from planner.clock import clock_label
 from planner.params import check_range
 from sim.autonomy import StrideLog
-from sim.episode import EpisodeResult, Scenario, run_episode
+from sim.episode import EpisodeResult, ObstacleOutcome, Scenario, run_episode
 from sim.evaluate import (
     Sweep,
     SweepProgress,
@@ -60,37 +60,128 @@ def _refine_note(e: StrideLog) -> str:
     )
 
 
+NA = "–"  # a cell that does not apply (no jump, no detection)
+
+
+def _cell(value: float | None, scale: float = 1.0, digits: int = 2) -> str:
+    """A number for a table cell, or "–" when it does not apply."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return NA
+    return f"{value * scale:.{digits}f}"
+
+
+def _yes(flag: bool) -> str:
+    return "yes" if flag else "no"
+
+
+def _box(ob: ObstacleOutcome) -> str:
+    o = ob.obstacle
+    return f"the {o.height_m:.2f} m box at {o.distance_m:.2f} m"
+
+
+def _why_stopped(reason: str) -> str:
+    """The reason of an episode that stopped before a box, in a few plain words."""
+    text = reason.removeprefix("infeasible: ")
+    if "seen too late" in text:
+        return f"seen too late to plan a jump ({text.split(':', 1)[-1].strip()})"
+    if "no feasible jump" in text:
+        return "no jump was feasible from the stride the approach reached"
+    return text
+
+
+def closing_sentence(result: EpisodeResult) -> str:
+    """One sentence on what happened, for the end of the run table."""
+    obs = result.obstacles
+    jumps = [e for e in result.strides if e.mode == "jumping"]
+    if result.cleared:
+        parts = []
+        for ob in obs:
+            margin = ob.min_clearance_m
+            spare = f" with {100 * margin:.1f} cm to spare" if math.isfinite(margin) else ""
+            apex = (
+                f" (apex {ob.simulated_apex_m:.2f} m simulated, {ob.predicted_apex_m:.2f} m "
+                "planned)"
+                if ob.simulated_apex_m is not None and ob.predicted_apex_m is not None
+                else ""
+            )
+            parts.append(f"{_box(ob)}{spare}{apex}")
+        what = "; ".join(parts) or "the course"
+        when = f", jumping at t = {jumps[0].time_s:.2f} s" if len(jumps) == 1 else ""
+        return f"Cleared {what}{when}."
+    hit = next((ob for ob in obs if ob.collided), None)
+    if hit is not None:
+        geoms = ", ".join(hit.contact_geoms) or "a robot geom"
+        how = "in its jump" if hit.jumped else "without jumping"
+        return f"Hit {_box(hit)} {how} (contact: {geoms})."
+    if result.fell:
+        return f"Fell: {result.reason}."
+    if result.infeasible:
+        ahead = next((ob for ob in obs if not ob.cleared), None)
+        last = next(
+            (e.detected_distance_m for e in reversed(result.strides)
+             if e.detected_distance_m is not None),
+            None,
+        )  # fmt: skip
+        where = f" {last:.2f} m before {_box(ahead)}" if ahead and last is not None else ""
+        return f"Stopped{where}: {_why_stopped(result.reason)}."
+    return f"Did not finish: {result.reason}."
+
+
 def print_result(result: EpisodeResult) -> None:
-    """Print an episode's outcome and its stride log (the paper's Fig. 9 as a table)."""
-    print(f"outcome: {result.outcome} — {result.reason}")
+    """Print an episode's boxes, its stride log (the paper's Fig. 9) and what happened.
+
+    Every column is one quantity with its unit; "–" marks a cell that does not
+    apply (a box never jumped has no clearance or apex; a stride without a
+    decision has no N*).
+    """
+    print(f"outcome: {result.outcome}")
+    print(
+        f"{'box':>3} {'height [m]':>10} {'at [m]':>7} {'result':>11} {'jumped':>6} "
+        f"{'min clearance [m]':>17} {'apex plan [m]':>13} {'apex sim [m]':>12} "
+        f"{'speed after [m/s]':>17}"
+    )
     for i, ob in enumerate(result.obstacles):
         o = ob.obstacle
-        after = ", ".join(f"{v:.2f}" for v in ob.speed_after_mps) or "-"
-        print(
-            f"  obstacle {i}: {o.height_m * 100:.1f} cm at {o.distance_m:.2f} m: "
-            f"{'cleared' if ob.cleared else 'NOT cleared'}, min clearance "
-            f"{_fmt(ob.min_clearance_m, 100, 1)} cm, jumped {ob.jumped}, apex planned "
-            f"{_fmt(ob.predicted_apex_m)} m / simulated {_fmt(ob.simulated_apex_m)} m, "
-            f"speeds after landing {after} m/s"
+        verdict = "cleared" if ob.cleared else "collided" if ob.collided else "not passed"
+        after = (
+            f"{min(ob.speed_after_mps):.2f}–{max(ob.speed_after_mps):.2f}"
+            if ob.jumped and ob.speed_after_mps
+            else NA
         )
+        # A box never jumped has no clearance: its distance to a robot that stopped
+        # short of it is not a margin.
+        clearance = _cell(ob.min_clearance_m, 1.0, 3) if ob.jumped else NA
+        print(
+            f"{i + 1:>3} {o.height_m:>10.2f} {o.distance_m:>7.2f} {verdict:>11} "
+            f"{_yes(ob.jumped):>6} {clearance:>17} {_cell(ob.predicted_apex_m):>13} "
+            f"{_cell(ob.simulated_apex_m):>12} {after:>17}"
+        )
+    clock = clock_label(result.scenario.timing, result.scenario.compute_scale)
+    print()
     print(
-        f"  simulated {result.sim_time_s:.2f} s in {result.wall_time_s:.2f} s wall; "
-        f"{len(result.jump_solve_times_s)} jump solves; solve times on the "
-        f"{clock_label(result.scenario.timing, result.scenario.compute_scale)} clock"
-    )
-    print(
-        f"{'stride':>6} {'t [s]':>6} {'mode':>11} {'v [m/s]':>7} {'d [m]':>6} {'h [cm]':>6} "
-        f"{'N*':>3} {'Δv':>6} {'v cmd':>6} {'jump':>13} {'solve [ms]':>10}  note"
+        f"{'stride':>6} {'t [s]':>6} {'mode':>11} {'v [m/s]':>7} {'d [m]':>6} {'h [m]':>6} "
+        f"{'N*':>3} {'Δv* [m/s]':>9} {'v cmd [m/s]':>11} {'jump plan':>13} {'plan ok':>7} "
+        f"{'solve [ms]':>10}  note"
     )
     for e in result.strides:
-        jump = f"{e.jump_kind}:{'ok' if e.jump_success else 'fail'}" if e.jump_kind else ""
+        ok = _yes(bool(e.jump_success)) if e.jump_kind else NA
         print(
             f"{e.index:6d} {e.time_s:6.2f} {e.mode:>11} {e.speed_mps:7.2f} "
-            f"{_fmt(e.detected_distance_m):>6} {_fmt(e.detected_height_m, 100, 1):>6} "
-            f"{e.n_star if e.n_star is not None else '-':>3} {_fmt(e.speed_change_mps):>6} "
-            f"{_fmt(e.speed_command_mps):>6} {jump:>13} {_fmt(e.jump_solve_s, 1e3, 1):>10}  "
-            f"{e.note or e.approach_reason}{_refine_note(e)}"
+            f"{_cell(e.detected_distance_m):>6} {_cell(e.detected_height_m, 1.0, 3):>6} "
+            f"{e.n_star if e.n_star is not None else NA:>3} {_cell(e.speed_change_mps):>9} "
+            f"{_cell(e.speed_command_mps):>11} {e.jump_kind or NA:>13} {ok:>7} "
+            f"{_cell(e.jump_solve_s, 1e3, 1):>10}  {e.note or e.approach_reason}{_refine_note(e)}"
         )
+    print(
+        "d, h: the box as the lidar sees it (CoM to near face, height); N*: strides to the "
+        "jump (approach MPC); Δv*: the speed change it plans for this stride; v cmd: the "
+        f"speed commanded; solve: the jump NLP's time on the {clock} clock"
+    )
+    print(
+        f"simulated {result.sim_time_s:.2f} s in {result.wall_time_s:.2f} s wall; "
+        f"{len(result.jump_solve_times_s)} jump solves"
+    )
+    print(closing_sentence(result))
 
 
 @contextlib.contextmanager
@@ -177,6 +268,27 @@ def run(
             [0.01, 100].
         json: Print the full result as JSON instead of a table.
     """
+    scenario = run_scenario(
+        height, distance, speed, depth, noise, dropout, seed, gap, timing, compute_scale
+    )
+    with stdout_to_stderr():
+        result = run_episode(scenario)
+    report_run(result, json)
+
+
+def run_scenario(
+    height: float = 0.33,
+    distance: float = 5.0,
+    speed: float = 2.4,
+    depth: float = 0.05,
+    noise: float = 0.01,
+    dropout: float = 0.0,
+    seed: int = 0,
+    gap: float = 0.0,
+    timing: str = "modelled",
+    compute_scale: float = 1.0,
+) -> Scenario:
+    """The scenario of ``run``'s flags, each checked (a usage error exits with status 2)."""
     try:
         check_range("height", height, 0.0, 1.0, low_open=True)
         check_range("distance", distance, 0.5, 50.0)
@@ -201,12 +313,23 @@ def run(
         usage_error(str(err))
     if timing == "wall":
         print(WALL_NOTE, file=sys.stderr, flush=True)
-    with stdout_to_stderr():
-        result = run_episode(scenario)
-    if json:
-        print(_json.dumps(result.to_dict(), indent=1))
+    return scenario
+
+
+def report_run(result: EpisodeResult, as_json: bool = False, saved: str = "") -> None:
+    """Print an episode's result (table or JSON); exit with status 1 unless it cleared."""
+    if as_json:
+        out = result.to_dict()
+        if saved:
+            out["saved_run"] = saved
+        print(_json.dumps(out, indent=1))
     else:
         print_result(result)
+        if saved:
+            print(
+                f"run saved to {saved}; to replay it, have it in the studio's data folder "
+                "(--data-dir, default ./cheetah-jump-data) and load it by name in the Run tab"
+            )
     sys.stdout.flush()
     if result.outcome != "cleared":
         raise SystemExit(EXIT_NOT_CLEARED)

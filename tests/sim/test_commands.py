@@ -186,3 +186,138 @@ def test_studio_and_stride_refuse_bad_flags(capsys, command, flags):
     with pytest.raises(SystemExit) as info:
         cli.COMMANDS[command](**flags)
     assert info.value.code == commands.EXIT_USAGE and "error:" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- honest run tables (issue 22)
+def _ob(jumped, cleared, collided=False, clearance=0.723, geoms=()):
+    from planner.model import Obstacle
+
+    return SimpleNamespace(
+        obstacle=Obstacle(4.0, 0.4), jumped=jumped, cleared=cleared, collided=collided,
+        contact_geoms=list(geoms), min_clearance_m=clearance,
+        predicted_apex_m=0.60 if jumped else None, simulated_apex_m=0.59 if jumped else None,
+        speed_after_mps=[2.35, 2.45] if jumped else [],
+    )  # fmt: skip
+
+
+def _stride(index, mode="approaching", distance=1.3, kind=None, ok=None):
+    return SimpleNamespace(
+        index=index, time_s=0.33 * index, mode=mode, speed_mps=2.4,
+        detected_distance_m=distance, detected_height_m=0.4 if distance else None,
+        n_star=None, speed_change_mps=None, speed_command_mps=None, jump_kind=kind,
+        jump_success=ok, jump_solve_s=0.02 if kind else None, note="", approach_reason="",
+        refine_status="",
+    )  # fmt: skip
+
+
+def _episode(outcome, obstacles, strides, reason=""):
+    from sim.episode import Scenario
+
+    return SimpleNamespace(
+        outcome=outcome, cleared=outcome == "cleared", collided=outcome == "collided",
+        fell=outcome == "fell", infeasible=outcome == "infeasible", reason=reason,
+        obstacles=obstacles, strides=strides, sim_time_s=1.0, wall_time_s=2.0,
+        jump_solve_times_s=[0.02], scenario=Scenario(),
+    )  # fmt: skip
+
+
+def test_a_box_never_jumped_has_no_clearance_and_the_table_says_why_it_stopped(capsys):
+    result = _episode(
+        "infeasible",
+        [_ob(jumped=False, cleared=False, clearance=0.723)],
+        [_stride(0, distance=2.0), _stride(1, distance=0.3, kind="emergency", ok=False)],
+        reason="infeasible: obstacle seen too late: 0.20 m left at the next stride",
+    )
+    commands.print_result(result)
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    box = lines[2].split()
+    assert box[:5] == ["1", "0.40", "4.00", "not", "passed"] and box[5] == "no"
+    assert box[6:] == ["–"] * 4  # clearance, apex planned, apex simulated, speeds after
+    assert "0.723" not in out and "72.3" not in out  # a robot that stopped has no margin
+    assert "True" not in out and "False" not in out
+    assert lines[-1] == (
+        "Stopped 0.30 m before the 0.40 m box at 4.00 m: seen too late to plan a jump "
+        "(0.20 m left at the next stride)."
+    )
+    assert "emergency" in lines[6] and " no " in lines[6]  # the failed plan: kind and "no"
+
+
+def test_the_closing_sentence_of_a_cleared_and_a_collided_run():
+    cleared = _episode(
+        "cleared", [_ob(jumped=True, cleared=True, clearance=0.057)],
+        [_stride(0), _stride(1, mode="jumping", distance=None)],
+    )  # fmt: skip
+    assert commands.closing_sentence(cleared) == (
+        "Cleared the 0.40 m box at 4.00 m with 5.7 cm to spare (apex 0.59 m simulated, "
+        "0.60 m planned), jumping at t = 0.33 s."
+    )
+    hit = _episode(
+        "collided", [_ob(jumped=True, cleared=False, collided=True, geoms=["hind_shin"])], []
+    )
+    assert commands.closing_sentence(hit) == (
+        "Hit the 0.40 m box at 4.00 m in its jump (contact: hind_shin)."
+    )
+
+
+def _cli(*args, env=None):
+    return subprocess.run(
+        [sys.executable, "-m", "studio.cli", *args], capture_output=True, text=True,
+        timeout=300, env=env,
+    )  # fmt: skip
+
+
+def test_help_imports_neither_the_planner_nor_the_simulator_and_has_no_markup():
+    probe = (
+        "import sys; from studio import cli\n"
+        "try:\n    cli.entrypoint(['evaluate', '--help'])\nexcept SystemExit:\n    pass\n"
+        "print('HEAVY', sorted(m for m in ('casadi', 'mujoco', 'planner', 'sim') "
+        "if m in sys.modules))"
+    )
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+    assert "HEAVY []" in proc.stdout, proc.stdout[-500:] + proc.stderr[-500:]
+    assert "--episodes" in proc.stdout and "--gap" in proc.stdout
+    for args in (["--help"], ["run", "--help"], ["evaluate", "--help"], ["stride", "--help"]):
+        text = _cli(*args).stdout
+        assert "``" not in text and ":func:" not in text, args
+
+
+def test_version_and_the_same_json_flag_everywhere():
+    from studio import cli
+
+    proc = _cli("--version")
+    assert proc.returncode == 0 and proc.stdout.strip() == f"cheetah-jump {cli.version()}"
+    for flag in ("--json", "--json-output"):  # the old name stays as an alias
+        proc = _cli("stride", "--samples", "3", flag)
+        assert proc.returncode == 0, proc.stderr
+        assert json.loads(proc.stdout)["speed_mps"] == 2.4
+        assert ("deprecated" in proc.stderr) == (flag == "--json-output")
+    assert "--json" in _cli("run", "--help").stdout
+
+
+@pytest.mark.parametrize(
+    ("path", "needle"),
+    [("run.txt", ".npz"), ("/nonexistent/dir/run.npz", "does not exist"), (".", ".npz")],
+)
+def test_run_save_refuses_a_bad_target_before_any_work(monkeypatch, capsys, path, needle):
+    from studio import cli
+
+    monkeypatch.setattr(cli, "record_run", _no_work)
+    monkeypatch.setattr(commands, "run_episode", _no_work)
+    with pytest.raises(SystemExit) as info:
+        cli.run(save=path)
+    assert info.value.code == commands.EXIT_USAGE
+    assert needle in capsys.readouterr().err
+
+
+def test_run_save_writes_a_run_the_studio_loads(tmp_path):
+    from studio.runner import load_run
+
+    target = tmp_path / "short.npz"
+    # A box 1 m ahead is seen too late: a short episode (a few frames), still a real run.
+    proc = _cli("run", "--distance", "1.0", "--height", "0.3", "--save", str(target))
+    assert proc.returncode == 1, proc.stderr[-800:]
+    assert "Stopped" in proc.stdout and str(target) in proc.stdout
+    rec = load_run(target)
+    assert rec.frames and rec.summary["outcome"] == "infeasible"
