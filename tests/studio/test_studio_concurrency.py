@@ -138,6 +138,8 @@ def _storm(studio, handle, values_a, values_b, crossing):
         for a, b in zip(values_a, values_b, strict=True):
             tabs[0].set(a)
             tabs[1].set(b)
+        for _ in range(len(values_a) + len(values_b)):
+            assert handled.acquire(timeout=60), "an edit was never handled"
         # On localhost, edits sent back to back reach the server within one flush of
         # viser's outgoing buffer, which keeps the last forward only: the crossing that a
         # real network makes (and that the issue saw) is made here by hand.
@@ -145,7 +147,7 @@ def _storm(studio, handle, values_a, values_b, crossing):
         tabs[0].set(crossing[0])
         assert tabs[1].wait_seen(crossing[0]), "tab 0's edit never reached tab 1"
         tabs[1].send_typed()
-        for _ in range(len(values_a) + len(values_b) + 2):
+        for _ in range(2):
             assert handled.acquire(timeout=60), "an edit was never handled"
     except BaseException:
         for t in tabs:
