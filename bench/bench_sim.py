@@ -1,10 +1,18 @@
 """Real-time factor of the headless simulation with the bounding controller.
 
 Prints simulated seconds per wall second (median over runs) for physics alone
-(the baseline, run in the same process), physics plus the 1 kHz controller, and
-that plus a 541-beam lidar scan at 40 Hz; then a profile of the full loop.
+(the baseline, run in the same process), physics plus the 1 kHz controller, that
+plus a 541-beam lidar scan at 40 Hz, and a whole episode (``run_episode``:
+controller, lidar, perception, autonomy, contact and clearance monitors, records;
+``--episode-seconds`` of plain bounding with the only box 40 m away, beyond the
+lidar, so no jump is solved; the jump planner built beforehand), each beside the
+bare ``mj_step`` baseline; CPU-time RTFs (``time.process_time``) too, since wall
+time on a shared machine measures the neighbours. Then a profile of the loop.
 
-    python bench/bench_sim.py [--runs 5] [--seconds 2]
+    python bench/bench_sim.py [--runs 5] [--seconds 2] [--tree DIR]
+
+``--tree DIR`` imports ``sim`` and ``planner`` from another checkout (e.g. an
+older revision exported with ``git archive``), to time it with this same script.
 """
 
 from __future__ import annotations
@@ -12,47 +20,83 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
+import os
 import pstats
 import statistics
+import sys
 import time
 
 import mujoco
 
+if "--tree" in sys.argv:  # before the project's imports
+    sys.path.insert(0, os.path.abspath(sys.argv[sys.argv.index("--tree") + 1]))
+else:
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
 from sim.simulator import Simulator
 
 
-def physics_only(sim: Simulator, seconds: float) -> float:
+def _rtf(seconds: float, fn) -> tuple[float, float]:
+    """(wall RTF, CPU RTF) of ``fn`` simulating ``seconds``."""
+    w, c = time.perf_counter(), time.process_time()
+    fn()
+    return seconds / (time.perf_counter() - w), seconds / (time.process_time() - c)
+
+
+def physics_only(sim: Simulator, seconds: float) -> tuple[float, float]:
     """Bound for 0.5 s to get a realistic contact state, then step physics with the last torques."""
     sim.reset(2.4)
     sim.run(0.5)
     m, d = sim.model, sim.data
     n = round(seconds / sim.control_period_s)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        mujoco.mj_step(m, d, nstep=sim._substeps)
-    return seconds / (time.perf_counter() - t0)
+
+    def go():
+        for _ in range(n):
+            mujoco.mj_step(m, d, nstep=sim._substeps)
+
+    return _rtf(seconds, go)
 
 
-def with_controller(sim: Simulator, seconds: float, lidar_hz: float = 0.0) -> float:
+def with_controller(sim: Simulator, seconds: float, lidar_hz: float = 0.0) -> tuple[float, float]:
     sim.reset(2.4)
     sim.run(0.5)
     n = round(seconds / sim.control_period_s)
     every = round(1.0 / (lidar_hz * sim.control_period_s)) if lidar_hz else 0
-    t0 = time.perf_counter()
-    for k in range(n):
-        sim.step()
-        if every and k % every == 0:
-            sim.scan()
-    return seconds / (time.perf_counter() - t0)
+
+    def go():
+        for k in range(n):
+            sim.step()
+            if every and k % every == 0:
+                sim.scan()
+
+    return _rtf(seconds, go)
+
+
+def whole_episode(planner, seconds: float) -> tuple[float, float]:
+    """``run_episode`` of plain bounding (the box beyond the lidar), the planner prebuilt."""
+    from planner.model import Obstacle
+    from sim.episode import Scenario, run_episode
+
+    far = Obstacle(distance_m=40.0, height_m=0.3, depth_m=0.05)
+    scenario = Scenario((far,), speed_mps=2.4, seed=0, duration_s=seconds)
+    return _rtf(seconds, lambda: run_episode(scenario, jump_planner=planner))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per run")
+    parser.add_argument(
+        "--episode-seconds", type=float, default=6.0, help="simulated seconds of the episode"
+    )
+    parser.add_argument("--tree", default="", help="import sim/planner from this checkout")
     args = parser.parse_args()
 
+    from sim.autonomy import make_jump_planner
+
+    planner = make_jump_planner()  # built before timing, as a sweep worker does
     sim = Simulator()
+    print(f"sim from {sys.modules['sim.simulator'].__file__}")
     dt = sim.model.opt.timestep
     print(
         f"physics {1 / dt:.0f} Hz, control {1 / sim.control_period_s:.0f} Hz, "
@@ -62,14 +106,29 @@ def main() -> None:
         ("physics only (baseline)", lambda: physics_only(sim, args.seconds)),
         ("physics + controller", lambda: with_controller(sim, args.seconds)),
         ("physics + controller + lidar 40 Hz", lambda: with_controller(sim, args.seconds, 40.0)),
+        (
+            f"whole episode ({args.episode_seconds:g} s bounding)",
+            lambda: whole_episode(planner, args.episode_seconds),
+        ),
     ]
-    results = {}
-    for name, fn in rows:
-        results[name] = statistics.median(fn() for _ in range(args.runs))
+    samples = {name: [] for name, _ in rows}
+    for _ in range(args.runs):  # round-robin, so load changes hit every row alike
+        for name, fn in rows:
+            samples[name].append(fn())
+    results = {
+        name: tuple(statistics.median(v[i] for v in vals) for i in (0, 1))
+        for name, vals in samples.items()
+    }
     base = results[rows[0][0]]
-    print(f"{'configuration':<38} {'RTF (median)':>12} {'vs baseline':>12} {'us / 1 ms sim':>14}")
-    for name, rtf in results.items():
-        print(f"{name:<38} {rtf:12.1f} {rtf / base:12.2f} {1e3 / rtf:14.1f}")
+    print(
+        f"{'configuration':<38} {'RTF wall':>9} {'vs base':>8} {'RTF CPU':>9} {'vs base':>8} "
+        f"{'CPU us / 1 ms sim':>18}"
+    )
+    for name, (wall, cpu) in results.items():
+        print(
+            f"{name:<38} {wall:9.1f} {wall / base[0]:8.3f} {cpu:9.1f} {cpu / base[1]:8.3f} "
+            f"{1e3 / cpu:18.1f}"
+        )
 
     # Where the time goes.
     sim.reset(2.4)

@@ -230,6 +230,8 @@ class ClearanceMonitor:
         self.sim = sim
         self._course = sim.obstacles
         self.min_distance = [math.inf] * len(sim.obstacles)
+        self._windows: list[tuple[float, float]] = []
+        self._windows_of: tuple = (None, math.nan)  # (course, x0) of the windows
 
     def update(self) -> None:
         """Measure the current distances (skipped when far from every obstacle)."""
@@ -240,13 +242,17 @@ class ClearanceMonitor:
             old = dict(zip(self._course, self.min_distance, strict=True))
             self._course = sim.obstacles
             self.min_distance = [old.get(ob, math.inf) for ob in sim.obstacles]
+        course, x0 = self._windows_of
+        if course is not self._course or x0 != sim.obstacle_x0:
+            # Each box's measuring window in x, computed once per course (it runs every step).
+            x0 = sim.obstacle_x0
+            self._windows_of = (self._course, x0)
+            self._windows = [
+                (x0 + ob.distance_m - NEAR_WINDOW_M, x0 + ob.far_face_m + NEAR_WINDOW_M)
+                for ob in self._course
+            ]
         x = float(sim.data.qpos[0])
-        near = [
-            sim.obstacle_x0 + ob.distance_m - NEAR_WINDOW_M
-            <= x
-            <= sim.obstacle_x0 + ob.far_face_m + NEAR_WINDOW_M
-            for ob in sim.obstacles
-        ]
+        near = [lo <= x <= hi for lo, hi in self._windows]
         if not any(near):
             return
         for i, dist in enumerate(sim.obstacle_clearance_m()):
@@ -303,21 +309,35 @@ def run_episode(
     monitor = ClearanceMonitor(sim)
     limit = scenario.time_limit_s
     steps = 0
-    while sim.time_s < limit:
+    data = sim.data
+    qpos, com = data.qpos, data.subtree_com  # views into MjData, read every step
+    boxes, boxes_x0 = None, math.nan  # the course the finish line below was computed for
+    finish = math.inf
+    while data.time < limit:
         loop.step()
         monitor.update()
         steps += 1
         if on_step is not None and steps % step_every == 0:
             on_step(loop)
-        if abs(sim.data.qpos[2]) > TIPPED_OVER_RAD:
+        if abs(qpos[2]) > TIPPED_OVER_RAD:
             sim.fell = True  # tipped over in the air: a fall, whatever touches the ground
         if sim.fell or loop.mode == Mode.STOPPED:
             break
         # Five strides past the last obstacle: the recovery after the landing is measured too.
         # (From the simulator's boxes: the studio may move, add or remove them mid-run.)
-        last_far = max((sim.obstacle_x0 + o.far_face_m for o in sim.obstacles), default=-math.inf)
-        done = sim.state().x_m > last_far + CLEAR_PAST_M + 5.0 * scenario.speed_mps * 0.33
-        if done and loop.mode in (Mode.RUNNING, Mode.RECOVERING):
+        # place_obstacles assigns a new list, so the list's identity and x0 tell a new course.
+        if sim.obstacles is not boxes or sim.obstacle_x0 != boxes_x0:
+            boxes, boxes_x0 = sim.obstacles, sim.obstacle_x0
+            last_far = max(
+                (sim.obstacle_x0 + o.far_face_m for o in sim.obstacles), default=-math.inf
+            )
+            finish = last_far + CLEAR_PAST_M + 5.0 * scenario.speed_mps * 0.33
+        # The whole robot's CoM x, as sim.state().x_m has it (without building a BodyState);
+        # a non-finite value goes through sim.state(), which raises as before.
+        x = float(com[1, 0])
+        if not math.isfinite(x):
+            x = sim.state().x_m
+        if x > finish and loop.mode in (Mode.RUNNING, Mode.RECOVERING):
             break
     monitor.update()  # follow a course changed in the last step
     if tuple(sim.obstacles) != tuple(scenario.obstacles):

@@ -84,6 +84,9 @@ def _orbit_feet(speed_mps: float, robot: RobotParams, gait: GaitParams) -> np.nd
     return feet
 
 
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+
+
 class Simulator:
     """Headless simulation of the scene with the bounding controller.
 
@@ -146,6 +149,10 @@ class Simulator:
         self._touch_adr = [
             int(m.sensor_adr[m.sensor(C.foot_touch_sensor(leg)).id]) for leg in C.LEGS
         ]
+        # Views into MjData (its buffers never move), read every step without a lookup.
+        self._warnings = self.data.warning.number
+        self._sensordata = self.data.sensordata
+        self._qpos = self.data.qpos
         self.obstacles: list[Obstacle] = []
         self.reset(seed=seed)
 
@@ -225,6 +232,8 @@ class Simulator:
         self._obstacle_spans = [
             (self.obstacle_x0 + ob.distance_m, self.obstacle_x0 + ob.far_face_m) for ob in obstacles
         ]
+        # Where a contact with a box is possible (1 m around it), for step's per-tick test.
+        self._near_spans = [(lo - 1.0, hi + 1.0) for lo, hi in self._obstacle_spans]
         for i, (g, mocap) in enumerate(
             zip(self._obstacle_geoms, self._obstacle_mocap, strict=True)
         ):
@@ -255,19 +264,27 @@ class Simulator:
     # ------------------------------------------------------------------ stepping
     def step(self) -> None:
         """One control period: controller tick, then the physics sub-steps."""
-        self.controller.compute(self.data)
-        mujoco.mj_step(self.model, self.data, nstep=self._substeps)
-        if self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+        d = self.data
+        self.controller.compute(d)
+        mujoco.mj_step(self.model, d, nstep=self._substeps)
+        if self._warnings[_BADQACC]:
             # MuJoCo reset the state after a divergence: count it as a fall, never NaN.
             self.fell = True
         # Scan contacts only when something besides the feet on the floor may touch:
-        # more contacts than touching feet, or an obstacle within reach.
-        d = self.data
-        sd = d.sensordata
-        a0, a1 = self._touch_adr
-        feet_down = (sd[a0] > 0.0) + (sd[a1] > 0.0)
-        if d.ncon > feet_down or self._active_contacts or self._near_obstacle():
+        # more contacts than touching feet, or an obstacle within reach. (Touching feet
+        # count as 0 or 1, as the sum of NumPy bools has always given: any contact
+        # beyond one foot's is scanned.)
+        if self._active_contacts:
             self._scan_contacts()
+            return
+        ncon = d.ncon
+        if ncon > 1 or (ncon == 1 and not self._feet_touching()) or self._near_obstacle():
+            self._scan_contacts()
+
+    def _feet_touching(self) -> bool:
+        sd = self._sensordata
+        a0, a1 = self._touch_adr
+        return sd[a0] > 0.0 or sd[a1] > 0.0
 
     def run(self, duration_s: float, stop_on_fall: bool = True) -> None:
         """Step for a duration (stops early when the robot falls, if asked)."""
@@ -301,8 +318,11 @@ class Simulator:
     def _near_obstacle(self) -> bool:
         if not self.obstacles:
             return False
-        x = float(self.data.qpos[0])
-        return any(lo - 1.0 <= x <= hi + 1.0 for lo, hi in self._obstacle_spans)
+        x = float(self._qpos[0])
+        for lo, hi in self._near_spans:
+            if lo <= x <= hi:
+                return True
+        return False
 
     def _scan_contacts(self) -> None:
         d = self.data
