@@ -8,9 +8,10 @@ worker runs an episode exactly as the Run view does (a
 :class:`~studio.runner.LiveRunner` without pacing, kept per process with its
 jump planners), so a replayed episode is the very episode of the map. The
 success map (plotly, via viser's ``add_plotly``) fills as rows come in; viser
-does not forward clicks on a plotly figure, so the map's cells are also a grid
-of buttons: a click loads the cell's first failed episode (else its first
-episode) into the panels and runs it in the Run view. "Keep as A" keeps a
+does not forward clicks on a plotly figure, so the map's cells are also listed
+(with their counts) in viser's own GUI: "Replay this cell" loads the cell's
+first failed episode (else its first episode) into the panels and runs it in
+the Run view; "Replay this failure" does the same for a failed episode. "Keep as A" keeps a
 result as the baseline: the next sweep (same seed, same courses) is drawn
 beside it. See docs/design.md, "Sweeps".
 """
@@ -36,6 +37,7 @@ from studio.settings import ObstacleSet, StudioSettings
 HEIGHT_BINS, DISTANCE_BINS = 4, 5  # cells of the success map
 MAX_EPISODES = 500
 MAX_WORKERS = 16
+NO_CELL = "(no episode yet)"
 
 
 @dataclass(frozen=True)
@@ -257,7 +259,7 @@ def map_figure(results: list[tuple[str, SweepResult]]) -> Any:
             )
         fig.update_xaxes(title_text="start distance [m]", row=1, col=col)
     fig.update_yaxes(title_text="box height [cm]", row=1, col=1)
-    fig.update_layout(margin={"l": 50, "r": 10, "t": 40, "b": 40}, height=330)
+    fig.update_layout(margin={"l": 50, "r": 10, "t": 40, "b": 40})
     return fig
 
 
@@ -293,6 +295,7 @@ class RobustnessPanel:
         self._stop = threading.Event()
         self._lock = threading.RLock()
         self.message = ""
+        self._cell_keys: dict[str, tuple[int, int]] = {}
         d = SweepRequest()
         with gui.add_folder("Sweep"):
             self._episodes = gui.add_number("episodes", d.episodes, min=1, max=MAX_EPISODES, step=1)
@@ -319,15 +322,16 @@ class RobustnessPanel:
             self._stop_button = gui.add_button("Stop the sweep", icon=viser.Icon.PLAYER_STOP)
             self._progress = gui.add_progress_bar(0.0, animated=False)
             self._status = gui.add_html(self._status_html())
-        self._plot = gui.add_plotly(map_figure([]), aspect=1.6)
+        self._plot = gui.add_plotly(map_figure([]), aspect=0.8)
         with gui.add_folder("Replay an episode"):
-            gui.add_markdown(
-                "Click a cell: its first failed episode (else its first) runs in the Run view."
-            )
-            self._cells = [
-                gui.add_button_group(f"h{i}", self._cell_options(i, None))
-                for i in reversed(range(HEIGHT_BINS))
-            ]  # fmt: skip
+            self._cell = gui.add_dropdown(
+                "map cell", (NO_CELL,),
+                hint="A cell of the map (height × start distance) and how many were cleared.",
+            )  # fmt: skip
+            self._replay_cell = gui.add_button(
+                "Replay this cell", icon=viser.Icon.PLAYER_PLAY,
+                hint="Runs the cell's first failed episode (else its first) in the Run view.",
+            )  # fmt: skip
             self._failures = gui.add_dropdown("failed episode", ("(none yet)",))
             self._replay_button = gui.add_button("Replay this failure", icon=viser.Icon.PLAYER_PLAY)
         with gui.add_folder("Compare"):
@@ -339,9 +343,7 @@ class RobustnessPanel:
             self._compare = gui.add_markdown("")
         self._run.on_click(lambda _e: self.start())
         self._stop_button.on_click(lambda _e: self.stop_sweep())
-        for k, group in enumerate(self._cells):
-            row = HEIGHT_BINS - 1 - k
-            group.on_click(lambda e, row=row: self._on_cell(row, e.target.value))
+        self._replay_cell.on_click(lambda _e: self._on_cell(str(self._cell.value)))
         self._replay_button.on_click(lambda _e: self._on_failure())
         self._keep.on_click(lambda _e: self.keep_as_baseline())
         self._clear.on_click(lambda _e: self.clear_baseline())
@@ -501,12 +503,20 @@ class RobustnessPanel:
     def _cell_result(self) -> SweepResult | None:
         return self.current or self.baseline
 
-    def _on_cell(self, row: int, label: str) -> None:
-        try:
-            col = self._cell_options(row, self._cell_result()).index(label)
-        except ValueError:
-            return
-        self.click_cell(row, col)
+    def _on_cell(self, label: str) -> None:
+        cell = self._cell_keys.get(label)
+        if cell is not None:
+            self.click_cell(*cell)
+
+    def cells(self) -> dict[str, tuple[int, int]]:
+        """The cell dropdown's options and the (height, distance) cell of each."""
+        return dict(self._cell_keys)
+
+    def choose_cell(self, label: str) -> None:
+        """Pick a cell in the dropdown, as a user would."""
+        if label not in self._cell_keys:
+            raise ValueError(f"cell must be one of {tuple(self._cell_keys)}, got {label!r}")
+        self._cell.value = label
 
     def _on_failure(self) -> None:
         value = str(self._failures.value)
@@ -518,18 +528,25 @@ class RobustnessPanel:
         return tuple(o for o in self._failures.options if o.startswith("#"))
 
     # ------------------------------------------------------------------ drawing
-    def _cell_options(self, row: int, result: SweepResult | None) -> tuple[str, ...]:
-        _, d_e = (result.request if result else SweepRequest()).edges()
-        cleared, total = result.grid() if result else (None, None)
-        out = []
-        width = d_e[1] - d_e[0]
-        digits = 1 if width >= 0.2 else 2 if width >= 0.02 else 3  # distinct labels
-        for j in range(DISTANCE_BINS):
-            centre = (d_e[j] + d_e[j + 1]) / 2
-            n = 0 if total is None else int(total[row, j])
-            ok = 0 if cleared is None else int(cleared[row, j])
-            out.append(f"{centre:.{digits}f} m: " + (f"{ok}/{n}" if n else "–"))
-        return tuple(out)
+    @staticmethod
+    def _cell_labels(result: SweepResult | None) -> dict[str, tuple[int, int]]:
+        """Label → cell of every cell with episodes, tallest first, then nearest first."""
+        if result is None:
+            return {}
+        h_e, d_e = result.request.edges()
+        cleared, total = result.grid()
+        digits = 1 if d_e[1] - d_e[0] >= 0.2 else 3  # distinct labels for narrow bins
+        out = {}
+        for i in reversed(range(HEIGHT_BINS)):
+            for j in range(DISTANCE_BINS):
+                if total[i, j]:
+                    label = (
+                        f"{100 * h_e[i]:.1f}–{100 * h_e[i + 1]:.1f} cm × "
+                        f"{d_e[j]:.{digits}f}–{d_e[j + 1]:.{digits}f} m: "
+                        f"{cleared[i, j]}/{total[i, j]} cleared"
+                    )
+                    out[label] = (i, j)
+        return out
 
     def _status_html(self) -> str:
         result = self.current
@@ -563,14 +580,10 @@ class RobustnessPanel:
             self._status.content = self._status_html()
             self._plot.figure = map_figure(self.shown())
             target = self._cell_result()
-            for k, group in enumerate(self._cells):
-                options = self._cell_options(HEIGHT_BINS - 1 - k, target)
-                if tuple(group.options) != options:
-                    group.options = options
-            h_e, _ = (target.request if target else SweepRequest()).edges()
-            for k, group in enumerate(self._cells):
-                i = HEIGHT_BINS - 1 - k
-                group.label = f"{100 * h_e[i]:.0f}–{100 * h_e[i + 1]:.0f} cm"
+            self._cell_keys = self._cell_labels(target)
+            options = tuple(self._cell_keys) or (NO_CELL,)
+            if tuple(self._cell.options) != options:
+                self._cell.options = options
             failed = tuple(
                 f"#{r['index']} {r.get('outcome', 'error')}: {100 * r['scenario']['height_m']:.1f} "
                 f"cm at {r['scenario']['distance_m']:.2f} m"

@@ -42,3 +42,45 @@ def test_a_sweep_of_courses_places_the_second_box_beyond_the_first():
     assert all(len(s.obstacles) == 1 for s in Sweep(episodes=3).scenarios())
     with pytest.raises(ValueError, match="second_gap_m"):
         Sweep(second_gap_m=-1.0)
+
+
+def test_a_worker_builds_its_jump_planner_once_per_parameter_set(monkeypatch):
+    import dataclasses
+
+    from sim import evaluate
+    from sim.autonomy import ROBOT_JUMP
+
+    built = []
+    monkeypatch.setattr(evaluate, "_PLANNERS", {})
+    monkeypatch.setattr(evaluate, "make_jump_planner", lambda *a: built.append(a) or object())
+    first = evaluate.planner_for()
+    assert evaluate.planner_for() is first and len(built) == 1  # reused
+    other = dataclasses.replace(ROBOT_JUMP, max_solve_time_s=1.0)
+    second = evaluate.planner_for(jump=other)
+    assert second is not first and len(built) == 2
+    assert evaluate.planner_for() is first and len(built) == 2  # both kept
+    evaluate.planner_for(jump=dataclasses.replace(ROBOT_JUMP, max_solve_time_s=2.0))
+    assert len(built) == 3
+    assert evaluate.planner_for() is first and len(built) == 3  # recently used: kept
+    assert evaluate.planner_for(jump=other) is not second and len(built) == 4  # evicted
+
+
+def test_the_progress_bar_counts_and_is_quiet_off_a_terminal(capsys):
+    from sim.evaluate import SweepProgress
+
+    with SweepProgress(3) as bar:  # stderr is captured: not a terminal
+        for ok in (True, False, True):
+            bar.advance({"cleared": ok})
+    assert (bar.done, bar.cleared) == (3, 2)
+    assert capsys.readouterr().err == ""
+
+
+def test_a_bad_backend_is_refused_with_its_name():
+    import pytest
+
+    from sim.evaluate import check_backend, iter_rows
+
+    with pytest.raises(ValueError, match="'dask'"):
+        check_backend("dask")
+    with pytest.raises(ValueError, match="needs backend 'ray'"):
+        next(iter_rows([], backend="local", address="auto"))
