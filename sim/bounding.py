@@ -581,6 +581,11 @@ class BoundingController:
         for leg in C.LEGS:
             self._foot_geom_leg[model.geom(C.foot_geom(leg)).id] = self.legs[leg]
         self._default_shapes = ForceShapes.from_gait(gait)
+        # Constants of the 1 kHz tick, read once (the parameter sets are frozen).
+        self._l1, self._l2 = robot.thigh_length_m, robot.shank_length_m
+        self._min_foot_z = 0.02 - robot.leg_length_m
+        self._leg_order = (self.legs[FRONT], self.legs[HIND])
+        self._data: mujoco.MjData | None = None  # the MjData whose views are bound below
         self.reset(2.4)
 
     # ------------------------------------------------------------------ commands
@@ -725,6 +730,38 @@ class BoundingController:
         vx = qd[0] - w * rz + jx1 * d1 + jx2 * d2
         vz = qd[1] + w * rx + jz1 * d1 + jz2 * d2
         return q[0] + rx, q[1] + rz, vx, vz, jx1, jz1, jx2, jz2
+
+    def _both_kinematics(self, q: list[float], qd: list[float]) -> None:
+        """:meth:`foot_kinematics` of both legs into ``leg.kin``, the body's sin/cos once.
+
+        The same expressions in the same order as the per-leg method (so the same
+        bits; tested), with one pair of trigonometric calls for the torso pitch and
+        no method call per leg.
+        """
+        l1, l2 = self._l1, self._l2
+        th = q[2]
+        c, s = math.cos(th), math.sin(th)
+        w, x0, z0, vx0, vz0 = qd[2], q[0], q[1], qd[0], qd[1]
+        for leg in self._leg_order:
+            q1, q12 = q[leg.hip_qpos], q[leg.hip_qpos] + q[leg.knee_qpos]
+            s1, c1, s12, c12 = math.sin(q1), math.cos(q1), math.sin(q12), math.cos(q12)
+            bx = l1 * s1 + l2 * s12 + leg.shoulder_x_body
+            bz = -l1 * c1 - l2 * c12
+            a2, b2 = l2 * c12, l2 * s12
+            a1, b1 = l1 * c1 + a2, l1 * s1 + b2
+            jx1, jz1 = c * a1 - s * b1, s * a1 + c * b1
+            jx2, jz2 = c * a2 - s * b2, s * a2 + c * b2
+            rx, rz = c * bx - s * bz, s * bx + c * bz
+            d1, d2 = qd[leg.hip_dof], qd[leg.knee_dof]
+            vx = vx0 - w * rz + jx1 * d1 + jx2 * d2
+            vz = vz0 + w * rx + jz1 * d1 + jz2 * d2
+            leg.kin = (x0 + rx, z0 + rz, vx, vz, jx1, jz1, jx2, jz2)
+
+    def _bind(self, data: mujoco.MjData) -> None:
+        """Views into ``data``'s arrays (its buffers never move), made once per MjData."""
+        self._data = data
+        self._qpos, self._qvel = data.qpos, data.qvel
+        self._sensordata, self._qfrc_bias, self._ctrl = data.sensordata, data.qfrc_bias, data.ctrl
 
     def _shoulder(self, leg: _Leg, x, z, th, vx, vz, w):
         c, s = math.cos(th), math.sin(th)
@@ -1005,17 +1042,18 @@ class BoundingController:
         pre-converted to polynomials at lift-off.
         """
         m, p = self.model, self.params
+        if data is not self._data:
+            self._bind(data)
         t = data.time
-        q = data.qpos.tolist()
-        qd = data.qvel.tolist()
+        q = self._qpos.tolist()
+        qd = self._qvel.tolist()
         state = (q[0], q[1], q[2], qd[0], qd[1], qd[2])
         x, z, th, vx, vz, w = state
         self._torso_state = state
         ts = self.gait.stance_duration_s
-        front, hind = self.legs[FRONT], self.legs[HIND]
-        sensors = data.sensordata.tolist()
-        front.kin = self.foot_kinematics(front, q, qd)
-        hind.kin = self.foot_kinematics(hind, q, qd)
+        front, hind = self._leg_order
+        sensors = self._sensordata.tolist()
+        self._both_kinematics(q, qd)
         com_state = None  # whole-robot CoM state, computed only when an event needs it
         servo = p.impulse_servo_time_s > 0.0 and (
             self.override is not None or self._pending_override is not None
@@ -1044,10 +1082,10 @@ class BoundingController:
             self._begin_stance(leg, t, com_state, leg.kin[0])
 
         # ---- forces and torques
-        bias = data.qfrc_bias.tolist()  # gravity + Coriolis (from the last physics step)
+        bias = self._qfrc_bias.tolist()  # gravity + Coriolis (from the last physics step)
         rec = self.current
         dt = p.control_period_s
-        ctrl = data.ctrl
+        ctrl = self._ctrl
         sat = False
         for leg in (front, hind):
             hd, kd = leg.hip_dof, leg.knee_dof
@@ -1115,7 +1153,7 @@ class BoundingController:
                 if late > 0.0:  # no touchdown yet: keep reaching for the ground
                     dz -= p.search_speed_mps * late
                     vdz -= p.search_speed_mps
-                dz = max(dz, 0.02 - self.robot.leg_length_m)
+                dz = max(dz, self._min_foot_z)
                 leg.foot_vx = fvx
                 # Targets for the foot site (sphere centre = contact point + r).
                 fx = p.swing_kp_npm[0] * (xs + dx - foot_x) + p.swing_kd_nspm[0] * (vxs + vdx - fvx)
