@@ -496,6 +496,9 @@ def make_jump_planner(
     would do both before it starts running, so the loop never pays them mid-run.
     """
     planner = JumpPlanner(robot, gait, params)
+    # Start each solve from the warm-start table built for the loop's starts (the bound's
+    # touchdown plus the touchdown bias's prior), when one matches these parameters.
+    planner.use_warm_table(AutonomyParams().touchdown_bias)
     start = orbit_touchdown_state(2.4, robot, gait)
     planner.solve(start, Obstacle(0.8, 0.3))
     planner.refine(start, Obstacle(0.8, 0.3), max_iterations=AutonomyParams.refine_max_iterations)
