@@ -20,6 +20,7 @@ import viser
 
 from studio.planning import NOT_AVAILABLE, StudioPlan
 from studio.scene import display_trajectory
+from studio.view import on_group_click
 
 FORCE_SERIES = (
     ("F_x front", "#1f77b4"),
@@ -158,7 +159,7 @@ class Chart:
             title, ("⤢ Enlarge", "⇩ CSV"),
             hint="Enlarge: a wide copy in a window you can move; CSV: download its data.",
         )  # fmt: skip
-        self._buttons.on_click(self._on_button)
+        on_group_click(self._buttons, self._on_button)
         self._empty = gui.add_markdown(f"<small>{empty}</small>")
         n = len(self.series) + (1 if cursor else 0)
         self.handle = gui.add_uplot(
@@ -267,11 +268,11 @@ class Chart:
         return csv_text(self.labels, self.data)
 
     # ------------------------------------------------------------------ buttons
-    def _on_button(self, event: Any) -> None:
+    def _on_button(self, event: Any, option: str) -> None:
         client = event.client
         if client is None:
             return
-        if event.target.value.endswith("CSV"):
+        if option.endswith("CSV"):
             self.download(client)
         else:
             self.enlarge(client)
@@ -297,7 +298,7 @@ class Chart:
             if client.client_id in self._mirrors:
                 return
             panel = client.gui.add_panel()
-            width = max(600, min(ENLARGED_SIZE[0], int(client.camera.image_width or 1500) - 440))
+            width = max(600, min(ENLARGED_SIZE[0], int(client.camera.image_width or 1100) - 40))
             panel.float(x=15, y=-15, width=width, height=ENLARGED_SIZE[1])
             slider = None
             with panel.add_tab(self.title):
@@ -317,7 +318,7 @@ class Chart:
                     )  # fmt: skip
                     slider.on_update(lambda _e, s=slider: self._scrubbed(float(s.value)))
                 close = client.gui.add_button_group("", ("⇩ CSV", "✕ Close"))
-                close.on_click(lambda e, c=client: self._mirror_button(c, e.target.value))
+                on_group_click(close, lambda _e, option, c=client: self._mirror_button(c, option))
             self._mirrors[client.client_id] = (panel, plot, slider)
 
     def _scrubbed(self, t: float) -> None:
@@ -441,7 +442,7 @@ class PlotsPanel:
                     ),
                     {"label": "F_max [N]", "stroke": "#888888", "width": 1, "dash": [6, 4]},
                 ),
-                axes=({"label": "time in the stride [s]"}, {"label": "force per leg pair [N]"}),
+                axes=({"label": "time in the stride [s]"}, {"label": "force [N]"}),
                 spans={"y": 100.0},
                 aspect=1.5,
                 on_scrub=on_scrub,
@@ -468,9 +469,9 @@ class PlotsPanel:
                 ),
                 axes=(
                     {"label": "stride i"},
-                    {"label": "distance to the box d_i [m]"},
+                    {"label": "distance d_i [m]"},
                     {
-                        "label": "speed v_i, Δv_i [m/s]",
+                        "label": "v_i, Δv_i [m/s]",
                         "scale": "v",
                         "side": 1,
                         "grid": {"show": False},

@@ -15,6 +15,7 @@ import math
 import threading
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import viser
@@ -58,6 +59,25 @@ LEGEND = (
     ("forces", (200, 0, 200), "measured ground force"),
     ("forces", (255, 170, 0), "planned force profile"),
 )
+
+
+def on_group_click(group: Any, handler: Callable[[Any, str], None]) -> None:
+    """Call ``handler(event, option)`` on every click of a button group.
+
+    studio/guard.py's input filter takes a group for a plain button and drops the
+    option text it sends, so the group is turned into an input whose value is
+    cleared after each click (a second click on the same option is a change again).
+    """
+    group._impl.is_button = False
+    group._impl.value = ""
+
+    def fire(event: Any) -> None:
+        option = str(event.target.value)
+        if option:
+            group.value = ""
+            handler(event, option)
+
+    group.on_click(fire)
 
 
 def lidar_step(mode: str) -> int:
@@ -290,7 +310,7 @@ class ViewPanel:
             hint="Side view: the sagittal plane, near-orthographic (telephoto); 3-D view: "
             "perspective; Fit course: the start and every box; Reset: the first view.",
         )
-        self._camera.on_click(lambda e: self.press(e.target.value))
+        on_group_click(self._camera, lambda _e, option: self.press(option))
         self._toggles: dict[str, viser.GuiCheckboxHandle] = {}
         for layer in LAYERS:
             box = gui.add_checkbox(LAYER_LABELS[layer], initial_value=True)

@@ -33,6 +33,7 @@ from studio.runner import (
     phase_label,
     stride_value,
 )
+from studio.view import on_group_click
 
 FAST = "as fast as possible"
 RUN_BUTTONS = ("Run", "Pause", "Step", "Reset")
@@ -274,7 +275,7 @@ class RunPanel:
             "run", RUN_BUTTONS,
             hint="Run the course in MuJoCo · Pause/Resume · Step one stride · Reset (stop).",
         )  # fmt: skip
-        self._buttons.on_click(lambda e: self.press(e.target.value))
+        on_group_click(self._buttons, lambda _e, option: self.press(option))
         self._rate = gui.add_dropdown(
             "playback rate", RATE_LABELS, initial_value="1×",
             hint="Simulated time per wall second; 'as fast as possible' does not wait.",
@@ -328,8 +329,8 @@ class RunPanel:
                 ),
                 axes=(
                     {"label": "time [s]"},
-                    {"label": "detected distance d [m]"},
-                    {"label": "detected height h [m]", "scale": "h", "side": 1,
+                    {"label": "distance d [m]"},
+                    {"label": "height h [m]", "scale": "h", "side": 1,
                      "grid": {"show": False}},
                 ),
                 spans={"y": 1.0, "h": 0.1}, floors={"y": 0.0, "h": 0.0},
@@ -342,20 +343,20 @@ class RunPanel:
                     {"label": "speed [m/s]", "stroke": "#333333", "width": 2},
                     {"label": "command [m/s]", "stroke": "#2ca02c", "width": 2},
                 ),
-                axes=({"label": "time [s]"}, {"label": "forward speed [m/s]"}),
+                axes=({"label": "time [s]"}, {"label": "speed [m/s]"}),
                 spans={"y": 0.5}, floors={"y": 0.0}, on_scrub=scrub, empty="No run yet.",
             )  # fmt: skip
             self.chart_horizon = Chart(
                 gui, "run-approach", "approach decisions",
                 series=(
                     {"label": "t [s]"},
-                    {"label": "N* [strides]", "stroke": "#ff7f0e", "width": 2},
+                    {"label": "N* [strides] (0: no plan)", "stroke": "#ff7f0e", "width": 2},
                     {"label": "Δv* [m/s]", "stroke": "#9467bd", "width": 2, "scale": "dv"},
                 ),
                 axes=(
                     {"label": "time [s]"},
-                    {"label": "horizon N* [strides] (0: no plan)"},
-                    {"label": "speed change Δv* [m/s]", "scale": "dv", "side": 1,
+                    {"label": "N* [strides]"},
+                    {"label": "Δv* [m/s]", "scale": "dv", "side": 1,
                      "grid": {"show": False}},
                 ),
                 spans={"y": 4.0, "dv": 0.2}, floors={"y": 0.0},
@@ -368,7 +369,7 @@ class RunPanel:
                     {"label": "jump NLP [ms]", "stroke": "#d62728", "width": 2},
                     {"label": "approach MPC [ms]", "stroke": "#1f77b4", "width": 2},
                 ),
-                axes=({"label": "time [s]"}, {"label": "solve time [ms] (compute clock)"}),
+                axes=({"label": "time [s]"}, {"label": "solve time [ms]"}),
                 spans={"y": 5.0}, floors={"y": 0.0}, on_scrub=scrub, empty="No run yet.",
             )  # fmt: skip
         with gui.add_folder("Jump forces: applied vs planned"):
@@ -388,7 +389,7 @@ class RunPanel:
                 ),
                 axes=(
                     {"label": "time in the jump stride [s]"},
-                    {"label": "force per leg pair [N]"},
+                    {"label": "force [N]"},
                 ),
                 spans={"y": 100.0}, aspect=1.6, empty="No jump executed yet.",
                 on_scrub=lambda t: self.replay_at(t + self._jump_t0),
