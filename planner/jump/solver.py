@@ -22,6 +22,7 @@ import numpy as np
 
 from planner.clock import MODELLED, ComputeClock
 from planner.jump.costs import objective_for
+from planner.jump.diagnosis import describe_violations, row_labels, tallest_clearable_m
 from planner.jump.formulation import JumpNLP, build_jump_nlp
 from planner.jump.prediction import _cached_touchdown
 from planner.jump.solution import JumpSolution
@@ -242,6 +243,7 @@ class JumpPlanner:
             np.flatnonzero(np.isfinite(self._ubg)),
         )
         self._n = int(self.nlp.x.shape[0])
+        self._labels = None  # diagnosis.row_labels, on the first failure
         self._last: dict[str, np.ndarray] | None = None
         # The warm-start table of use_warm_table() and the capped SQP of its start.
         self.warm_table = None
@@ -574,6 +576,15 @@ class JumpPlanner:
                 if not known[0] < 0.5 * known[1]:
                     starts_list[:2] = starts_list[1::-1]
                     known = {0: known[1], 1: known[0]}
+            if _starts is not None and self.warm_table is not None and starts_list:
+                # refine(): the table's guess goes first when it violates the constraints at
+                # the new start less than the first two starts do.
+                guess = self.warm_table.guess(state.vx_mps, obstacle.distance_m, obstacle.height_m)
+                if guess is not None:
+                    viol_t = self._violation(guess, p)
+                    if viol_t < min(known.values(), default=math.inf):
+                        starts_list.insert(0, (starts_list[0][0], {"x0": guess}))
+                        known = {0: viol_t, **{i + 1: v for i, v in known.items()}}
             tol = 10.0 * self.params.tolerance
             polish = self._polisher if _polish else None
             for index, (solver, guess) in enumerate(starts_list):
@@ -655,6 +666,33 @@ class JumpPlanner:
             sol, solve_time_s=watch.measured_s, compute_time_s=watch.elapsed_s, timing=clock.name
         )
 
+    def _explain(self, state, obstacle, shapes, w, flight, starts) -> str:
+        """Why the best point of a failed solve is infeasible, in words and numbers."""
+        p = pack_parameters(state, obstacle, shapes)
+        if self._labels is None:
+            self._labels = row_labels(self.params)
+        g = np.asarray(self._g(w, p)).ravel()
+        box = f"the {obstacle.height_m * 100:.0f} cm box {obstacle.distance_m:.2f} m ahead"
+        text = f"no feasible jump over {box} ({starts} start(s))"
+        if np.all(np.isfinite(g)) and len(self._labels) == g.size:
+            phrases = describe_violations(
+                g, self._lbg, self._ubg, self._labels, flight, self.jump_gait
+            )
+            if phrases:
+                text += ": the closest plan has " + "; ".join(phrases)
+            bounds = np.r_[self.nlp.lbx - w, w - self.nlp.ubx]
+            if phrases == [] and np.max(bounds) > 1e-6:
+                text += ": the closest plan is outside the variable bounds"
+        tallest = tallest_clearable_m(self.warm_table, state.vx_mps, obstacle.distance_m)
+        if tallest is not None:
+            text += (
+                f". The tallest box cleared from a start like this one is {tallest * 100:.1f} cm"
+                if math.isfinite(tallest)
+                else ". No box of the warm-start table's heights is cleared from a start like this"
+            )
+            text += " (warm-start table, 2.5 cm steps)"
+        return text
+
     def _finish(
         self, state, obstacle, near, shapes, best, status, reason, iterations, starts
     ) -> JumpSolution:
@@ -696,10 +734,7 @@ class JumpPlanner:
         )
         success = viol <= 10.0 * self.params.tolerance
         if not success:
-            reason = (
-                f"no feasible jump found (solver status {status}, largest constraint violation "
-                f"{viol:.3g} after {starts} start(s)): the obstacle is out of reach"
-            )
+            reason = self._explain(state, obstacle, shapes, w, flight, starts)
         return JumpSolution(
             success=success,
             status=status,
