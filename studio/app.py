@@ -49,6 +49,7 @@ from studio.planning import (
     compute_plan,
     jump_planner_ready,
     planner_api,
+    prepare_jump_planner,
     warm_bounds,
 )
 from studio.plots import PlotsPanel, map_grids
@@ -483,6 +484,9 @@ def serve(
         port: Port to ask for; when it is busy the next free one is used (and printed).
         data_dir: The folder presets and runs are read from and written to.
     """
+    # Build the jump NLP (and warm it up) before serving, so the page's first plan does not
+    # wait for it; the runner's planners share the build (planner.jump.solver).
+    prepare_jump_planner(StudioSettings().jump)
     app = StudioApp(host=host, port=port, data_dir=data_dir)
     try:
         if app.port != port:

@@ -265,12 +265,24 @@ def _jump_planner(params: Any) -> Any:
             _JUMP_PLANNERS.move_to_end(params)
             return _JUMP_PLANNERS[params]
     cls = planner_api("jump", "JumpPlanner")
+    # The NLP is built once per process and shared with the runner's planners
+    # (planner.jump.solver); the warm-start table of the loop's starts gives the first start.
     planner = cls(robot=RobotParams(), gait=GaitParams(), params=params)
+    if hasattr(planner, "use_warm_table"):
+        from sim.autonomy import AutonomyParams
+
+        planner.use_warm_table(AutonomyParams().touchdown_bias)
     with _JUMP_LOCK:
         _JUMP_PLANNERS[params] = planner
         while len(_JUMP_PLANNERS) > _JUMP_PLANNERS_KEPT:
             _JUMP_PLANNERS.popitem(last=False)
     return planner
+
+
+def prepare_jump_planner(params: Any) -> None:
+    """Build (and warm up) the jump planner for these parameters now, not at the first plan."""
+    if params is not None and availability()["jump"]:
+        _jump_planner(params)
 
 
 def jump_planner_ready(params: Any) -> bool:
