@@ -201,6 +201,12 @@ def solve_times(rows: Sequence[dict]) -> object:
         else:
             clock = [t for r in rows for t in r.get(clock_key, [])]
             wall = [t for r in rows for t in r.get(wall_key, [])]
+        if not clock:
+            axis = "" if col == 1 else str(col)
+            fig.add_annotation(
+                text="none in this sweep", showarrow=False, x=0.5, y=0.5,
+                xref=f"x{axis} domain", yref=f"y{axis} domain",
+            )  # fmt: skip
         for name, values, color in (
             ("compute clock", clock, "#0969da"),
             ("measured wall", wall, "#bf8700"),
