@@ -79,6 +79,8 @@ def loop_planner(jump_module):
 
     model = sys.modules[jump_module.__name__.rsplit(".", 1)[0] + ".model"]
     planner = jump_module.JumpPlanner(params=ROBOT_JUMP)
+    if hasattr(planner, "use_warm_table"):  # as make_jump_planner does
+        planner.use_warm_table(AutonomyParams().touchdown_bias)
     start = model.nominal_touchdown_state(2.4)
     planner.solve(start, model.Obstacle(0.8, 0.3))
     planner.refine(
@@ -212,9 +214,10 @@ def main() -> None:
         print(f"built and warmed up {name} in {time.perf_counter() - t0:.1f} s", flush=True)
     cases = goal_box_cases(args.n, args.seed)
     results: dict[str, list] = {name: [] for name in impls}
+    modules = {"old": old_jump, "new": new_jump}
     for case in cases:  # interleaved, so that a busy moment of the machine hits both
         for name, (planner, model) in impls.items():
-            verify = make_verifier(old_jump, sys.modules[planner.__module__])
+            verify = make_verifier(old_jump, modules[name])
             results[name] += run_cases(planner, model, [case], cap, verify)
     print(f"\n{len(cases)} goal-box cases (seed {args.seed}); old = planner at {args.baseline}")
     table("full solve (reset planner)", {k: [r[0] for r in v] for k, v in results.items()})
