@@ -605,11 +605,9 @@ class JumpPlanner:
                 # refine(): the table's guess goes first when it violates the constraints at
                 # the new start less than the first two starts do.
                 guess = self.warm_table.guess(state.vx_mps, obstacle.distance_m, obstacle.height_m)
-                if guess is not None:
-                    viol_t = self._violation(guess, p)
-                    if viol_t < min(known.values(), default=math.inf):
-                        starts_list.insert(0, (starts_list[0][0], {"x0": guess}))
-                        known = {0: viol_t, **{i + 1: v for i, v in known.items()}}
+                if guess is not None:  # its projection first (as in solve())
+                    starts_list.insert(0, (self._table_solver, {"x0": guess, "ref": guess}))
+                    known = {i + 1: v for i, v in known.items()}
             tol = 10.0 * self.params.tolerance
             polish = self._polisher if _polish else None
             for index, (solver, guess) in enumerate(starts_list):
