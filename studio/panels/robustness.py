@@ -8,10 +8,11 @@ worker runs an episode exactly as the Run view does (a
 :class:`~studio.runner.LiveRunner` without pacing, kept per process with its
 jump planners), so a replayed episode is the very episode of the map. The
 success map (plotly, via viser's ``add_plotly``) fills as rows come in; viser
-does not forward clicks on a plotly figure, so the map's cells are also listed
-(with their counts) in viser's own GUI: "Replay this cell" loads the cell's
-first failed episode (else its first episode) into the panels and runs it in
-the Run view; "Replay this failure" does the same for a failed episode. "Keep as A" keeps a
+does not forward clicks on a plotly figure, so the map is also a grid of
+viser buttons (one row per height bin, each button a distance bin with its
+count): a click loads the cell's first failed episode (else its first
+episode) into the panels and runs it in the Run view; "Replay this failure"
+does the same for a failed episode picked in a list. "Keep as A" keeps a
 result as the baseline: the next sweep (same seed, same courses) is drawn
 beside it. See docs/design.md, "Sweeps".
 """
@@ -33,11 +34,11 @@ from planner.params import check_range
 from sim.evaluate import iter_rows
 from sim.report import bin_index, heatmap, success_grid
 from studio.settings import ObstacleSet, StudioSettings
+from studio.view import on_group_click
 
 HEIGHT_BINS, DISTANCE_BINS = 4, 5  # cells of the success map
 MAX_EPISODES = 500
 MAX_WORKERS = 16
-NO_CELL = "(no episode yet)"
 
 
 @dataclass(frozen=True)
@@ -295,7 +296,6 @@ class RobustnessPanel:
         self._stop = threading.Event()
         self._lock = threading.RLock()
         self.message = ""
-        self._cell_keys: dict[str, tuple[int, int]] = {}
         d = SweepRequest()
         with gui.add_folder("Sweep"):
             self._episodes = gui.add_number("episodes", d.episodes, min=1, max=MAX_EPISODES, step=1)
@@ -324,14 +324,11 @@ class RobustnessPanel:
             self._status = gui.add_html(self._status_html())
         self._plot = gui.add_plotly(map_figure([]), aspect=0.8)
         with gui.add_folder("Replay an episode"):
-            self._cell = gui.add_dropdown(
-                "map cell", (NO_CELL,),
-                hint="A cell of the map (height × start distance) and how many were cleared.",
-            )  # fmt: skip
-            self._replay_cell = gui.add_button(
-                "Replay this cell", icon=viser.Icon.PLAYER_PLAY,
-                hint="Runs the cell's first failed episode (else its first) in the Run view.",
-            )  # fmt: skip
+            gui.add_markdown("A cell's button replays its first failed episode (else its first).")
+            self._grid = [  # one row of buttons per height bin, tallest first
+                gui.add_button_group(f"row {i}", self._row_options(None, i))
+                for i in reversed(range(HEIGHT_BINS))
+            ]
             self._failures = gui.add_dropdown("failed episode", ("(none yet)",))
             self._replay_button = gui.add_button("Replay this failure", icon=viser.Icon.PLAYER_PLAY)
         with gui.add_folder("Compare"):
@@ -343,7 +340,8 @@ class RobustnessPanel:
             self._compare = gui.add_markdown("")
         self._run.on_click(lambda _e: self.start())
         self._stop_button.on_click(lambda _e: self.stop_sweep())
-        self._replay_cell.on_click(lambda _e: self._on_cell(str(self._cell.value)))
+        for group, i in zip(self._grid, reversed(range(HEIGHT_BINS)), strict=True):
+            on_group_click(group, lambda _e, option, i=i: self._on_cell(i, option))
         self._replay_button.on_click(lambda _e: self._on_failure())
         self._keep.on_click(lambda _e: self.keep_as_baseline())
         self._clear.on_click(lambda _e: self.clear_baseline())
@@ -503,20 +501,19 @@ class RobustnessPanel:
     def _cell_result(self) -> SweepResult | None:
         return self.current or self.baseline
 
-    def _on_cell(self, label: str) -> None:
-        cell = self._cell_keys.get(label)
-        if cell is not None:
-            self.click_cell(*cell)
+    def _on_cell(self, height_bin: int, option: str) -> None:
+        options = self._row_options(self._cell_result(), height_bin)
+        if option in options:
+            self.click_cell(height_bin, options.index(option))
 
-    def cells(self) -> dict[str, tuple[int, int]]:
-        """The cell dropdown's options and the (height, distance) cell of each."""
-        return dict(self._cell_keys)
-
-    def choose_cell(self, label: str) -> None:
-        """Pick a cell in the dropdown, as a user would."""
-        if label not in self._cell_keys:
-            raise ValueError(f"cell must be one of {tuple(self._cell_keys)}, got {label!r}")
-        self._cell.value = label
+    def cells(self) -> dict[tuple[int, int], str]:
+        """The map's buttons: (height bin, distance bin) → the button's text."""
+        target = self._cell_result()
+        return {
+            (i, j): label
+            for i in range(HEIGHT_BINS)
+            for j, label in enumerate(self._row_options(target, i))
+        }
 
     def _on_failure(self) -> None:
         value = str(self._failures.value)
@@ -529,24 +526,19 @@ class RobustnessPanel:
 
     # ------------------------------------------------------------------ drawing
     @staticmethod
-    def _cell_labels(result: SweepResult | None) -> dict[str, tuple[int, int]]:
-        """Label → cell of every cell with episodes, tallest first, then nearest first."""
-        if result is None:
-            return {}
-        h_e, d_e = result.request.edges()
-        cleared, total = result.grid()
+    def _row_options(result: SweepResult | None, height_bin: int) -> tuple[str, ...]:
+        """One row of the map's buttons: each distance bin's centre and its count."""
+        request = result.request if result else SweepRequest()
+        _, d_e = request.edges()
+        cleared, total = result.grid() if result else (None, None)
         digits = 1 if d_e[1] - d_e[0] >= 0.2 else 3  # distinct labels for narrow bins
-        out = {}
-        for i in reversed(range(HEIGHT_BINS)):
-            for j in range(DISTANCE_BINS):
-                if total[i, j]:
-                    label = (
-                        f"{100 * h_e[i]:.1f}–{100 * h_e[i + 1]:.1f} cm × "
-                        f"{d_e[j]:.{digits}f}–{d_e[j + 1]:.{digits}f} m: "
-                        f"{cleared[i, j]}/{total[i, j]} cleared"
-                    )
-                    out[label] = (i, j)
-        return out
+        out = []
+        for j in range(DISTANCE_BINS):
+            n = 0 if total is None else int(total[height_bin, j])
+            ok = 0 if cleared is None else int(cleared[height_bin, j])
+            centre = (d_e[j] + d_e[j + 1]) / 2
+            out.append(f"{centre:.{digits}f} m " + (f"{ok}/{n}" if n else "·"))
+        return tuple(out)
 
     def _status_html(self) -> str:
         result = self.current
@@ -580,10 +572,14 @@ class RobustnessPanel:
             self._status.content = self._status_html()
             self._plot.figure = map_figure(self.shown())
             target = self._cell_result()
-            self._cell_keys = self._cell_labels(target)
-            options = tuple(self._cell_keys) or (NO_CELL,)
-            if tuple(self._cell.options) != options:
-                self._cell.options = options
+            h_e, _ = (target.request if target else SweepRequest()).edges()
+            for group, i in zip(self._grid, reversed(range(HEIGHT_BINS)), strict=True):
+                options = self._row_options(target, i)
+                if tuple(group.options) != options:
+                    group.options = options
+                label = f"{100 * h_e[i]:.0f}–{100 * h_e[i + 1]:.0f} cm"
+                if group.label != label:
+                    group.label = label
             failed = tuple(
                 f"#{r['index']} {r.get('outcome', 'error')}: {100 * r['scenario']['height_m']:.1f} "
                 f"cm at {r['scenario']['distance_m']:.2f} m"

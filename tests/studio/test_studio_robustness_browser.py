@@ -1,8 +1,8 @@
 """The Robustness tab in a real browser: start a small sweep, see the map fill, replay a failure.
 
 Four courses (27.5-60 cm boxes 3-4 m ahead; the tall ones fail) in two
-background processes. A click on the failed episode's map cell runs it in the
-Run view, which must end as the sweep's row says.
+background processes. A click on the failed episode's cell in the map's grid of
+buttons runs it in the Run view, which must end as the sweep's row says.
 """
 
 import re
@@ -96,10 +96,15 @@ def test_a_sweep_fills_the_map_and_a_failure_replays(app, chromium):
         target = failed[0]
         cell = result.cell_of(target)
         assert result.pick(cell) == target["index"]
-        label = next(k for k, v in rob.cells().items() if v == cell)
-        assert label.endswith(f"{int(cleared[cell])}/{int(total[cell])} cleared")
-        rob.choose_cell(label)
-        page.get_by_role("button", name="Replay this cell").click(force=True)
+        buttons = rob.cells()
+        label = buttons[cell]
+        assert label.endswith(f" {int(cleared[cell])}/{int(total[cell])}")
+        # The grid's rows are tallest first: the same text may be on an earlier row.
+        before = sum(
+            1 for (i, j), text in buttons.items()
+            if text == label and (i > cell[0] or (i == cell[0] and j < cell[1]))
+        )  # fmt: skip
+        page.get_by_role("button", name=label, exact=True).nth(before).click(force=True)
         wait_for_text(page, "#cheetah-robustness", "replaying")
         assert app.settings == result.tasks[target["index"]]  # the panels hold the episode
         assert app.live.runner.wait(300)
