@@ -427,10 +427,15 @@ class HorizonWorkspace:
                 return _solution(n, False, _EMPTY, math.inf, status.name, iterations)
             z = result.x.copy()  # a view into PIQP's workspace otherwise
             objective = info.primal_obj
-            residual = self._residual
-            tpl.residual_matrix.dot(z, residual)
-            np.add(residual, self._offsets, out=residual)
-            violation = -float(residual.min())
+            # PIQP keeps its slacks ≥ 0, so a row's violation is at most its primal
+            # residual (∞-norm, unscaled: no preconditioner): below half the tolerance
+            # (it is ~1e-13) the answer is feasible without evaluating the rows.
+            violation = 0.0
+            if not info.primal_res <= 0.5 * FEASIBILITY_TOL:
+                residual = self._residual
+                tpl.residual_matrix.dot(z, residual)
+                np.add(residual, self._offsets, out=residual)
+                violation = -float(residual.min())
         if not violation <= FEASIBILITY_TOL:
             name = f"{status.name}, violation {violation:.1e}"
             return HorizonSolution(n, False, _EMPTY, math.inf, name, iterations)
@@ -466,7 +471,7 @@ class _Workspaces:
         self.powers = _scalar_powers(params)
         self.goal_distance = float(params.goal_center[0])
         self._limits: dict[int, tuple[tuple[float, ...], tuple[float, ...]]] = {}
-        self._range: tuple[np.ndarray, ...] | None = None
+        self.range_tables: tuple[np.ndarray, ...] | None = None  # see _range_tables
 
     def speed_limits(self, n: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """Per stride start i of horizon n, the speed bounds that do not depend on v0.
@@ -536,28 +541,48 @@ def horizon_range(
     """
     params = _check_params(params)
     d0, v0 = _check_start(distance_m, speed_mps)
-    t, n_max = params.step_period_s, params.max_steps
-    (d_lo, d_hi), (vf_lo, vf_hi) = params.goal_distance_m, params.goal_speed_mps
-    v_min, v_max = params.speed_bounds_mps
+    return _horizon_range(d0, v0, params)
+
+
+def _range_tables(params: ApproachParams) -> tuple[np.ndarray, ...]:
+    """The parts of :func:`horizon_range`'s arrays free of (d0, v0), computed once.
+
+    Rows: horizon N = 1…n_max; columns: stride start i = 0…n_max. max and min are
+    exact, so bounds grouped differently from the per-call expression are the same bits.
+    """
+    t_max = params.max_steps
+    (vf_lo, vf_hi), (v_min, v_max) = params.goal_speed_mps, params.speed_bounds_mps
     up, down = _power_tables(params)
-    # Rows: horizon N = 1…n_max; columns: stride start i = 0…n_max.
-    n = np.arange(1, n_max + 1)[:, None]
-    i = np.arange(n_max + 1)[None, :]
+    n = np.arange(1, t_max + 1)[:, None]
+    i = np.arange(t_max + 1)[None, :]
     valid = i <= n
-    back = np.clip(n - i, 0, n_max)
-    low = np.maximum(np.maximum(v0 * down[i], v_min), vf_lo / up[back])
-    high = np.minimum(np.minimum(v0 * up[i], v_max), vf_hi / down[back])
-    low = np.where(i == n, np.maximum(low, vf_lo), low)
-    high = np.where(i == n, np.minimum(high, vf_hi), high)
+    back = np.clip(n - i, 0, t_max)
+    floor = np.maximum(v_min, vf_lo / up[back])
+    ceiling = np.minimum(v_max, vf_hi / down[back])
+    floor = np.where(i == n, np.maximum(floor, vf_lo), floor)
+    ceiling = np.where(i == n, np.minimum(ceiling, vf_hi), ceiling)
+    last = (np.arange(t_max), np.arange(1, t_max + 1))
+    return down[i], up[i], floor, ceiling, valid, ~valid, last
+
+
+def _horizon_range(d0: float, v0: float, params: ApproachParams) -> tuple[list[int], str]:
+    t, n_max = params.step_period_s, params.max_steps
+    d_lo, d_hi = params.goal_distance_m
+    table = _workspaces(params)
+    if table.range_tables is None:
+        table.range_tables = _range_tables(params)
+    down_i, up_i, floor, ceiling, valid, invalid, last = table.range_tables
+    low = np.maximum(v0 * down_i, floor)
+    high = np.minimum(v0 * up_i, ceiling)
     low[:, 0] = high[:, 0] = v0  # the current speed is given
-    speeds_ok = np.all((low <= high + 1e-12) | ~valid, axis=1)
+    speeds_ok = np.all((low <= high + 1e-12) | invalid, axis=1)
     low = np.where(valid, low, 0.0)
     high = np.where(valid, high, 0.0)
     # Σ_{k<N} ((1 − κ) v_k + κ v_{k+1}) = Σ_{k≤N} v_k − κ v_0 − (1 − κ) v_N; with
     # 0 ≤ κ ≤ 1 every weight is ≥ 0, so the bounds of the speeds bound the distance.
     kappa = params.speed_change_travel
-    v_n_low = low[np.arange(n_max), np.arange(1, n_max + 1)]
-    v_n_high = high[np.arange(n_max), np.arange(1, n_max + 1)]
+    v_n_low = low[last]
+    v_n_high = high[last]
     shortest = t * (low.sum(axis=1) - kappa * v0 - (1.0 - kappa) * v_n_low)
     longest = t * (high.sum(axis=1) - kappa * v0 - (1.0 - kappa) * v_n_high)
     tol = 1e-9
@@ -895,7 +920,7 @@ def plan_approach(
         run.branch_and_bound()
         horizons, reason = ([], "") if run.best is not None else horizon_range(d0, v0, params)
     else:
-        horizons, reason = horizon_range(d0, v0, params)
+        horizons, reason = _horizon_range(d0, v0, params)
         run.solve_all(horizons)
     if run.best is None and not reason:
         tried = sorted(run.solutions)

@@ -189,3 +189,33 @@ def test_shared_buffers_are_safe_across_threads():
         for a, b in zip(sequential, results[i], strict=True):
             assert a.feasible == b.feasible and a.cost == b.cost  # inf == inf too
             assert np.array_equal(a.speed_changes_mps, b.speed_changes_mps)
+
+
+@PARAM_SETS
+def test_horizon_range_identical_to_the_baseline(baseline, p):
+    rng = np.random.default_rng(17)
+    old_p = baseline.ApproachParams(**{k: getattr(p, k) for k in p.__dataclass_fields__})
+    for _ in range(400):
+        d0, v0 = float(rng.uniform(0.3, 45.0)), float(rng.uniform(0.5, 5.0))
+        assert approach.horizon_range(d0, v0, p) == baseline.horizon_range(d0, v0, old_p)
+
+
+@PARAM_SETS
+def test_a_solved_qps_violation_is_within_its_primal_residual(p):
+    # HorizonWorkspace.solve skips evaluating the rows when PIQP's primal residual is
+    # below half FEASIBILITY_TOL: that relies on violation ≤ residual (slacks ≥ 0).
+    # The violation here comes from the QP's own rows (build_approach_qp), not PIQP.
+    rng = np.random.default_rng(12)
+    solved = 0
+    for _ in range(1500):
+        d0, v0 = float(rng.uniform(0.5, 10.0)), float(rng.uniform(0.8, 4.2))
+        n = int(rng.integers(1, 20))
+        sol = approach.workspace(p, n).solve(d0, v0)
+        if not sol.feasible:
+            continue
+        residual = approach.workspace(p, n)._solver.result.info.primal_res
+        violation = approach.build_approach_qp(d0, v0, n, p).max_violation(sol.speed_changes_mps)
+        assert violation <= residual * (1.0 + 1e-9) + 1e-15, (d0, v0, n)
+        assert residual <= 0.5 * approach.FEASIBILITY_TOL  # the shortcut is the path taken
+        solved += 1
+    assert solved >= 300
