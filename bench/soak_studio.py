@@ -22,10 +22,12 @@ from __future__ import annotations
 import argparse
 import gc
 import random
+import re
 import sys
 import tempfile
 import threading
 import time
+import traceback
 from collections import Counter
 from pathlib import Path
 
@@ -50,6 +52,14 @@ def rss_mb() -> float:
         if line.startswith("VmRSS:"):
             return int(line.split()[1]) / 1024.0
     return float("nan")
+
+
+def trim_rss_mb() -> float:
+    """RSS after asking glibc to hand freed heap memory back to the system."""
+    import ctypes
+
+    ctypes.CDLL("libc.so.6").malloc_trim(0)
+    return rss_mb()
 
 
 def object_counts() -> Counter[str]:
@@ -130,6 +140,11 @@ def main() -> None:
         "--objects", action="store_true", help="print the types whose live count grew (gc)"
     )
     parser.add_argument(
+        "--trim",
+        action="store_true",
+        help="also print RSS after glibc's malloc_trim(0): memory freed but kept by the allocator",
+    )
+    parser.add_argument(
         "--only", default="", help="comma-separated action names to draw from (default: all)"
     )
     args = parser.parse_args()
@@ -152,6 +167,22 @@ def main() -> None:
     import viser._gui_api as gui_api
 
     gui_api.print_threadpool_errors = count_pool_errors
+
+    # The live stream catches and prints a drawing error so the stream goes on: count it.
+    from studio.live import LiveStreamer
+
+    tick = LiveStreamer.tick
+
+    def counted_tick(self) -> bool:
+        try:
+            return tick(self)
+        except Exception as err:
+            where = traceback.extract_tb(err.__traceback__)[-3:]
+            at = " < ".join(f"{Path(f.filename).name}:{f.lineno}" for f in reversed(where))
+            errors.append(f"live stream: {type(err).__name__}: {err} at {at}"[:300])
+            raise
+
+    LiveStreamer.tick = counted_tick
 
     scratch = Path(tempfile.mkdtemp(prefix="soak-"))
     data = scratch / "data"
@@ -208,9 +239,10 @@ def main() -> None:
                 else:
                     grown = (counts_now - first_counts).most_common(6)
                     print("      grown: " + ", ".join(f"{k} +{v}" for k, v in grown))
+            trimmed = f"  after trim {trim_rss_mb():.1f} MB" if args.trim else ""
             print(
                 f"{(now - t0) / 60:5.1f} {rss:9.1f} {rss - baseline:+7.1f} "
-                f"{threading.active_count():7d} {len(errors):6d} {len(runs_seen):5d}",
+                f"{threading.active_count():7d} {len(errors):6d} {len(runs_seen):5d}{trimmed}",
                 flush=True,
             )
             next_report = now + 60.0
@@ -220,6 +252,8 @@ def main() -> None:
             print(f"  {stat.size_diff / 1e6:+.1f} MB in {stat.count_diff:+d} blocks")
             for line in stat.traceback.format()[-6:]:
                 print(f"      {line}")
+    names = Counter(re.sub(r"[-_ ]?\d+", "", t.name) for t in threading.enumerate())
+    print("threads at the end: " + ", ".join(f"{k} {v}" for k, v in names.most_common()))
     lost = [t.lost for t in tabs if t.lost]
     errors += [f"tab lost: {text}" for text in lost]
     outside = {p.name for p in scratch.iterdir()} - outside_before - {"data"}

@@ -382,6 +382,9 @@ def hide_plan_robot(studio_scene: Any, hidden: bool) -> None:
         label.visible = not hidden
 
 
+SENT_KEPT = 20_000  # ~8 min of frames at 40 per second; fps() looks at the last 2 s
+
+
 class LiveStreamer:
     """Pushes the runner's newest frame to a :class:`LiveView` at a fixed wall-clock rate.
 
@@ -409,7 +412,9 @@ class LiveStreamer:
         self.on_idle: Callable[[], None] | None = None  # called on ticks with nothing new
         self.follow = follow or (lambda: False)
         self.live = True  # False while the user scrubs a replay
-        self.sent: list[tuple[float, int]] = []  # (wall time, frame index) of every sent frame
+        # (wall time, frame index) of the sent frames, the last SENT_KEPT (at 40 frames a
+        # second a list of every one grew the memory without end: bench/soak_studio.py).
+        self.sent: list[tuple[float, int]] = []
         self._last: Frame | None = None
         self._follow_x: float | None = None
         # Set by the studio (studio/view.py CameraRig.follow): frames the robot and the
@@ -456,6 +461,8 @@ class LiveStreamer:
                 self.view.draw(frame, record)
             self._last = frame
             self.sent.append((time.perf_counter(), frame.index))
+            if len(self.sent) > SENT_KEPT:
+                del self.sent[: len(self.sent) - SENT_KEPT // 2]
             if self.follow() and self.frame_camera is not None:
                 off = float(record.x_offset_m)
                 boxes = [(n + off, n + d + off, h) for n, d, h in (frame.course or ())]
