@@ -56,7 +56,8 @@ class LatencyModel:
             search, templates, the plan's distances and speeds).
         approach_qp_s: One horizon's PIQP QP (``len(plan.costs_by_horizon)`` of them).
         jump_call_s: One jump-NLP call, besides its starts: the pre-check, the
-            solution's stride and its verification (``box_clearance``).
+            warm-start table's guess and the solution's stride (the verification,
+            ``box_clearance``, runs when the solution's clearance is read, not in the call).
         jump_start_s: One start of the NLP solver, besides its iterations: the
             elastic slack's initial violation, the call's set-up and the
             violation check of its point.
@@ -94,18 +95,19 @@ class LatencyModel:
 
 
 # Calibrated on the CI machine class (2-core AMD EPYC, CPython 3.11, CasADi 3.8.2 with DAQP,
-# PIQP 0.7.0; the jump NLP in MX symbols) by `python bench/calibrate_clock.py --n 60`: a
+# PIQP 0.7.0; the jump NLP in MX symbols, the warm-start table's projection as its first
+# start) by `python bench/calibrate_clock.py --n 60` (2026-12-17, load ~9 on 2 cores): a
 # least-squares fit of each call's CPU time on its work counts, over the loop's own planner
-# (make_jump_planner: ROBOT_JUMP, the nominal_landing objective, verification included) on
+# (make_jump_planner: ROBOT_JUMP, the nominal_landing objective) on
 # goal-box and after-landing cases and over plan_approach on the loop's starts.
 # docs/design.md lists the fit's residuals.
 CALIBRATED = LatencyModel(
-    approach_call_s=0.000103,
-    approach_qp_s=0.000092,
-    jump_call_s=0.00621,
-    jump_start_s=0.00494,
-    jump_iteration_s=0.001484,
-    ipopt_iteration_s=0.02013,
+    approach_call_s=0.0,
+    approach_qp_s=0.000112,
+    jump_call_s=0.00204,
+    jump_start_s=0.00585,
+    jump_iteration_s=0.00187,
+    ipopt_iteration_s=0.02606,
 )
 
 
