@@ -741,6 +741,7 @@ class BoundingController:
         l1, l2 = self._l1, self._l2
         th = q[2]
         c, s = math.cos(th), math.sin(th)
+        self._pitch_cos_sin = c, s  # for this tick's shoulder positions
         w, x0, z0, vx0, vz0 = qd[2], q[0], q[1], qd[0], qd[1]
         for leg in self._leg_order:
             q1, q12 = q[leg.hip_qpos], q[leg.hip_qpos] + q[leg.knee_qpos]
@@ -1137,7 +1138,11 @@ class BoundingController:
                     if fz > rec.peak_force_n:
                         rec.peak_force_n = fz
             else:
-                xs, zs, vxs, vzs = self._shoulder(leg, x, z, th, vx, vz, w)
+                # _shoulder(leg, x, z, th, vx, vz, w) inline, with this tick's cos/sin of θ.
+                c, sn = self._pitch_cos_sin
+                d_sh = leg.shoulder_x_body
+                xs, zs = x + d_sh * c, z + d_sh * sn
+                vxs, vzs = vx - d_sh * sn * w, vz + d_sh * c * w
                 flown = t - leg.phase_start_s
                 u = flown * leg.swing_rate
                 if u < 1.0:

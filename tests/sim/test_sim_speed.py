@@ -206,3 +206,64 @@ def test_episode_loop_equals_the_reference_loop_on_a_jump():
     assert result.min_clearance_m == ref.monitor_min
     assert [e.mode for e in result.strides] == [e.mode for e in ref.log]
     assert any(o.jumped for o in result.obstacles)  # the course exercised a jump
+
+
+def test_inline_shoulder_equals_the_method_bit_for_bit():
+    # compute() inlines _shoulder for swing legs with the kinematics' cos/sin of θ.
+    sim = Simulator()
+    ctrl = sim.controller
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        q = (sim.data.qpos + rng.normal(0.0, 0.5, sim.model.nq)).tolist()
+        qd = (sim.data.qvel + rng.normal(0.0, 3.0, sim.model.nv)).tolist()
+        ctrl._both_kinematics(q, qd)
+        c, sn = ctrl._pitch_cos_sin
+        for leg in ctrl.legs.values():
+            d = leg.shoulder_x_body
+            inline = (q[0] + d * c, q[1] + d * sn, qd[0] - d * sn * qd[2], qd[1] + d * c * qd[2])
+            assert inline == ctrl._shoulder(leg, q[0], q[1], q[2], qd[0], qd[1], qd[2])
+
+
+def test_controller_equals_the_baseline_revision_bit_for_bit(tmp_path):
+    # BoundingController.compute as of the last revision before the speed work, loaded
+    # from git, drives a second simulator; both must stay identical through a run
+    # into a box (stance, swing, contact with the box; the impulse servo is off).
+    import importlib.util
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    try:
+        src = subprocess.run(
+            ["git", "show", "dbd7a6e:sim/bounding.py"],
+            cwd=Path(__file__).resolve().parents[2],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+    except (OSError, subprocess.CalledProcessError) as err:
+        pytest.skip(f"baseline revision not available from git: {err}")
+    path = tmp_path / "baseline_bounding.py"
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location("baseline_bounding", path)
+    old = importlib.util.module_from_spec(spec)
+    sys.modules["baseline_bounding"] = old
+    spec.loader.exec_module(old)
+
+    class OldController(old.BoundingController):
+        def start_on_orbit(self, t_s, traj=None):  # its traj was never used
+            super().start_on_orbit(t_s, traj)
+
+    new_sim, old_sim = Simulator(seed=1), Simulator(seed=1)
+    old_sim.controller = OldController(old_sim.model)
+    for sim in (new_sim, old_sim):
+        sim.reset(2.6, seed=1)
+        sim.place_obstacles([Obstacle(2.0, 0.3)], relative_to_x_m=sim.state().x_m)
+    for _ in range(2500):
+        for sim in (new_sim, old_sim):
+            sim.step()
+        assert new_sim.data.ctrl.tobytes() == old_sim.data.ctrl.tobytes()
+        assert new_sim.data.qpos.tobytes() == old_sim.data.qpos.tobytes()
+    assert len(new_sim.strides) >= 5 and len(new_sim.strides) == len(old_sim.strides)
+    for a, b in zip(new_sim.strides, old_sim.strides, strict=True):
+        assert a.scalings == b.scalings and a.impulse_front_ns == b.impulse_front_ns
