@@ -468,8 +468,8 @@ def evaluate(
         backend: Where the episodes run: local (processes on this machine) or ray (Ray
             actors; needs the [cluster] extra). Same seed, same episodes on both.
         address: With --backend ray, a running Ray cluster to connect to ("auto",
-            "host:6379", "ray://host:10001"); empty: Ray starts on this machine with
-            --workers CPUs. --workers 0 then means one worker per CPU of the cluster.
+            "host:6379", "ray://host:10001"; there --workers 0 means one worker per CPU of
+            the cluster); empty: Ray starts on this machine with --workers CPUs.
         report: Write a self-contained HTML report of the sweep to this file (plots,
             every failed episode with the command that replays it); checked before the
             sweep, written when it ends (also when interrupted).
