@@ -285,6 +285,10 @@ def acceptable_input(handle: Any, updates: dict[str, Any]) -> str:
     if set(updates) - {"value"}:
         return f"a tab may only change a value, not {sorted(updates)}"
     value, current, props = updates.get("value"), impl.value, impl.props
+    options = getattr(props, "options", None)
+    if impl.is_button and options is not None:
+        # A button group: the page sends the label of the button clicked.
+        return "" if isinstance(value, str) and value in options else "not a button of the group"
     if impl.is_button:
         return "" if isinstance(value, bool) else "a button press is a bool"
     if isinstance(current, bool):
@@ -297,7 +301,6 @@ def acceptable_input(handle: Any, updates: dict[str, Any]) -> str:
     if isinstance(current, str):
         if not isinstance(value, str) or len(value) > MAX_TEXT_CHARS:
             return "a text input holds at most a short string"
-        options = getattr(props, "options", None)
         if options is not None and value not in options:
             return "a dropdown value that is not one of its options"
         return ""

@@ -10,10 +10,12 @@
 
 from __future__ import annotations
 
+import asyncio
 import os
 import socket
 import threading
 import time
+from pathlib import Path
 
 import msgspec
 import pytest
@@ -254,6 +256,47 @@ def test_a_page_from_another_port_gets_nothing_in_chromium(studio, chromium):
     assert len(reasons) >= 2 and all("Origin" in why for why in reasons), reasons
 
 
+def test_a_button_group_click_passes_the_input_filter():
+    """A page sends the label of the clicked button of a group (viser's ButtonGroup.tsx):
+    the filter must pass it (it dropped it as "not a bool": the preset buttons were dead)."""
+    from studio.guard import acceptable_input
+
+    server = viser.ViserServer(port=free_port(), verbose=False)
+    try:
+        group = server.gui.add_button_group("g", options=("Save", "Load"))
+        button = server.gui.add_button("b")
+        assert acceptable_input(group, {"value": "Save"}) == ""
+        assert acceptable_input(group, {"value": "Load"}) == ""
+        for junk in (True, "Delete", 3, None):
+            assert acceptable_input(group, {"value": junk}) != ""
+        assert acceptable_input(button, {"value": True}) == ""
+        assert acceptable_input(button, {"value": "Save"}) != ""
+    finally:
+        server.stop()
+
+
+def test_the_preset_buttons_work_from_chromium(studio, chromium):
+    """Clicking Save in the Presets tab of a real page saves (end to end through the filter)."""
+    from playwright.sync_api import sync_playwright
+    from studio_testing import CHROMIUM_ARGS
+
+    studio.presets._name.value = "clicked"
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, headless=True, args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.set_default_timeout(120_000)
+        page.goto(studio.url)
+        page.wait_for_selector("#cheetah-status")
+        page.get_by_role("tab", name="Presets").click()
+        page.get_by_role("button", name="Save", exact=True).click()
+        page.wait_for_function(
+            "() => document.body.innerText.includes('saved clicked.toml')", timeout=60_000
+        )
+        browser.close()
+    assert (studio.data.root / "clicked.toml").is_file()
+    assert "saved `clicked.toml`" in studio.presets.message
+
+
 def test_a_token_guards_every_connection(tmp_path):
     from studio.app import StudioApp
 
@@ -339,6 +382,93 @@ def test_run_fields_never_leave_the_data_folder(studio, tmp_path):
     assert panel.load("broken") is None and "not loaded" in panel.file_message
     assert runner.record is shown
     assert panel.load("good") is not None and len(runner.record.frames) == len(shown.frames)
+
+
+def _drain_callbacks(studio) -> None:
+    """Return once every GUI callback queued so far has finished.
+
+    viser runs callbacks on a thread pool, first queued first started: when one
+    sentinel per worker holds every worker at a barrier, each worker has finished
+    whatever it ran before.
+    """
+    pool = studio.server.gui._thread_executor
+    workers = pool._max_workers
+    barrier = threading.Barrier(workers + 1)
+    held = [pool.submit(barrier.wait, 120) for _ in range(workers)]
+    barrier.wait(120)
+    for f in held:
+        f.result(120)
+
+
+def _tree(root) -> dict[str, tuple[int, int]]:
+    """(size, mtime) of every file under ``root``, by relative path."""
+    out = {}
+    for path in root.rglob("*"):
+        if path.is_file() and not path.is_symlink():
+            st = path.stat()
+            out[str(path.relative_to(root))] = (st.st_size, st.st_mtime_ns)
+    return out
+
+
+def test_no_text_in_any_field_reaches_outside_the_data_folder(studio, tmp_path, monkeypatch):
+    """From a tab, as a user or a hostile page would: every text field of the GUI gets a
+    path out (relative, absolute, ``~``), then every button and button-group option is
+    pressed. Nothing outside the data folder appears or changes (the working folder, the
+    data folder's parent and the absolute target are watched)."""
+    from viser._gui_handles import GuiButtonGroupHandle
+    from viser._messages import GuiUpdateMessage
+
+    monkeypatch.chdir(tmp_path)
+    target = tmp_path / "abs"
+    target.mkdir()
+    (target / "victim.toml").write_text("a = 1\n")
+    watched = [tmp_path, studio.data.root.parent]
+    before = [_tree(root) for root in watched]
+    inputs = list(studio.server.gui._gui_input_handle_from_uuid.values())
+    texts = [h for h in inputs if isinstance(h._impl.value, str) and not h._impl.is_button
+             and getattr(h._impl.props, "options", None) is None]  # fmt: skip
+    assert len(texts) >= 2  # the preset and run name fields at least
+    handled = threading.Semaphore(0)
+    websock = studio.server._websock_server
+    websock._incoming_handlers[GuiUpdateMessage].insert(0, lambda _c, _m: handled.release())
+    connected = threading.Semaphore(0)
+    studio.server.on_client_connect(lambda _client: connected.release())
+    studio.live.runner.record = synthetic_record()  # a finished run: "save" has work to do
+    tab = _Tab(studio.port, "none")
+    sent = 0
+
+    def send(handle, value) -> None:
+        nonlocal sent
+        message = {"type": "GuiUpdateMessage", "uuid": handle._impl.uuid,
+                   "updates": {"value": value}}  # fmt: skip
+        tab.ws.send(msgspec.msgpack.encode(message))
+        sent += 1
+
+    try:
+        assert connected.acquire(timeout=60)
+        for path in ("../escape", "../../escape", str(target / "victim"), str(target / "new"),
+                     "~/escape", f"{studio.data.root}/../escape"):  # fmt: skip
+            for h in texts:
+                send(h, path)
+            for h in inputs:
+                if h._impl.is_button:
+                    send(h, True)
+                elif isinstance(h, GuiButtonGroupHandle):
+                    for option in h._impl.props.options:
+                        send(h, option)
+        for _ in range(sent):
+            assert handled.acquire(timeout=60)
+        loop = websock._background_event_loop
+        asyncio.run_coroutine_threadsafe(asyncio.sleep(0), loop).result(60)  # all dispatched
+        _drain_callbacks(studio)
+        studio.live.runner.stop()
+        assert studio.wait_idle(120)
+    finally:
+        websock._incoming_handlers[GuiUpdateMessage].pop(0)
+        tab.close()
+    assert not (Path.home() / "escape.toml").exists() and not (Path.home() / "escape.npz").exists()
+    assert [_tree(root) for root in watched] == before
+    assert (target / "victim.toml").read_text() == "a = 1\n"
 
 
 # --------------------------------------------------------------------------- concurrent tabs
