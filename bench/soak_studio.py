@@ -100,30 +100,39 @@ class Tab:
 
 
 def actions(app: StudioApp):
-    """The random things a user does, as (name, tab → None)."""
+    """The random things a user does, as (name, tab → None).
+
+    The widgets are looked up here, so a studio whose panels changed fails at the
+    start, not as one error per action.
+    """
+    from studio.panels.run import RATE_LABELS
+
     robot, obstacles = app.robot, app.obstacles
     row = obstacles._rows[0]
     run_panel, presets = app.live.panel, app.presets
+    speed, height, distance = robot._speed, row.height, row.distance
+    buttons, rate, run_name, preset_name = (
+        run_panel._buttons, run_panel._rate, run_panel._path, presets._name
+    )  # fmt: skip
 
     def pick(options):
         return random.choice(options)
 
     return [
-        ("v0", lambda t: t.set(robot._speed, round(random.uniform(1.2, 3.6), 2))),
-        ("height", lambda t: t.set(row.height, round(random.uniform(0.1, 0.45), 3))),
-        ("distance", lambda t: t.set(row.distance, round(random.uniform(2.5, 7.0), 2))),
-        ("run", lambda t: t.set(run_panel._run, True)),
-        ("reset", lambda t: t.set(run_panel._reset, True)),
-        (
-            "rate",
-            lambda t: t.set(run_panel._rate, pick(["0.5×", "1×", "4×", "as fast as possible"])),
-        ),
-        ("preset name", lambda t: t.set(presets._name, pick(NAMES))),
-        ("run name", lambda t: t.set(run_panel._path, pick(NAMES))),
+        ("v0", lambda t: t.set(speed, round(random.uniform(1.2, 3.6), 2))),
+        ("height", lambda t: t.set(height, round(random.uniform(0.1, 0.45), 3))),
+        ("distance", lambda t: t.set(distance, round(random.uniform(2.5, 7.0), 2))),
+        ("run", lambda t: t.set(buttons, "Run")),
+        ("pause", lambda t: t.set(buttons, "Pause")),
+        ("step", lambda t: t.set(buttons, "Step")),
+        ("reset", lambda t: t.set(buttons, "Reset")),
+        ("rate", lambda t: t.set(rate, pick(RATE_LABELS))),
+        ("preset name", lambda t: t.set(preset_name, pick(NAMES))),
+        ("run name", lambda t: t.set(run_name, pick(NAMES))),
         ("save preset", lambda _t: presets.save()),
         ("load preset", lambda _t: presets.load()),
-        ("save run", lambda _t: run_panel.save(run_panel._path.value)),
-        ("load run", lambda _t: run_panel.load(run_panel._path.value)),
+        ("save run", lambda _t: run_panel.save(run_name.value)),
+        ("load run", lambda _t: run_panel.load(run_name.value)),
     ]
 
 
