@@ -19,9 +19,12 @@ independently of both implementations' screening: the old ``clearance_at_times``
 dense 20 000-sample grid of the whole stride.
 
 Columns: solved, median / p95 / max CPU ms per call, iterations (median, all starts),
-starts (mean), the verification's share (``box_clearance`` on the solution, median ms),
-the smallest re-verified clearance over the solved cases, and the largest difference
-between the reported and the re-verified clearance.
+starts (mean), the verification (``box_clearance`` on the solution, median ms: inside
+the old call's time; the new planner runs it when the solution's clearance is first read,
+which nothing in the loop does, so it is not in the new call's time), the smallest
+re-verified clearance over the solved cases, the largest difference between the reported
+and the re-verified clearance, and the p95 over the solved calls only (a failing call
+searches until its budget).
 
 Run: ``python bench/bench_jump.py [--n 40] [--seed 0] [--baseline REV]``;
 ``--solvers`` runs the older comparison of solver back-ends (SQP with DAQP or qpOASES,
@@ -50,25 +53,50 @@ MODULES = ("bezier", "model", "jump")  # the planner modules the speed work chan
 def load_baseline(rev: str = BASELINE_REV):
     """The ``planner.jump`` module as of git revision ``rev``, as ``baseline_planner.jump``.
 
-    ``bezier``, ``model`` and ``jump`` come from ``rev`` (their imports of one another
-    rewritten to the baseline package); ``params`` and ``clock`` are today's.
+    ``bezier``, ``model`` and ``jump`` (a module before the split, a package after it)
+    come from ``rev``, their imports of one another rewritten to the baseline package;
+    ``params`` and ``clock`` are today's.
     """
     tmp = Path(tempfile.mkdtemp(prefix="baseline_planner_"))
     pkg = tmp / "baseline_planner"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
+
+    def show(path: str) -> str | None:
+        out = subprocess.run(
+            ["git", "show", f"{rev}:{path}"], cwd=ROOT, capture_output=True, text=True
+        )
+        return out.stdout if out.returncode == 0 else None
+
+    def rewrite(src: str) -> str:
+        for mod in MODULES:
+            src = src.replace(f"from planner.{mod}", f"from baseline_planner.{mod}")
+            src = src.replace(f"from planner import {mod}", f"from baseline_planner import {mod}")
+        return src
+
     for name in MODULES:
-        src = subprocess.run(
-            ["git", "show", f"{rev}:planner/{name}.py"],
+        src = show(f"planner/{name}.py")
+        if src is not None:
+            (pkg / f"{name}.py").write_text(rewrite(src))
+            continue
+        # A revision after the split: planner/jump/ is a package (with its data).
+        listing = subprocess.run(
+            ["git", "ls-tree", "-r", "--name-only", rev, f"planner/{name}/"],
             cwd=ROOT,
             capture_output=True,
             text=True,
             check=True,
-        ).stdout
-        for mod in MODULES:
-            src = src.replace(f"from planner.{mod} import", f"from baseline_planner.{mod} import")
-            src = src.replace(f"from planner import {mod}", f"from baseline_planner import {mod}")
-        (pkg / f"{name}.py").write_text(src)
+        ).stdout.split()
+        for path in listing:
+            target = pkg / Path(path).relative_to("planner")
+            target.parent.mkdir(parents=True, exist_ok=True)
+            if path.endswith(".py"):
+                target.write_text(rewrite(show(path) or ""))
+            else:
+                blob = subprocess.run(
+                    ["git", "show", f"{rev}:{path}"], cwd=ROOT, capture_output=True, check=True
+                ).stdout
+                target.write_bytes(blob)
     sys.path.insert(0, str(tmp))
     return importlib.import_module("baseline_planner.jump")
 
@@ -169,11 +197,11 @@ def table(title: str, by_impl: dict[str, list[dict | None]]) -> None:
     print(f"\n{title}")
     head = (
         f"{'impl':5s} {'solved':>7s} {'median':>7s} {'p95':>7s} {'max':>7s} {'iters':>6s} "
-        f"{'starts':>6s} {'verify':>7s} {'min clr':>8s} {'|rep-ver|':>9s}"
+        f"{'starts':>6s} {'verify':>7s} {'min clr':>8s} {'|rep-ver|':>9s} {'p95 ok':>7s}"
     )
     print(
         head + "\n" + f"{'':5s} {'':>7s} {'ms':>7s} {'ms':>7s} {'ms':>7s} {'median':>6s} "
-        f"{'mean':>6s} {'ms':>7s} {'cm':>8s} {'µm':>9s}"
+        f"{'mean':>6s} {'ms':>7s} {'cm':>8s} {'µm':>9s} {'ms':>7s}"
     )
     for impl, rows in by_impl.items():
         rows = [r for r in rows if r is not None]
@@ -184,10 +212,11 @@ def table(title: str, by_impl: dict[str, list[dict | None]]) -> None:
         vm = np.median([r["verify_ms"] for r in ok]) if ok else math.nan
         clr = min((r["verified"] for r in ok), default=math.nan) * 100
         dev = max((abs(r["clearance"] - r["verified"]) for r in ok), default=math.nan) * 1e6
+        p95_ok = np.percentile([r["cpu_ms"] for r in ok], 95) if ok else math.nan
         print(
             f"{impl:5s} {len(ok):3d}/{len(rows):<3d} {np.median(t):7.1f} "
             f"{np.percentile(t, 95):7.1f} {np.max(t):7.1f} {it:6.0f} {st:6.2f} {vm:7.2f} "
-            f"{clr:8.2f} {dev:9.1f}"
+            f"{clr:8.2f} {dev:9.1f} {p95_ok:7.1f}"
         )
 
 
