@@ -272,12 +272,15 @@ def test_violation_from_the_solver_result_is_a_fresh_evaluation(loop_planner):
 
 
 @pytest.mark.parametrize(("speed", "distance", "height"), [(2.40, 0.76, 0.27), (2.60, 0.86, 0.34)])
-def test_refine_after_a_landing_starts_from_the_closer_guess(loop_planner, speed, distance, height):
-    """After a landing the first cold guess goes first and is feasible at once.
+def test_refine_after_a_landing_is_feasible_at_its_first_start(
+    loop_planner, speed, distance, height
+):
+    """After a landing the first start (the warm-start table's projection) is feasible.
 
     The warm start went first before and failed on these cases (2 starts, 19 and 23
-    iterations); the guess is far more often feasible from such starts (38 of 40 single
-    starts against 18, see ``JumpPlanner.refine``).
+    iterations); then the first cold guess went first (38 of 40 single starts feasible
+    against 18); now the projection of the warm-start table's guess goes first
+    (bench_jump.py's after-landing refines: median 3 iterations).
     """
     planner = loop_planner
     start, obstacle = _biased_start(speed), Obstacle(distance, height)
