@@ -418,14 +418,17 @@ class HorizonWorkspace:
                     None,
                 )
                 self._is_setup = True
+                # PIQP's result, its info and x are live views of the solver's own
+                # storage (set up once, never reallocated): fetched once, not per QP.
+                self._result = solver.result
+                self._info, self._x = self._result.info, self._result.x
             status = solver.solve()
-            result = solver.result
-            info = result.info
+            info = self._info
             iterations = info.iter
             self.solves += 1
             if status != _SOLVED:
                 return _solution(n, False, _EMPTY, math.inf, status.name, iterations)
-            z = result.x.copy()  # a view into PIQP's workspace otherwise
+            z = self._x.copy()  # the answer's own copy: the view changes with the next solve
             objective = info.primal_obj
             # PIQP keeps its slacks ≥ 0, so a row's violation is at most its primal
             # residual (∞-norm, unscaled: no preconditioner): below half the tolerance
