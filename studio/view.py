@@ -209,7 +209,7 @@ class CameraRig:
         self.region: tuple[float, float, float, float] = DEFAULT_REGION
         self.applied: dict[int, CameraPose] = {}  # client id → the last pose sent
         self._followed_x: float | None = None
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
         server.on_client_connect(lambda client: self._apply_client(client))
 
     def pose_for(self, client: viser.ClientHandle | None) -> CameraPose:
@@ -222,17 +222,20 @@ class CameraRig:
         return frame_region(self.region, canvas, self.side, self.covered_px)
 
     def _apply_client(self, client: viser.ClientHandle) -> None:
-        pose = self.pose_for(client)
-        try:
-            with client.atomic():
-                client.camera.fov = pose.fov_rad
-                client.camera.near = pose.near
-                client.camera.far = pose.far
-                client.camera.position = pose.position
-                client.camera.look_at = pose.look_at
-        except Exception:  # a tab that is leaving: the others go on
-            return
-        self.applied[client.client_id] = pose
+        # Under the lock: a tab that connects while a button is pressed gets the newer
+        # framing, not one computed before it (reading its canvas may wait for the tab).
+        with self._lock:
+            pose = self.pose_for(client)
+            try:
+                with client.atomic():
+                    client.camera.fov = pose.fov_rad
+                    client.camera.near = pose.near
+                    client.camera.far = pose.far
+                    client.camera.position = pose.position
+                    client.camera.look_at = pose.look_at
+            except Exception:  # a tab that is leaving: the others go on
+                return
+            self.applied[client.client_id] = pose
 
     def apply(self) -> None:
         """Send the current framing to every tab (each framed for its own canvas)."""

@@ -519,9 +519,9 @@ class RunPanel:
             if self._stale is not None:  # scrubbing an edited-away run shows it again
                 self._stale = None
                 self._on_show(True)
+            self.set_cursor(frame.time_s)
             self.streamer.live = False
             self.streamer.show(frame, rec)
-            self.set_cursor(frame.time_s)
             self.refresh(force=True)
 
     @property
