@@ -315,7 +315,8 @@ class StudioApp:
         self.live.set_layers(layers, lidar_step(lidar_mode))
 
     def _on_change(self) -> None:
-        self.live.panel.scene_edited()
+        if self.live.panel.scene_edited():
+            self.camera.fit_course()  # back from where the run's camera followed the robot
         # Read and submit as one step: two panels' callbacks racing here must not
         # submit their snapshots out of order (the worker keeps the last one submitted).
         with self._submit_lock:

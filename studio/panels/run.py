@@ -426,18 +426,22 @@ class RunPanel:
         """What the pause button says now ("Pause" or "Resume")."""
         return str(self._buttons.options[1])
 
-    def scene_edited(self) -> None:
+    def scene_edited(self) -> bool:
         """A panel changed: a finished run shown no longer matches the scene; clear it.
 
         A running run takes the change from its next stride, so it stays.
+
+        Returns:
+            Whether a shown run was cleared.
         """
         rec = self.runner.record
         if rec is None or self.runner.running or self._stale is not None:
-            return
+            return False
         summary = rec.summary or {}
         self._stale = str(summary.get("outcome") or ("stopped" if rec.stopped else "ended"))
         self._on_show(False)
         self.refresh(force=True)
+        return True
 
     @property
     def stale(self) -> bool:
