@@ -114,7 +114,10 @@ def closing_sentence(result: EpisodeResult) -> str:
         how = "in its jump" if hit.jumped else "without jumping"
         return f"Hit {_box(hit)} {how} (contact: {geoms})."
     if result.fell:
-        return f"Fell: {result.reason}."
+        passed = [_box(ob) for ob in obs if ob.cleared]
+        what = result.reason.removeprefix("fell").strip(" :") or "on the way"
+        before = f"Cleared {' and '.join(passed)}, then fell" if passed else "Fell"
+        return f"{before} {what}."
     if result.infeasible:
         ahead = next((ob for ob in obs if not ob.cleared), None)
         last = next(

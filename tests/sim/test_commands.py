@@ -258,6 +258,12 @@ def test_the_closing_sentence_of_a_cleared_and_a_collided_run():
     assert commands.closing_sentence(hit) == (
         "Hit the 0.40 m box at 4.00 m in its jump (contact: hind_shin)."
     )
+    fell = _episode(
+        "fell", [_ob(jumped=True, cleared=True)], [], reason="fell at t = 5.25 s, x = 12.66 m"
+    )
+    assert commands.closing_sentence(fell) == (
+        "Cleared the 0.40 m box at 4.00 m, then fell at t = 5.25 s, x = 12.66 m."
+    )
 
 
 def _cli(*args, env=None):
