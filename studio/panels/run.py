@@ -546,6 +546,12 @@ class RunPanel:
             self.chart_forces.set_cursor(t_s - self._jump_t0)
 
     @property
+    def replay_ready(self) -> bool:
+        """The last run has ended and its replay is set up (the slider can scrub it)."""
+        rec = self.runner.record
+        return rec is not None and not self.runner.running and self._finished_shown is rec
+
+    @property
     def replay_time(self) -> float:
         """The replay slider's time [s]."""
         return float(self._slider.value)
