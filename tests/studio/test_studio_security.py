@@ -451,11 +451,11 @@ def test_no_text_in_any_field_reaches_outside_the_data_folder(studio, tmp_path, 
             for h in texts:
                 send(h, path)
             for h in inputs:
-                if h._impl.is_button:
-                    send(h, True)
-                elif isinstance(h, GuiButtonGroupHandle):
+                if isinstance(h, GuiButtonGroupHandle):  # a click sends the button's label
                     for option in h._impl.props.options:
                         send(h, option)
+                elif h._impl.is_button:
+                    send(h, True)
         for _ in range(sent):
             assert handled.acquire(timeout=60)
         loop = websock._background_event_loop
