@@ -35,6 +35,29 @@ def app(tmp_path_factory):
     studio.stop()
 
 
+def click(page, role: str, name: str, nth: int = 0) -> None:
+    """Click the ``nth`` tab or button named ``name`` with the mouse, where it is.
+
+    Found and scrolled to in one script, then clicked at its centre: the docked panel
+    re-renders and scrolls as the studio streams, and Playwright's own scrolling into
+    view of a locator could wait on it for ever.
+    """
+    box = page.evaluate(
+        "([sel, name, nth]) => { const t = [...document.querySelectorAll(sel)].filter("
+        "e => (e.title || e.textContent).trim() === name)[nth]; if (!t) return null;"
+        "t.scrollIntoView({inline: 'center', block: 'center'});"
+        "const r = t.getBoundingClientRect(); return [r.x + r.width / 2, r.y + r.height / 2]; }",
+        ["[role=tab]" if role == "tab" else "button", name, nth],
+    )
+    assert box is not None, f"no {role} {name!r} (#{nth})"
+    page.mouse.click(*box)
+
+
+def open_tab(page, name: str) -> None:
+    """Show a tab of the docked panel (its row scrolls sideways: the last may be hidden)."""
+    click(page, "tab", name)
+
+
 def wait_for_text(page, selector: str, text: str, timeout_ms: int = 60_000) -> None:
     """Wait until the element's text holds ``text`` (viser re-renders HTML as it changes)."""
     page.wait_for_function(
@@ -62,9 +85,9 @@ def test_a_sweep_fills_the_map_and_a_failure_replays(app, chromium):
         page = browser.new_page(viewport={"width": 1500, "height": 1000})
         page.goto(app.url)
         page.wait_for_selector("#cheetah-status", timeout=60_000)
-        page.get_by_role("tab", name="Robustness").click(force=True, no_wait_after=True)
+        open_tab(page, "Robustness")
         wait_for_text(page, "#cheetah-robustness", "READY")
-        page.get_by_role("button", name="Evaluate these settings").click(force=True)
+        click(page, "button", "Evaluate these settings")
         # The map fills as the rows come in: record the episodes counted in its cells.
         seen = set()
         deadline = time.monotonic() + 600
@@ -104,7 +127,7 @@ def test_a_sweep_fills_the_map_and_a_failure_replays(app, chromium):
             1 for (i, j), text in buttons.items()
             if text == label and (i > cell[0] or (i == cell[0] and j < cell[1]))
         )  # fmt: skip
-        page.get_by_role("button", name=label, exact=True).nth(before).click(force=True)
+        click(page, "button", label, before)
         wait_for_text(page, "#cheetah-robustness", "replaying")
         assert app.settings == result.tasks[target["index"]]  # the panels hold the episode
         assert app.live.runner.wait(300)
@@ -120,3 +143,13 @@ def test_a_sweep_fills_the_map_and_a_failure_replays(app, chromium):
         banner.locator(f"text={target['outcome'].upper()}").wait_for(timeout=30_000)
         page.screenshot(path=str(ARTIFACTS / "robustness_replay.png"))
         browser.close()
+
+    # A cleared episode replays to the same clearance, to the last bit (a failure that
+    # stops before the box has none to compare).
+    done = next(r for r in rows if r.get("cleared"))
+    assert rob.replay(done["index"])
+    assert app.live.runner.wait(300)
+    rec = app.live.runner.record
+    assert rec.summary is not None and not rec.changes, (rec.error, rec.changes)
+    assert rec.summary["outcome"] == "cleared"
+    assert min(rec.summary["min_clearance_m"]) == done["min_clearance_m"]
