@@ -584,6 +584,8 @@ class BoundingController:
         # Constants of the 1 kHz tick, read once (the parameter sets are frozen).
         self._l1, self._l2 = robot.thigh_length_m, robot.shank_length_m
         self._min_foot_z = 0.02 - robot.leg_length_m
+        self._max_force = robot.max_leg_force_n
+        self._servo_max_force = 1.2 * robot.max_leg_force_n
         self._leg_order = (self.legs[FRONT], self.legs[HIND])
         self._data: mujoco.MjData | None = None  # the MjData whose views are bound below
         self.reset(2.4)
@@ -1039,8 +1041,10 @@ class BoundingController:
         """Run one control tick: update the gait, write ``data.ctrl``.
 
         Written for speed (it runs 1000 times per simulated second): small
-        arrays are read once as Python lists and the swing curves are
-        pre-converted to polynomials at lift-off.
+        arrays are read once as Python lists, the swing curves are
+        pre-converted to polynomials at lift-off, both legs' kinematics share one
+        sin/cos of the pitch, and clamps are comparisons rather than ``min``/``max``
+        calls (the same comparisons those make, so the same result, NaN included).
         """
         m, p = self.model, self.params
         if data is not self._data:
@@ -1100,15 +1104,23 @@ class BoundingController:
                 fx = 0.0 if waiting else leg.alpha_x * _shape_value(shx, s)
                 if leg.feedback:
                     n_ref = len(leg.pitch_ref)
-                    k = min(int(s * (n_ref - 1) + 0.5), n_ref - 1)
+                    k = int(s * (n_ref - 1) + 0.5)
+                    if n_ref - 1 < k:
+                        k = n_ref - 1
                     acc = p.pitch_kp_per_s2 * (leg.pitch_ref[k] - th) + p.pitch_kd_per_s * (
                         leg.pitch_rate_ref[k] - w
                     )
                     # θ̈ = (z F_x − (x − p) F_z)/I: the horizontal force moves the pitch.
-                    fx += envelope * self.robot.pitch_inertia_kgm2 * acc / max(z, 0.2)
-                fz = min(max(fz, 0.0), self.robot.max_leg_force_n)
+                    fx += envelope * self.robot.pitch_inertia_kgm2 * acc / (0.2 if 0.2 > z else z)
+                if 0.0 > fz:
+                    fz = 0.0
+                if self._max_force < fz:
+                    fz = self._max_force
                 lim = p.friction_coefficient * fz
-                fx = min(max(fx, -lim), lim)
+                if -lim > fx:
+                    fx = -lim
+                if lim < fx:
+                    fx = lim
                 if servo and not leg.feedback:
                     # Impulse servo: legs' inertia and the touchdown impact make the ground
                     # force differ from the profile; feed back the impulse error so each
@@ -1121,9 +1133,15 @@ class BoundingController:
                     if not waiting:
                         fz = fz + leg.imp_err_z / p.impulse_servo_time_s
                         fx = fx + leg.imp_err_x / p.impulse_servo_time_s
-                        fz = min(max(fz, 0.0), 1.2 * self.robot.max_leg_force_n)
+                        if 0.0 > fz:
+                            fz = 0.0
+                        if self._servo_max_force < fz:
+                            fz = self._servo_max_force
                         lim = p.friction_coefficient * fz
-                        fx = min(max(fx, -lim), lim)
+                        if -lim > fx:
+                            fx = -lim
+                        if lim < fx:
+                            fx = lim
                 # The leg pushes the ground with −F: τ = −Jᵀ F; the bias terms cancel the
                 # legs' own gravity and velocity forces, as if they were massless (the model).
                 th_h = -(jx_h * fx + jz_h * fz) - p.stance_damping_nms * qd[hd] + bias[hd]
@@ -1146,7 +1164,8 @@ class BoundingController:
                 flown = t - leg.phase_start_s
                 u = flown * leg.swing_rate
                 if u < 1.0:
-                    u = max(u, 0.0)
+                    if 0.0 > u:
+                        u = 0.0
                     dx, vdx = _horner(leg.swing_poly_x, u)
                     dz, vdz = _horner(leg.swing_poly_z, u)
                     vdx *= leg.swing_rate
@@ -1158,7 +1177,8 @@ class BoundingController:
                 if late > 0.0:  # no touchdown yet: keep reaching for the ground
                     dz -= p.search_speed_mps * late
                     vdz -= p.search_speed_mps
-                dz = max(dz, self._min_foot_z)
+                if self._min_foot_z > dz:
+                    dz = self._min_foot_z
                 leg.foot_vx = fvx
                 # Targets for the foot site (sphere centre = contact point + r).
                 fx = p.swing_kp_npm[0] * (xs + dx - foot_x) + p.swing_kd_nspm[0] * (vxs + vdx - fvx)
@@ -1170,8 +1190,16 @@ class BoundingController:
             lh, lk = self._tau_hip, self._tau_knee
             if th_h > lh or th_h < -lh or th_k > lk or th_k < -lk:
                 sat = True
-            ctrl[leg.hip_act] = min(max(th_h, -lh), lh)
-            ctrl[leg.knee_act] = min(max(th_k, -lk), lk)
+            if -lh > th_h:
+                th_h = -lh
+            if lh < th_h:
+                th_h = lh
+            if -lk > th_k:
+                th_k = -lk
+            if lk < th_k:
+                th_k = lk
+            ctrl[leg.hip_act] = th_h
+            ctrl[leg.knee_act] = th_k
         if rec is not None:
             if sat:
                 rec.torque_saturated = True
