@@ -130,6 +130,15 @@ def studio(host: str = "127.0.0.1", port: int = 8080, data_dir: str = "cheetah-j
         usage_error(f"--port must be in [1024, 65535], got {port}")
     if not host.strip():
         usage_error("--host must name an interface, got ''")
+    from studio.datafiles import DataFolder
+    from studio.guard import bind_problem
+
+    why = bind_problem(host, port)  # viser would retry port after port on a foreign host
+    if why:
+        usage_error(f"--host: {why}")
+    why = DataFolder(data_dir).problem()
+    if why:
+        usage_error(f"--data-dir: {why}")
     from studio.app import serve  # viser is imported only for this subcommand
 
     serve(host=host, port=port, data_dir=data_dir)
