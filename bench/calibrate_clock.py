@@ -102,8 +102,9 @@ def main() -> None:
     cap = AutonomyParams().refine_max_iterations
     planner.refine(nominal_touchdown_state(2.4), Obstacle(0.8, 0.3), max_iterations=cap)
     planner._quick[cap] = _Timed(planner._quick[cap], calls)
-    if getattr(planner, "_table_solver", None) is not None:  # the warm-start table's start
-        planner._table_solver = _Timed(planner._table_solver, calls)
+    for name in ("_table_start", "_table_solver"):  # the warm-start table's start, projection
+        if getattr(planner, name, None) is not None:
+            setattr(planner, name, _Timed(getattr(planner, name), calls))
     if getattr(planner, "_polisher", None) is not None:  # its starts are charged as starts
         planner._polisher = _Timed(planner._polisher, calls)
 
