@@ -36,7 +36,7 @@ from sim.report import bin_index, heatmap, success_grid
 from studio.settings import ObstacleSet, StudioSettings
 from studio.view import on_group_click
 
-HEIGHT_BINS, DISTANCE_BINS = 4, 5  # cells of the success map
+HEIGHT_BINS, DISTANCE_BINS = 4, 4  # cells of the success map (a row of buttons fits)
 MAX_EPISODES = 500
 MAX_WORKERS = 16
 
