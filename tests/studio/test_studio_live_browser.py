@@ -33,6 +33,8 @@ def page(live_app, chromium):
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=chromium, headless=True, args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1400, "height": 900})
+        # Generous: on a 2-core machine at load ~20 a click's scroll into view waited > 30 s.
+        page.set_default_timeout(120_000)
         page.goto(live_app.url)
         page.wait_for_selector("#cheetah-run-banner >> text=READY", timeout=60_000)
         page.wait_for_timeout(1500)
