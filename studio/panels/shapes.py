@@ -79,7 +79,11 @@ class ShapesPanel(Panel[ShapeParams]):
                 series=self._plot_series(),
                 title="force shape over a stance (× α)",
                 scales={"x": {"time": False}},
-                axes=({"label": "stance time / T_stance"}, {"label": "shape"}),
+                axes=(
+                    {"label": "stance phase s = t / T_stance [–]"},
+                    {"label": "force / α [–]"},
+                ),
+                legend={"live": False},  # labels only: no "--" hover placeholders
                 aspect=1.6,
             )
         for widget in (*self._rise, *self._fall):
@@ -134,7 +138,7 @@ class ShapesPanel(Panel[ShapeParams]):
 
     @staticmethod
     def _plot_series() -> tuple[viser.uplot.Series, ...]:
-        series: list[viser.uplot.Series] = [{"label": "s"}]
+        series: list[viser.uplot.Series] = [{"label": "s [–]"}]
         for c in SHAPE_CHANNELS:
             series.append({"label": CHANNEL_LABELS[c], "stroke": COLORS[c], "width": 2})
         series.append({"label": "control polygon", "stroke": "#888888", "width": 1, "dash": [4, 4]})
