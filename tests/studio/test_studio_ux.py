@@ -153,3 +153,21 @@ def test_the_status_never_says_ready_while_planning(app):
     assert app.wait_idle(60) and not app.planning()
     panel.refresh(force=True)
     assert "READY" in panel.banner_text
+
+
+def test_csv_download_of_a_chart_goes_to_the_tab_that_asked(app):
+    from types import SimpleNamespace
+
+    assert app.wait_idle(60)
+    sent, notes = [], []
+    tab = SimpleNamespace(
+        send_file_download=lambda name, content, save_immediately: sent.append((name, content)),
+        add_notification=lambda title, body, auto_close_seconds: notes.append(body),
+    )
+    assert app.plots.forces.download(tab)
+    ((name, content),) = sent
+    lines = content.decode().splitlines()
+    assert name == "plan-forces.csv" and lines[0].startswith('"t [s]","F_x front [N]"')
+    assert len(lines) == 1 + len(app.plots.forces.data[0])  # no cursor samples in it
+    empty = app.live.panel.chart_speed  # no run yet: nothing to export, and it says so
+    assert empty.data is None and not empty.download(tab) and "no data" in notes[0]
