@@ -328,7 +328,8 @@ def _ray_rows(
         if address:
             ray.init(address=address, **quiet)
         else:
-            ray.init(num_cpus=workers or os.cpu_count() or 1, **quiet)
+            # "local": a new instance here, never a cluster that happens to run on this host.
+            ray.init(address="local", num_cpus=workers or os.cpu_count() or 1, **quiet)
             started = True
     actors = []
     try:

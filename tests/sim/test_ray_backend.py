@@ -43,7 +43,7 @@ def test_ray_rows_equal_the_local_rows(local_rows):
 
 
 def test_a_running_ray_instance_is_used_and_left_running(local_rows):
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         rows = run_sweep(SWEEP.scenarios()[:1], workers=1, progress=False, backend="ray")
         assert ray.is_initialized()
