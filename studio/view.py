@@ -23,7 +23,7 @@ import viser
 SIDE_FOV_RAD = math.radians(5.0)  # telephoto: parallel to within ~4 % over a 1 m deep scene
 PERSPECTIVE_FOV_RAD = math.radians(45.0)
 # The three-quarter view: from the front-left, a little above (the studio's first view).
-PERSPECTIVE_DIR = np.array([0.0, -6.5, 1.7]) / np.linalg.norm([0.0, -6.5, 1.7])
+PERSPECTIVE_DIR = np.array([0.0, -6.5, 3.2]) / np.linalg.norm([0.0, -6.5, 3.2])
 DEFAULT_REGION = (-0.6, 5.6, 0.0, 1.0)  # x0, x1, z0, z1 [m]: the start and a box 4 m ahead
 MARGIN = 1.15  # the region fills 1/MARGIN of the free canvas
 FOLLOW_BEHIND_M = 0.8  # the followed view keeps this much track behind the robot
