@@ -313,6 +313,10 @@ def _call(module: str, name: str, kwargs: dict[str, Any]) -> Any:
     return getattr(importlib.import_module(module), name)(**kwargs)
 
 
+for _command in (studio, stride, run):
+    # tyro prints an argument's continuation lines as line breaks: join them.
+    _command.__doc__ = re.sub(r"\n {12,}", " ", _command.__doc__ or "")
+
 COMMANDS = {
     "studio": studio,
     "stride": stride,
