@@ -255,6 +255,7 @@ class StudioApp:
             self._compute_map, self._publish_map, self._on_map_error, 0.3, name="n-star-map"
         )
         self.live.panel.planning = self.planning
+        self.server.on_client_disconnect(self._forget_client)
         self._on_change()
         # The approach ends in its goal box, so the jump starts at a speed in v_F: find
         # the orbits the jump start is interpolated from now, not during the first edits.
@@ -292,6 +293,12 @@ class StudioApp:
         self.lidar.set_params(LidarPanelParams(settings.lidar, settings.perception))
         self.compute.set_params(settings.compute)
         self._on_change()
+
+    def _forget_client(self, client: viser.ClientHandle) -> None:
+        """A tab left: drop its enlarged charts and its camera framing."""
+        for chart in (self.plots.forces, self.plots.approach, *self.live.panel.charts):
+            chart.close(client.client_id)
+        self.camera.applied.pop(client.client_id, None)
 
     def planning(self) -> bool:
         """The newest parameter change is not planned and shown yet."""
