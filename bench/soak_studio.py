@@ -15,6 +15,16 @@ Every minute, and at the end, it prints:
   lost their connection.
 
 Not run in CI. Run: ``python bench/soak_studio.py [--minutes 30] [--clients 3]``
+
+Measured at c426b12 (2 shared cores, 3 tabs, 30 min, 20 700 actions, 775 runs
+seen): RSS 280.8 -> 316.5 MB (+35.7, about 1.2 MB/min, not levelled off by
+minute 30), threads 17-20 throughout, 1 error (a run ended by ``SystemError:
+Objects/tupleobject.c:927`` inside the simulation thread; the studio went on).
+Python objects (``--objects``): only bounded caches grew (periodic bounds,
+~200 of at most 512) and viser's outgoing buffer, which keeps one remove
+message per deleted widget or scene node (~1 900, ~0.2 MB). With
+``MALLOC_ARENA_MAX=2`` and ``--trim`` the RSS after trimming grew ~0.7 MB/min:
+the rest of the growth is in native allocations (and glibc's arenas).
 """
 
 from __future__ import annotations
