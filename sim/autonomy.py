@@ -933,7 +933,11 @@ class Autonomy:
             found = self._precaution
             entry.note = (entry.note + "; " if entry.note else "") + "using the precautionary plan"
         if found is None:
-            self._stop(entry, f"no feasible jump: {entry.jump_reason or entry.note}")
+            why = entry.jump_reason or entry.note
+            # The planner's reason already says "no feasible jump over …": don't say it twice.
+            self._stop(
+                entry, why if why.startswith("no feasible jump") else f"no feasible jump: {why}"
+            )
             return
         sol, face_x = found
         self._arm_jump(entry.index + 1, sol, face_x)

@@ -85,7 +85,10 @@ def _why_stopped(reason: str) -> str:
     if "seen too late" in text:
         return f"seen too late to plan a jump ({text.split(':', 1)[-1].strip()})"
     if "no feasible jump" in text:
-        return "no jump was feasible from the stride the approach reached"
+        # Keep the planner's diagnosis (the constraint that blocks it, the tallest box).
+        detail = text.split("): ", 1)[1] if "): " in text else ""
+        why = "no jump was feasible from the stride the approach reached"
+        return f"{why}: {detail}" if detail else why
     return text
 
 
@@ -114,7 +117,7 @@ def closing_sentence(result: EpisodeResult) -> str:
         how = "in its jump" if hit.jumped else "without jumping"
         return f"Hit {_box(hit)} {how} (contact: {geoms})."
     if result.fell:
-        passed = [_box(ob) for ob in obs if ob.cleared]
+        passed = [_box(ob) for ob in obs if ob.passed]
         what = result.reason.removeprefix("fell").strip(" :") or "on the way"
         before = f"Cleared {' and '.join(passed)}, then fell" if passed else "Fell"
         return f"{before} {what}."
@@ -145,7 +148,12 @@ def print_result(result: EpisodeResult) -> None:
     )
     for i, ob in enumerate(result.obstacles):
         o = ob.obstacle
-        verdict = "cleared" if ob.cleared else "collided" if ob.collided else "not passed"
+        verdict = (
+            "cleared" if ob.cleared
+            else "collided" if ob.collided
+            else "passed" if ob.passed  # then the robot fell
+            else "not passed"
+        )  # fmt: skip
         after = (
             f"{min(ob.speed_after_mps):.2f}–{max(ob.speed_after_mps):.2f}"
             if ob.jumped and ob.speed_after_mps

@@ -123,6 +123,8 @@ class ObstacleOutcome:
     Attributes:
         obstacle: The obstacle (distance from the initial CoM).
         cleared: Passed with no robot–obstacle contact and no fall.
+        passed: The robot got past its far face, with or without a contact or a
+            later fall.
         collided: Any robot geom touched it.
         contact_geoms: Robot geoms that touched it.
         min_clearance_m: Smallest signed distance robot–obstacle during the passage.
@@ -134,6 +136,7 @@ class ObstacleOutcome:
 
     obstacle: Obstacle
     cleared: bool = False
+    passed: bool = False
     collided: bool = False
     contact_geoms: list[str] = field(default_factory=list)
     min_clearance_m: float = math.inf
@@ -358,8 +361,8 @@ def _result(
         hits = [c.robot_geom for c in contacts if c.other_geom == geom_name]
         out = ObstacleOutcome(ob, collided=bool(hits), contact_geoms=sorted(set(hits)))
         out.min_clearance_m = monitor.min_distance[i]
-        passed = x_end > near + ob.depth_m + CLEAR_PAST_M
-        out.cleared = passed and not out.collided and not sim.fell
+        out.passed = x_end > near + ob.depth_m + CLEAR_PAST_M
+        out.cleared = out.passed and not out.collided and not sim.fell
         for jrec in loop.jumps:
             if abs(jrec.face_x_m - near) < 0.5:
                 out.jumped = True

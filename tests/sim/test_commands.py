@@ -189,11 +189,12 @@ def test_studio_and_stride_refuse_bad_flags(capsys, command, flags):
 
 
 # ---------------------------------------------------------------- honest run tables (issue 22)
-def _ob(jumped, cleared, collided=False, clearance=0.723, geoms=()):
+def _ob(jumped, cleared, collided=False, clearance=0.723, geoms=(), passed=None):
     from planner.model import Obstacle
 
     return SimpleNamespace(
         obstacle=Obstacle(4.0, 0.4), jumped=jumped, cleared=cleared, collided=collided,
+        passed=cleared if passed is None else passed,
         contact_geoms=list(geoms), min_clearance_m=clearance,
         predicted_apex_m=0.60 if jumped else None, simulated_apex_m=0.59 if jumped else None,
         speed_after_mps=[2.35, 2.45] if jumped else [],
@@ -258,11 +259,32 @@ def test_the_closing_sentence_of_a_cleared_and_a_collided_run():
     assert commands.closing_sentence(hit) == (
         "Hit the 0.40 m box at 4.00 m in its jump (contact: hind_shin)."
     )
+    # A box passed before a fall is not "cleared" (the episode failed) but it was passed.
     fell = _episode(
-        "fell", [_ob(jumped=True, cleared=True)], [], reason="fell at t = 5.25 s, x = 12.66 m"
-    )
+        "fell", [_ob(jumped=True, cleared=False, passed=True)], [],
+        reason="fell at t = 5.25 s, x = 12.66 m",
+    )  # fmt: skip
     assert commands.closing_sentence(fell) == (
         "Cleared the 0.40 m box at 4.00 m, then fell at t = 5.25 s, x = 12.66 m."
+    )
+
+
+def test_a_box_passed_before_a_fall_says_passed_and_a_stop_keeps_the_planners_reason(capsys):
+    fell = _episode(
+        "fell", [_ob(jumped=True, cleared=False, passed=True)], [_stride(0)],
+        reason="fell at t = 5.25 s, x = 12.66 m",
+    )  # fmt: skip
+    commands.print_result(fell)
+    box = capsys.readouterr().out.splitlines()[2].split()
+    assert box[3] == "passed" and box[4] == "yes"
+    why = "the closest plan has the front foot 9.7 cm into the ground at landing at t = 0.59 s (31)"
+    stopped = _episode(
+        "infeasible", [_ob(jumped=False, cleared=False)], [_stride(0, distance=0.75)],
+        reason=f"infeasible: no feasible jump over the 29 cm box 0.75 m ahead (7 start(s)): {why}",
+    )  # fmt: skip
+    assert commands.closing_sentence(stopped) == (
+        "Stopped 0.75 m before the 0.40 m box at 4.00 m: no jump was feasible from the "
+        f"stride the approach reached: {why}."
     )
 
 
