@@ -23,8 +23,10 @@ Objects/tupleobject.c:927`` inside the simulation thread; the studio went on).
 Python objects (``--objects``): only bounded caches grew (periodic bounds,
 ~200 of at most 512) and viser's outgoing buffer, which keeps one remove
 message per deleted widget or scene node (~1 900, ~0.2 MB). With
-``MALLOC_ARENA_MAX=2`` and ``--trim`` the RSS after trimming grew ~0.7 MB/min:
-the rest of the growth is in native allocations (and glibc's arenas).
+``MALLOC_ARENA_MAX=2`` and ``--trim`` (same commit and seed, 30 min, 0 errors)
+RSS went 261.8 -> 262.7 MB and the RSS after trimming 238.5 -> 251.7 MB, rising
+0.24 MB/min over the last 11 minutes: most of the default growth is memory that
+glibc's per-thread arenas keep after it is freed, not live objects.
 """
 
 from __future__ import annotations
