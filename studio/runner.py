@@ -29,8 +29,10 @@ import dataclasses
 import io
 import json
 import math
+import sys
 import threading
 import time
+import traceback
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -476,6 +478,8 @@ class LiveRunner:
             self._on_event("stopped")
         except Exception as err:  # a sim bug must not take the studio down
             rec.error = f"{type(err).__name__}: {err}"
+            # The panel shows the message; the server log keeps the traceback to debug it.
+            traceback.print_exc(file=sys.stderr)
             self._on_event(f"error: {rec.error}")
 
     def _on_step(self, loop: Autonomy, state: _HookState) -> None:
