@@ -105,9 +105,12 @@ def test_layer_toggles_and_the_legend(app, page):
     wait_until(lambda: not app.view.layers["lidar"], what="the lidar toggle")
     assert not app.scene._plan_nodes["/plan/lidar/hits"].visible
     assert app.scene._plan_nodes["/plan/com"].visible  # the other layers stay
-    struck = page.locator("#cheetah-legend div", has_text="lidar hits")
+    # Query the legend afresh each time: the update re-renders it, so a handle taken
+    # before the update arrives would point at the replaced element for ever.
     page.wait_for_function(
-        "e => e.getAttribute('style').includes('line-through')", arg=struck.element_handle()
+        "() => [...document.querySelectorAll('#cheetah-legend div')].some(e =>"
+        " e.textContent.includes('lidar hits')"
+        " && (e.getAttribute('style') || '').includes('line-through'))"
     )
     page.get_by_label("lidar beams and hits").click()
     wait_until(lambda: app.view.layers["lidar"], what="the lidar toggle back")
