@@ -79,6 +79,9 @@ def test_side_view_fit_and_reset(app, page):
     # The browser reports its camera back: the telephoto sagittal view is what it shows.
     wait_until(lambda: math.isclose(client.camera.fov, SIDE_FOV_RAD, rel_tol=1e-3), what="fov")
     assert app.camera.side
+    # The rig records the pose after it has set every camera field (fov first): wait for
+    # the record, not only for the fov.
+    wait_until(lambda: app.camera.applied[client.client_id].fov_rad == SIDE_FOV_RAD, what="pose")
     pose = app.camera.applied[client.client_id]
     assert pose.position[1] < -20.0 and pose.position[0] == pytest.approx(pose.look_at[0])
     page.mouse.move(5, 5)
