@@ -56,6 +56,8 @@ def websocket_first_plan(url: str, timeout_s: float) -> float:
     import websockets
     import zstandard
 
+    from studio.live_probe import BROWSER_CAMERA
+
     async def run() -> float:
         dctx = zstandard.ZstdDecompressor()
         t0 = time.perf_counter()
@@ -65,19 +67,7 @@ def websocket_first_plan(url: str, timeout_s: float) -> float:
             max_size=None,
             compression=None,
         ) as ws:
-            camera = {
-                "type": "ViewerCameraMessage",
-                "wxyz": (1.0, 0.0, 0.0, 0.0),
-                "position": (3.6, -6.5, 2.0),
-                "fov": 0.78,
-                "near": 0.01,
-                "far": 1000.0,
-                "image_height": 950,
-                "image_width": 1500,
-                "look_at": (3.6, 0.0, 0.3),
-                "up_direction": (0.0, 0.0, 1.0),
-            }
-            await ws.send(msgspec.msgpack.encode(camera))
+            await ws.send(msgspec.msgpack.encode(BROWSER_CAMERA))
             while True:
                 raw = await asyncio.wait_for(ws.recv(), timeout=timeout_s)
                 if not isinstance(raw, bytes):

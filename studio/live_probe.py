@@ -21,6 +21,20 @@ import zstandard
 
 TRACKED_NODE = "/live/robot/torso"
 
+# The camera report a browser tab sends on connecting (viser waits for it).
+BROWSER_CAMERA = {
+    "type": "ViewerCameraMessage",
+    "wxyz": (1.0, 0.0, 0.0, 0.0),
+    "position": (3.6, -6.5, 2.0),
+    "fov": 0.78,
+    "near": 0.01,
+    "far": 1000.0,
+    "image_height": 900,
+    "image_width": 1400,
+    "look_at": (3.6, 0.0, 0.3),
+    "up_direction": (0.0, 0.0, 1.0),
+}
+
 
 class ProbeClient:
     """A websocket client in its own thread that records updates of one scene node.
@@ -58,19 +72,7 @@ class ProbeClient:
             self.url, subprotocols=[proto], max_size=None, compression=None
         ) as ws:
             # viser counts a tab as connected once it reports its camera: do as a browser does.
-            camera = {
-                "type": "ViewerCameraMessage",
-                "wxyz": (1.0, 0.0, 0.0, 0.0),
-                "position": (3.6, -6.5, 2.0),
-                "fov": 0.78,
-                "near": 0.01,
-                "far": 1000.0,
-                "image_height": 900,
-                "image_width": 1400,
-                "look_at": (3.6, 0.0, 0.3),
-                "up_direction": (0.0, 0.0, 1.0),
-            }
-            await ws.send(msgspec.msgpack.encode(camera))
+            await ws.send(msgspec.msgpack.encode(BROWSER_CAMERA))
             self.connected.set()
             while not self._stop.is_set():
                 try:
