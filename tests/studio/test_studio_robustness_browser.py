@@ -6,6 +6,7 @@ buttons runs it in the Run view, which must end as the sweep's row says.
 """
 
 import re
+import threading
 import time
 
 import pytest
@@ -79,6 +80,24 @@ def test_a_sweep_fills_the_map_and_a_failure_replays(app, chromium):
 
     rob = app.robustness
     rob.set_request(REQUEST)
+    # The sweep's thread holds after its first row is drawn until the browser has shown
+    # that partial map: a fast machine would otherwise finish four episodes between two
+    # looks at the page, and the test would depend on the CPU's speed.
+    seen_partial = threading.Event()
+    refresh = rob._refresh
+
+    def held_refresh() -> None:
+        refresh()
+        result = rob.current
+        if (
+            threading.current_thread().name == "robustness"
+            and result is not None
+            and not result.finished
+            and len(result.rows) == 1
+        ):
+            seen_partial.wait(300)
+
+    rob._refresh = held_refresh
     app.live.panel.set_rate("as fast as possible")
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=chromium, headless=True, args=CHROMIUM_ARGS)
@@ -94,10 +113,13 @@ def test_a_sweep_fills_the_map_and_a_failure_replays(app, chromium):
         while time.monotonic() < deadline:
             labels = map_labels(page)
             seen.add(sum(int(t.split("/")[1]) for t in labels))
+            if seen & {1, 2, 3}:
+                seen_partial.set()
             if "DONE" in page.locator("#cheetah-robustness").inner_text() and 4 in seen:
                 break
             page.wait_for_timeout(500)
         assert "4/4 episodes" in page.locator("#cheetah-robustness").inner_text()
+        seen_partial.set()  # never leave the sweep's thread held
         assert seen & {1, 2, 3}, f"the map never showed a partial sweep: {sorted(seen)}"
         result = rob.current
         rows = result.ordered()
