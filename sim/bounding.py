@@ -46,7 +46,9 @@ an optional :class:`StrideOverride` for the next stride (jump or landing).
 
 from __future__ import annotations
 
+import collections
 import math
+import threading
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
@@ -57,6 +59,7 @@ from planner import bezier
 from planner.model import (
     BodyState,
     ForceShapes,
+    PeriodicBound,
     StanceScalings,
     build_stride,
     periodic_bound,
@@ -359,9 +362,55 @@ def absolute_curve(curve: SwingCurve, gait: GaitParams, speed_mps: float) -> Swi
     return SwingCurve(x_m=(*curve.x_m[:-1], end), z_m=curve.z_m)
 
 
+_ORBITS: collections.OrderedDict[tuple, PeriodicBound] = collections.OrderedDict()
+_ORBITS_KEPT = 512  # a few gaits × a speed grid
+_ORBITS_LOCK = threading.Lock()
+
+
+def periodic_orbit(
+    speed_mps: float, robot: RobotParams = RobotParams(), gait: GaitParams = GaitParams()
+) -> PeriodicBound:
+    """:func:`planner.model.periodic_bound`, cached by its (hashable) inputs.
+
+    The orbit is a pure function of the exact speed and the frozen parameter sets,
+    and a solve costs 15–25 ms; the cached object is the one the solver returned,
+    so results are the same bit for bit. Thread-safe (the studio finds orbits in a
+    background thread); the least recently used of more than 512 are dropped.
+
+    Raises:
+        ValueError: If the speed is out of range.
+        RuntimeError: If no periodic orbit is found.
+    """
+    found = known_periodic_orbit(speed_mps, robot, gait)
+    if found is not None:
+        return found
+    bound = periodic_bound(speed_mps, robot, gait)
+    with _ORBITS_LOCK:
+        _ORBITS[(float(speed_mps), robot, gait)] = bound
+        while len(_ORBITS) > _ORBITS_KEPT:
+            _ORBITS.popitem(last=False)
+    return bound
+
+
+def known_periodic_orbit(
+    speed_mps: float, robot: RobotParams = RobotParams(), gait: GaitParams = GaitParams()
+) -> PeriodicBound | None:
+    """The cached :func:`periodic_orbit` at a speed if it has been found already, else None."""
+    key = (float(speed_mps), robot, gait)
+    with _ORBITS_LOCK:
+        found = _ORBITS.get(key)
+        if found is not None:
+            _ORBITS.move_to_end(key)
+        return found
+
+
 @lru_cache(maxsize=128)
-def _nominal_on_grid(speed_mps: float, robot: RobotParams, gait: GaitParams) -> NominalStride:
-    pb = periodic_bound(speed_mps, robot, gait)
+def nominal_stride_on_grid(speed_mps: float, robot: RobotParams, gait: GaitParams) -> NominalStride:
+    """:class:`NominalStride` of the periodic orbit at exactly this speed (cached).
+
+    :func:`nominal_stride` interpolates between these at multiples of its grid step.
+    """
+    pb = periodic_orbit(speed_mps, robot, gait)
     traj = build_stride(pb.state, pb.scalings, pb.flight_time_s, robot, gait)
     t1, _, t3, _ = traj.phase_times
     lo_f, lo_h = traj.state(t1)[0], traj.state(t3)[0]
@@ -383,10 +432,10 @@ def nominal_stride(
     lo = math.floor(speed / grid_mps + 1e-9) * grid_mps
     lo = max(round(lo, 6), grid_mps)
     hi = round(lo + grid_mps, 6)
-    a = _nominal_on_grid(lo, robot, gait)
+    a = nominal_stride_on_grid(lo, robot, gait)
     if abs(speed - lo) < 1e-9:
         return a
-    b = _nominal_on_grid(hi, robot, gait)
+    b = nominal_stride_on_grid(hi, robot, gait)
     w = (speed - lo) / grid_mps
     mix = lambda u, v: (1.0 - w) * u + w * v  # noqa: E731
     return NominalStride(
@@ -482,6 +531,64 @@ def stance_basis(shape_x, shape_z, stance_s: float, tick_s: float) -> StanceBasi
 
 
 # --------------------------------------------------------------------------- controller
+
+
+@dataclass(frozen=True)
+class LegTelemetry:
+    """One leg pair's controller state after the last control tick (for display and logs).
+
+    Attributes:
+        name: "front" or "hind".
+        phase: "stance" or "swing" (:data:`STANCE`, :data:`SWING`).
+        contact: Whether the foot's touch sensor reads above the controller's 1 N
+            touchdown threshold, in the data as it is now (after the physics steps).
+        foot_site_id: MuJoCo id of the foot site (the point the controller drives).
+        measured_force_n: Ground force (x, z) on the feet over the last tick, from the
+            robot's momentum change split by contact force (only while the impulse
+            servo runs, i.e. in and before overridden strides; else zero or stale).
+        profile_force_n: Force (x, z) of the stance profile at the last tick, as fed to
+            the impulse servo (zero when it is off or the leg swings).
+    """
+
+    name: str
+    phase: str
+    contact: bool
+    foot_site_id: int
+    measured_force_n: tuple[float, float]
+    profile_force_n: tuple[float, float]
+
+    @property
+    def in_stance(self) -> bool:
+        """Whether the leg is in stance."""
+        return self.phase == STANCE
+
+
+@dataclass(frozen=True)
+class ControllerTelemetry:
+    """Snapshot of :class:`BoundingController` (see :meth:`BoundingController.telemetry`).
+
+    Attributes:
+        time_s: Simulation time of the data the snapshot was taken from.
+        stride_index: Current stride, −1 before the first front touchdown.
+        speed_command_mps: Desired speed of the current stride.
+        speed_weight: Speed weight of the stance plans (None: ``BoundingParams.weight_speed``).
+        overridden: Whether a :class:`StrideOverride` drives the current stride.
+        legs: Per leg pair, in the order of ``sim.constants.LEGS`` (front, hind).
+    """
+
+    time_s: float
+    stride_index: int
+    speed_command_mps: float
+    speed_weight: float | None
+    overridden: bool
+    legs: tuple[LegTelemetry, ...]
+
+    def leg(self, name: str) -> LegTelemetry:
+        """The telemetry of leg pair ``name`` ("front" or "hind")."""
+        for leg in self.legs:
+            if leg.name == name:
+                return leg
+        raise ValueError(f"leg must be one of {[leg.name for leg in self.legs]}, got {name!r}")
 
 
 @dataclass
@@ -580,6 +687,8 @@ class BoundingController:
             )
         for leg in C.LEGS:
             self._foot_geom_leg[model.geom(C.foot_geom(leg)).id] = self.legs[leg]
+        # Foot site per leg pair: the point the controller drives (public, for displays).
+        self.foot_site_ids: dict[str, int] = {leg: self.legs[leg].site_id for leg in C.LEGS}
         self._default_shapes = ForceShapes.from_gait(gait)
         # Constants of the 1 kHz tick, read once (the parameter sets are frozen).
         self._l1, self._l2 = robot.thigh_length_m, robot.shank_length_m
@@ -700,6 +809,47 @@ class BoundingController:
         if state.phase != SWING:
             return None
         return state.phase_start_s + 1.0 / state.swing_rate
+
+    def set_speed_weight(self, weight: float | None) -> None:
+        """Weight of the lift-off speed error in the stance plans from the next one on.
+
+        Args:
+            weight: In (0, 1000] (the range of ``BoundingParams.weight_speed``, in
+                (m/s)⁻²), or None for ``BoundingParams.weight_speed``. :meth:`reset`
+                sets it back to None.
+
+        Raises:
+            ValueError: Naming the value and the range.
+        """
+        self.speed_weight = (
+            None if weight is None else check_range("speed_weight", weight, 0.0, 1e3, low_open=True)
+        )
+
+    def telemetry(self) -> ControllerTelemetry:
+        """A snapshot of the gait state and the last tick's forces (see :class:`LegTelemetry`)."""
+        data, dt = self._data, self.params.control_period_s
+        legs = []
+        for name in C.LEGS:
+            leg = self.legs[name]
+            touch = 0.0 if data is None else float(data.sensordata[leg.touch_adr])
+            legs.append(
+                LegTelemetry(
+                    name,
+                    leg.phase,
+                    touch > 1.0,
+                    leg.site_id,
+                    (float(leg.imp_x / dt), float(leg.imp_z / dt)),
+                    (float(leg.des_x), float(leg.des_z)),
+                )
+            )
+        return ControllerTelemetry(
+            0.0 if data is None else float(data.time),
+            self.stride_index,
+            self.speed_command,
+            self.speed_weight,
+            self.override is not None,
+            tuple(legs),
+        )
 
     def override_next_stride(self, override: StrideOverride | None) -> None:
         """Drive the next stride (from the next front touchdown) with these force profiles."""

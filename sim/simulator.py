@@ -24,8 +24,6 @@ from planner.model import (
     BodyState,
     Obstacle,
     build_stride,
-    nominal_touchdown_state,
-    periodic_bound,
     shoulder_position,
 )
 from planner.params import GaitParams, RobotParams, check_range
@@ -35,6 +33,7 @@ from sim.bounding import (
     BoundingParams,
     StrideOverride,
     StrideRecord,
+    periodic_orbit,
     robot_state,
 )
 from sim.lidar import Lidar, LidarParams, LidarScan
@@ -64,20 +63,18 @@ class ContactEvent:
 
 @lru_cache(maxsize=256)
 def orbit_touchdown_state(speed_mps: float, robot: RobotParams, gait: GaitParams) -> BodyState:
-    """:func:`planner.model.nominal_touchdown_state`, cached by its (hashable) inputs.
+    """:func:`planner.model.nominal_touchdown_state`, from the cached :func:`periodic_orbit`.
 
-    The periodic orbit is a pure function of the exact speed and the frozen
-    parameter sets, and a solve costs ~60 stride integrations; the cached object
-    is the one the solver returned (a frozen BodyState), so results are the same
-    bit for bit. Every episode of a sweep starts at the same speed.
+    The cached object is the one the solver returned (a frozen BodyState), so
+    results are the same bit for bit. Every episode of a sweep starts at the same speed.
     """
-    return nominal_touchdown_state(speed_mps, robot, gait)
+    return periodic_orbit(speed_mps, robot, gait).state
 
 
 @lru_cache(maxsize=64)
 def _orbit_feet(speed_mps: float, robot: RobotParams, gait: GaitParams) -> np.ndarray:
     """Feet (x, z front, x, z hind) at the orbit's front touchdown; cached, read-only."""
-    pb = periodic_bound(speed_mps, robot, gait)
+    pb = periodic_orbit(speed_mps, robot, gait)
     traj = build_stride(pb.state, pb.scalings, gait.aerial_duration_s, robot, gait)
     feet = np.array(traj.feet(0.0)[0])
     feet.setflags(write=False)

@@ -89,7 +89,7 @@ def test_a_low_speed_weight_makes_a_speed_step_without_losing_height():
         for _ in range(8):
             sim.run_until_touchdown()
         z0 = sim.state().z_m
-        sim.controller.speed_weight = weight
+        sim.controller.set_speed_weight(weight)
         sim.set_speed(3.1)
         sim.run_until_touchdown()
         sim.run_until_touchdown()
