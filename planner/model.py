@@ -138,6 +138,28 @@ class ForceShapes:
         return cls(pair, pair, pair, pair)
 
 
+def stance_shape_value(shape_pair: tuple[Any, Any], s: Any) -> np.ndarray:
+    """A stance force shape at normalised stance times s ∈ [0, 1] (rise half, then fall half).
+
+    The planner's reference for one channel of :class:`ForceShapes` over a whole
+    stance: :func:`build_stride` puts the rise curve on the first half-stance piece and
+    the fall curve on the second, so the shape at stance time s is the rise curve at 2s
+    for s < 0.5 and the fall curve at 2s − 1 from mid-stance on. The force is α times
+    this value. Times outside [0, 1] are clamped into it.
+
+    Args:
+        shape_pair: (rise, fall), each 4 cubic Bézier coefficients.
+        s: Normalised stance time, scalar or 1-D array.
+
+    Returns:
+        The shape's values, one per entry of s (a 1-D array).
+    """
+    s = np.atleast_1d(np.asarray(s, dtype=float))
+    rise = bezier.evaluate(np.asarray(shape_pair[0], dtype=float), np.clip(2.0 * s, 0.0, 1.0))
+    fall = bezier.evaluate(np.asarray(shape_pair[1], dtype=float), np.clip(2.0 * s - 1.0, 0.0, 1.0))
+    return np.where(s < 0.5, rise, fall)
+
+
 @dataclass(frozen=True)
 class StanceScalings:
     """Scalings α of the Bézier force shapes (N), one per leg pair and axis (Sec. V-C)."""

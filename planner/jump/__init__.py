@@ -47,8 +47,6 @@ from planner.jump.constraints import (
     constraint_body_clearance,
     constraint_legs_clearance,
     constraint_names,
-    knee_offset,
-    leg_points,
     logistic,
     segment_in_slab,
 )
@@ -76,6 +74,7 @@ from planner.jump.variables import (
     unpack_parameters,
 )
 from planner.jump.verify import box_clearance, clearance_at_times
+from planner.kinematics import knee_offset, leg_points  # moved to planner.kinematics
 from planner.model import (  # re-exported as before the split (tests and benches use them)
     FRONT,
     HIND,

@@ -17,6 +17,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from planner.kinematics import leg_points
 from planner.model import (
     FRONT,
     HIND,
@@ -26,10 +27,7 @@ from planner.model import (
     body_point,
     shoulder_position,
 )
-from planner.params import (
-    JumpParams,
-    RobotParams,
-)
+from planner.params import JumpParams
 
 # Pieces of the stride (see planner.model.PIECES) and the phase each belongs to.
 FRONT_STANCE, AERIAL_1, HIND_STANCE, AERIAL_2 = (0, 1), (2,), (3, 4), (5,)
@@ -297,51 +295,6 @@ def constraint_body_clearance(
     return _block("body", "body clearance", rows, 0.0, np.inf)
 
 
-def knee_offset(dx: Any, dz: Any, robot: RobotParams, backward: bool = True) -> tuple[Any, Any]:
-    """Knee position relative to the hip for a foot at (dx, dz) from the hip (2-link IK).
-
-    With thigh l1, shank l2 and d = |p| the hip-foot distance, the knee lies at
-    a = (l1² − l2² + d²) / (2d) along p̂ and h = √(l1² − a²) off it:
-    knee = a p̂ + s h (p_z, −p_x)/d, s = +1 for a knee that points backward
-    (behind the hip-foot line; for l1 = l2 = l this is p/2 + √(l² − d²/4) (p_z, −p_x)/d).
-    The construction commutes with rotations, so a world-aligned offset gives
-    the world-aligned knee directly (rotating into the body frame by −θ and back
-    changes nothing). d is clipped to the reachable annulus, as the
-    simulator's IK (``sim.model.leg_ik``) clips its target.
-
-    Args:
-        dx: Foot minus hip, x (numbers, arrays or CasADi expressions).
-        dz: Foot minus hip, z.
-        robot: Link lengths.
-        backward: The knee points backward (the sim's ``knee_sign`` +1).
-
-    Returns:
-        (x, z) of the knee relative to the hip.
-    """
-    sym = isinstance(dx, ca.SX | ca.MX) or isinstance(dz, ca.SX | ca.MX)
-    sqrt, fmin, fmax = (ca.sqrt, ca.fmin, ca.fmax) if sym else (np.sqrt, np.minimum, np.maximum)
-    l1, l2 = robot.thigh_length_m, robot.shank_length_m
-    d = fmin(fmax(sqrt(dx * dx + dz * dz), abs(l1 - l2) + 1e-6), l1 + l2 - 1e-6)
-    a = (l1 * l1 - l2 * l2 + d * d) / (2.0 * d)
-    h = sqrt(fmax(l1 * l1 - a * a, 1e-8))  # floored: √ has no derivative at 0 (NaN Hessian)
-    s = 1.0 if backward else -1.0
-    return (a * dx + s * h * dz) / d, (a * dz - s * h * dx) / d
-
-
-def leg_points(
-    hip: tuple[Any, Any], foot: tuple[Any, Any], robot: RobotParams, backward: bool = True
-) -> dict[str, tuple[Any, Any]]:
-    """World (x, z) of the knee and of the thigh's and shank's mid-points of one leg pair."""
-    (xs, zs), (xf, zf) = hip, foot
-    kx, kz = knee_offset(xf - xs, zf - zs, robot, backward)
-    knee = (xs + kx, zs + kz)
-    return {
-        "knee": knee,
-        "thigh_mid": (xs + 0.5 * kx, zs + 0.5 * kz),
-        "shank_mid": (0.5 * (knee[0] + xf), 0.5 * (knee[1] + zf)),
-    }
-
-
 def segment_in_slab(
     a: tuple[Any, Any], b: tuple[Any, Any], x_lo: Any, x_hi: Any
 ) -> list[tuple[Any, Any]]:
@@ -401,7 +354,7 @@ def constraint_legs_clearance(
 
     The paper checks only the feet, but a tucked foot folds the leg and can put
     the knee far below it. With H the hip (shoulder), F the swing foot and K
-    the knee (:func:`knee_offset`), at every sample of the leg's flight
+    the knee (:func:`planner.kinematics.knee_offset`), at every sample of the leg's flight
     (front: t1 ≤ t ≤ t4, hind: t3 ≤ t ≤ t4) we require
 
         z_P(t) ≥ h_obs^leg(x_P(t))   for P ∈ {K} ∪ slab(H, K) ∪ slab(K, F),

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from planner.jump.constraints import knee_offset
+from planner.kinematics import knee_offset
 from planner.model import (
     FRONT,
     HIND,
