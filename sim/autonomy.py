@@ -485,6 +485,27 @@ def predict_front_touchdown(
     return BodyState.from_array(predicted + offset), t_td
 
 
+class _Keep:
+    """Type of :data:`KEEP`."""
+
+    def __repr__(self) -> str:
+        return "KEEP"
+
+
+KEEP = _Keep()  # Autonomy.update_params: leave this group as it is (None is a value there)
+
+
+def _fallback_approach(approach: ApproachParams, params: AutonomyParams) -> ApproachParams | None:
+    """The approach parameters with the loop's wider fallback box, or None without one."""
+    if params.fallback_goal_distance_m is None:
+        return None
+    return replace(
+        approach,
+        goal_distance_m=params.fallback_goal_distance_m,
+        goal_speed_mps=params.fallback_goal_speed_mps,
+    )
+
+
 def make_jump_planner(
     robot: RobotParams = RobotParams(),
     gait: GaitParams = GaitParams(),
@@ -572,17 +593,116 @@ class Autonomy:
         # Strides learned but not yet folded into the bias: an orbit solve per stride costs
         # ~40 ms, and the bias is read only when a jump is planned (_jump_start_state).
         self._bias_pending: list[tuple[BodyState, RobotParams, GaitParams, int]] = []
-        self._fallback_approach = (
-            None
-            if params.fallback_goal_distance_m is None
-            else replace(
-                approach,
-                goal_distance_m=params.fallback_goal_distance_m,
-                goal_speed_mps=params.fallback_goal_speed_mps,
-            )
-        )
+        self._fallback_approach = _fallback_approach(approach, params)
         self.stop_reason = ""
         sim.set_speed(params.nominal_speed_mps)
+
+    def update_params(
+        self,
+        *,
+        approach: ApproachParams | None = None,
+        perception: PerceptionParams | None = None,
+        jump: JumpParams | None = None,
+        jump_planner: JumpPlanner | None = None,
+        jump_shapes: ForceShapes | _Keep | None = KEEP,
+        params: AutonomyParams | None = None,
+    ) -> tuple[str, ...]:
+        """Change parameter groups between two :meth:`step` calls; rebuild what derives from them.
+
+        Every argument left out (None; ``KEEP`` for ``jump_shapes``, whose None means the
+        gait's shapes) keeps its group. Everything is validated before anything changes,
+        so a rejected call leaves the loop as it was.
+
+        "Next" means the next :meth:`step` call on: its scan (if one is due) detects with
+        the new perception parameters, and the next decision plans with the new approach,
+        jump and loop parameters, whether it is taken at the next front touchdown, mid-stride
+        at a later scan (``decide_mid_stride``; still from the touchdown's predicted travel)
+        or at the hind lift-off's in-flight re-plan of an armed jump. What was decided
+        before stays: a jump armed for the next stride flies as planned (unless re-planned
+        in flight), a precautionary plan made earlier may still be used (a caller changing
+        the shapes should wait until it is spent), and the current stride's controller
+        override is not touched.
+
+        Derived state is rebuilt as at construction: the approach's fallback box (from
+        ``approach`` and ``params``); the obstacle estimator, anew (forgetting the track)
+        only when the tracking fields ``track_window``, ``track_gate_m`` or
+        ``track_switch_count`` change; a new jump planner, which is reset (each planner
+        starts cold, as at construction) and built from ``jump`` (~1 s) unless
+        ``jump_planner`` is given; the learned touchdown bias, restarted from the new
+        prior when ``params.touchdown_bias`` changes. A new ``params.nominal_speed_mps``
+        is commanded now while the loop owns the speed (RUNNING, RECOVERING: taken up at
+        the next front touchdown, as at construction); otherwise from the landing on.
+
+        Args:
+            approach: Approach MPC parameters.
+            perception: Lidar detection and tracking parameters.
+            jump: Jump NLP parameters; with ``jump_planner`` they must be its parameters.
+            jump_planner: A built planner for the loop's robot and gait (its ``params``
+                become ``jump_params``).
+            jump_shapes: Stance force shapes the jump is planned and executed with (None:
+                the gait's).
+            params: Loop parameters.
+
+        Returns:
+            The names of the groups that changed ("approach", "perception", "jump",
+            "jump_shapes", "params"), in that order.
+
+        Raises:
+            ValueError: If a group has the wrong type, or the planner does not match
+                the loop's robot and gait or ``jump``.
+        """
+        checks = (
+            ("approach", approach, ApproachParams),
+            ("perception", perception, PerceptionParams),
+            ("jump", jump, JumpParams),
+            ("jump_planner", jump_planner, JumpPlanner),
+            ("params", params, AutonomyParams),
+        )
+        for name, value, kind in checks:
+            if value is not None and not isinstance(value, kind):
+                raise ValueError(f"{name} must be {kind.__name__}, got {value!r}")
+        if jump_shapes is not KEEP and not (
+            jump_shapes is None or isinstance(jump_shapes, ForceShapes)
+        ):
+            raise ValueError(f"jump_shapes must be a ForceShapes or None, got {jump_shapes!r}")
+        if jump_planner is not None:
+            if (jump_planner.robot, jump_planner.gait) != (self.robot, self.gait):
+                raise ValueError("jump_planner must be built for the loop's robot and gait")
+            if jump is not None and jump != jump_planner.params:
+                raise ValueError("jump must be the parameters jump_planner was built with")
+        changed: list[str] = []
+        approach = self.approach_params if approach is None else approach
+        params = self.params if params is None else params
+        if approach != self.approach_params:
+            changed.append("approach")
+        if perception is not None and perception != self.perception:
+            changed.append("perception")
+            tracking = ("track_window", "track_gate_m", "track_switch_count")
+            if any(getattr(perception, f) != getattr(self.perception, f) for f in tracking):
+                self.estimator = ObstacleEstimator(perception)
+            self.perception = perception
+        if jump_planner is None and jump is not None and jump != self.jump_params:
+            jump_planner = make_jump_planner(self.robot, self.gait, jump)
+        if jump_planner is not None and jump_planner is not self.planner:
+            changed.append("jump")
+            jump_planner.reset()  # cold, as at construction
+            self.planner, self.jump_params = jump_planner, jump_planner.params
+        if jump_shapes is not KEEP and jump_shapes is not self.jump_shapes:
+            changed.append("jump_shapes")
+            self.jump_shapes = jump_shapes
+        if params != self.params:
+            changed.append("params")
+            if params.touchdown_bias != self.params.touchdown_bias:
+                self.touchdown_bias = np.array(params.touchdown_bias, dtype=float)
+                self._bias_pending.clear()
+            if params.nominal_speed_mps != self.params.nominal_speed_mps and self.mode in (
+                Mode.RUNNING,
+                Mode.RECOVERING,
+            ):
+                self.sim.set_speed(params.nominal_speed_mps)
+        self.approach_params, self.params = approach, params
+        self._fallback_approach = _fallback_approach(approach, params)
+        return tuple(changed)
 
     @property
     def armed_jump(self) -> JumpRecord | None:
