@@ -6,8 +6,8 @@ import threading
 
 import pytest
 
-from studio import runner as runner_module
 from studio.runner import BUILD_TRIES, LiveRunner
+from studio.runner import thread as runner_module
 from studio.settings import StudioSettings
 
 
