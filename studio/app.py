@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import viser
 
+from planner.approach import approach_map
 from studio.datafiles import DEFAULT_DATA_DIR, DataFolder
 from studio.guard import (
     HandshakeGuard,
@@ -43,12 +44,9 @@ from studio.panels.lidar import LidarPanelParams
 from studio.panels.robustness import RobustnessPanel
 from studio.panels.run import LiveSession
 from studio.planning import (
-    NOT_AVAILABLE,
     StudioPlan,
-    availability,
     compute_plan,
     jump_planner_ready,
-    planner_api,
     prepare_jump_planner,
     warm_bounds,
 )
@@ -92,8 +90,6 @@ def status_html(plan: StudioPlan, seq: int, showing_last: bool) -> str:
     """The status line of a plan: feasibility, N*, solver statuses and times."""
     if plan.jump_pending:
         head = "<b style='color:#9a6700'>● PLANNING THE JUMP…</b>"
-    elif plan.feasible and NOT_AVAILABLE in " ".join(plan.notes.values()):
-        head = "<b style='color:#1a7f37'>● FEASIBLE (partial plan)</b>"
     elif plan.feasible:
         head = "<b style='color:#1a7f37'>● FEASIBLE</b>"
     else:
@@ -132,10 +128,7 @@ def status_html(plan: StudioPlan, seq: int, showing_last: bool) -> str:
         solver.append(f"perception {_fmt_ms(t.get('perception'))}")
     solver.append(f"total {_fmt_ms(plan.total_time_s)} · plan #{seq}")
     lines.append("<small>" + " · ".join(solver) + "</small>")
-    missing = [note for key, note in plan.notes.items() if NOT_AVAILABLE in note]
-    if missing:
-        lines.append("<small style='color:#777'>" + html.escape("; ".join(missing)) + "</small>")
-    elif plan.feasible:
+    if plan.feasible:
         lines.append(f"<small style='color:#555'>{html.escape(plan.reason)}</small>")
     return "<div id='cheetah-status' style='font-size:0.85em;line-height:1.35'>" + (
         "<br>".join(lines) + "</div>"
@@ -287,8 +280,7 @@ class StudioApp:
         self.obstacles.set_params(settings.obstacles)
         self.robot.set_params(settings.robot)
         self.approach.set_params(settings.approach)
-        if settings.jump is not None:
-            self.jump.set_params(settings.jump)
+        self.jump.set_params(settings.jump)
         self.shapes.set_params(settings.shapes)
         self.lidar.set_params(LidarPanelParams(settings.lidar, settings.perception))
         self.compute.set_params(settings.compute)
@@ -329,7 +321,7 @@ class StudioApp:
         with self._submit_lock:
             settings = self.settings
             self.worker.submit(settings)
-            if availability()["approach"] and settings.approach != self._map_params:
+            if settings.approach != self._map_params:
                 self._map_params = settings.approach
                 self.map_worker.submit(settings.approach)
 
@@ -458,7 +450,6 @@ class StudioApp:
 
     # ------------------------------------------------------------------ N* map
     def _compute_map(self, approach: ApproachSettings) -> np.ndarray:
-        approach_map = planner_api("approach", "approach_map")
         d0, v0 = map_grids()
         n_star, _ = approach_map(d0, v0, approach.params, search=approach.search)
         return np.asarray(n_star, dtype=float)

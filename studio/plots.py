@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from studio.planning import NOT_AVAILABLE, StudioPlan
+from studio.planning import StudioPlan
 from studio.scene import display_trajectory
 from studio.view import on_group_click
 
@@ -510,8 +510,6 @@ class PlotsPanel:
             self.forces.set_data((t, f[:, 0], f[:, 1], f[:, 2], f[:, 3], f_max))
             if plan.jump_trajectory is not None:
                 what = "planned jump"
-            elif NOT_AVAILABLE in plan.notes.get("jump", ""):
-                what = f"nominal stride at v0 (jump NLP {NOT_AVAILABLE})"
             else:
                 what = "nominal stride at v0 (no jump planned)"
             flag = "" if plan.feasible else " — **INFEASIBLE**, shown for diagnosis"

@@ -162,8 +162,6 @@ def _build(default: Any, data: Any, where: str) -> Any:
             kwargs[name] = tuple(
                 _build(current[0], item, f"{key}[{k}]") for k, item in enumerate(value)
             )
-        elif current is None:
-            continue  # that part of the planner is not available on this install
         else:
             kwargs[name] = _tuples(value)
     try:

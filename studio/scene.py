@@ -10,9 +10,11 @@ from __future__ import annotations
 import numpy as np
 import viser
 
+from planner.jump import clearance_profile
 from planner.model import FRONT, HIND, shoulder_position
 from planner.params import RobotParams
 from studio.planning import StudioPlan
+from studio.robot_model import MjcfRobot
 from studio.robot_pose import RobotPose, pose_at
 from studio.view import LAYERS, LIDAR_MODES, lidar_step
 
@@ -28,8 +30,6 @@ COLORS = {
     "h_obs": (230, 180, 0),
     "stride": (31, 119, 180),
     "grey": (170, 170, 170),
-    "body": (70, 110, 170),
-    "leg": (40, 40, 40),
     "ray": (255, 80, 80),
     "hit": (255, 0, 0),
     "points": (0, 160, 255),
@@ -57,18 +57,7 @@ class StudioScene:
         self._scene = scene
         self._robot = robot
         self._draw_ground()
-        try:  # the simulator's MJCF, posed by MuJoCo
-            from studio.robot_model import MjcfRobot
-
-            self._mjcf = MjcfRobot(scene, robot)
-        except ImportError:  # sim not installed: a stick figure from RobotParams
-            self._mjcf = None
-            self._body = scene.add_box(
-                "/robot/body",
-                color=COLORS["body"],
-                dimensions=(robot.body_length_m, BODY_WIDTH_M, robot.body_height_m),
-            )
-        self._legs = None
+        self._mjcf = MjcfRobot(scene, robot)  # the simulator's MJCF, posed by MuJoCo
         self._pose_label = scene.add_label("/robot/label", "", position=(0.0, 0.0, 0.8))
         self._plan_nodes: dict[str, object] = {}
         self._used: set[str] = set()  # nodes (re)drawn by the current draw_plan
@@ -139,29 +128,9 @@ class StudioScene:
     # ------------------------------------------------------------------ robot
     def draw_pose(self, pose: RobotPose, grey: bool = False, label: str = "") -> None:
         """Place the robot at a pose (greyed when it belongs to an outdated plan)."""
-        s = self._scene
         self._pose_label.text = label
         self._pose_label.position = (float(pose.com_xz[0]), 0.0, float(pose.com_xz[1]) + 0.45)
-        if self._mjcf is not None:
-            self._mjcf.set_pose(pose, grey=grey)
-            return
-        self._body.position = (float(pose.com_xz[0]), 0.0, float(pose.com_xz[1]))
-        self._body.wxyz = pitch_quaternion(pose.pitch_rad)
-        self._body.color = COLORS["grey"] if grey else COLORS["body"]
-        segs = []
-        for y in (-LEG_Y_M, LEG_Y_M):
-            for j in range(2):
-                chain = np.array([pose.shoulders[j], pose.knees[j], pose.feet[j]])
-                segs.append(polyline(chain, y))
-        segs = np.concatenate(segs)
-        color = COLORS["grey"] if grey else COLORS["leg"]
-        self._legs = s.add_line_segments("/robot/legs", segs, colors=color, thickness=0.035)
-        feet = np.array(
-            [[f[0], y, f[1]] for y in (-LEG_Y_M, LEG_Y_M) for f in pose.feet], dtype=np.float32
-        )
-        s.add_point_cloud("/robot/feet", feet, colors=color, point_size=0.05, point_shape="circle")
-        self._pose_label.text = label
-        self._pose_label.position = (float(pose.com_xz[0]), 0.0, float(pose.com_xz[1]) + 0.45)
+        self._mjcf.set_pose(pose, grey=grey)
 
     # ------------------------------------------------------------------ plans
     def _line(self, name: str, xz: np.ndarray, color, thickness: float = 0.012, y: float = 0.0):
@@ -434,21 +403,18 @@ def display_trajectory(plan: StudioPlan):
 
 
 def clearance_curve(plan: StudioPlan) -> np.ndarray | None:
-    """The clearance profile h_obs(x) of eq. (34) in world (x, z), if the jump planner has one.
+    """The clearance profile h_obs(x) of eq. (34) in world (x, z), when the plan has a jump.
 
     h_obs = (h0 + margin) σ(x − d1) σ(d2 − x), d1 = near face − w0/2, d2 = far face + w0/2.
     """
-    from studio.planning import planner_api
-
-    profile = planner_api("jump", "clearance_profile")
     params = plan.settings.jump
-    if profile is None or plan.jump_obstacle is None or params is None:
+    if plan.jump_obstacle is None:
         return None
     obs, x0 = plan.jump_obstacle, plan.jump_start_x_m
     half = 0.5 * params.window_m
     x = np.linspace(obs.distance_m - half - 0.3, obs.far_face_m + half + 0.3, 240)
     z = np.asarray(
-        profile(
+        clearance_profile(
             x,
             obs.height_m + params.safety_margin_m,
             obs.distance_m - half,

@@ -20,19 +20,12 @@ from planner.model import ForceShapes, Obstacle
 from planner.params import (
     ApproachParams,
     GaitParams,
+    JumpParams,
+    PerceptionParams,
     check_range,
     check_vector,
 )
 from sim.autonomy import ROBOT_APPROACH, ROBOT_JUMP
-
-try:  # The jump and perception parameter sets land with their own issues.
-    from planner.params import JumpParams
-except ImportError:  # pragma: no cover - depends on which branches are merged
-    JumpParams = None  # type: ignore[assignment,misc]
-try:
-    from planner.params import PerceptionParams
-except ImportError:  # pragma: no cover - depends on which branches are merged
-    PerceptionParams = None  # type: ignore[assignment,misc]
 
 SHAPE_CHANNELS = ("front_x", "front_z", "hind_x", "hind_z")
 APPROACH_SEARCHES = ("estimate", "window", "exhaustive")  # planner.approach.SEARCHES
@@ -244,10 +237,10 @@ class StudioSettings:
         obstacles: Obstacles panel.
         robot: Robot state panel (v0 and start position).
         approach: Approach MPC panel.
-        jump: Jump NLP panel; None while ``planner.jump`` is not available.
+        jump: Jump NLP panel.
         shapes: Bézier shapes panel.
         lidar: Lidar panel.
-        perception: Perception parameters; None while ``planner.perception`` is not available.
+        perception: Perception parameters (Lidar panel).
         compute: The runs' compute clock (Run tab).
     """
 
@@ -255,15 +248,17 @@ class StudioSettings:
     robot: RobotStart = field(default_factory=RobotStart)
     approach: ApproachSettings = field(default_factory=ApproachSettings)
     # The loop's jump NLP (nominal-landing objective), so preview and run agree.
-    jump: Any = field(default_factory=lambda: ROBOT_JUMP if JumpParams is not None else None)
+    jump: JumpParams = field(default_factory=lambda: ROBOT_JUMP)
     shapes: ShapeParams = field(default_factory=ShapeParams)
     lidar: LidarSettings = field(default_factory=LidarSettings)
-    perception: Any = field(
-        default_factory=lambda: PerceptionParams() if PerceptionParams is not None else None
-    )
+    perception: PerceptionParams = field(default_factory=PerceptionParams)
     compute: ComputeSettings = field(default_factory=ComputeSettings)
 
 
-def paper_defaults() -> StudioSettings:
-    """The paper's defaults for every panel (Table I, Sec. V-C, Sec. VI)."""
+def robot_defaults() -> StudioSettings:
+    """Every panel's default: the simulated robot's tuned approach and jump presets.
+
+    The approach goal box and the jump NLP are tuned for this robot (see
+    :class:`ApproachSettings`); the rest is the paper's (Sec. V-C, Sec. VI).
+    """
     return StudioSettings()

@@ -1,20 +1,18 @@
 """Jump NLP panel: Θ, w0, margin, shoulder and landing bounds, F_max, friction, objective, solver.
 
 The widgets follow the fields of ``planner.params.JumpParams`` (one widget
-per field, hints from its docstring); while the jump planner has not landed
-the panel says so and hands out ``None``.
+per field, hints from its docstring).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 
 import viser
 
+from planner.params import JUMP_OBJECTIVES, JUMP_QP_SOLVERS, JUMP_SOLVERS, JumpParams
 from studio.panels._base import Panel
 from studio.panels._form import DataclassForm
-from studio.settings import JumpParams
 
 # Human-readable labels with units for every field (a nested SwingCurve keeps its own).
 LABELS = {
@@ -86,49 +84,30 @@ def add_symbols(form: DataclassForm, symbols: dict[str, str]) -> None:
             widget.hint = f"{symbol} — {hint}" if hint else symbol
 
 
-def _choices() -> dict[str, tuple[str, ...]]:
-    import planner.params as pp
-
-    out = {"hessian_approximation": ("exact", "limited-memory")}
-    if hasattr(pp, "JUMP_SOLVERS"):
-        out["solver"] = tuple(pp.JUMP_SOLVERS)
-    if hasattr(pp, "JUMP_QP_SOLVERS"):
-        out["qp_solver"] = tuple(pp.JUMP_QP_SOLVERS)
-    if hasattr(pp, "JUMP_OBJECTIVES"):
-        out["objective"] = tuple(pp.JUMP_OBJECTIVES)
-    return out
+# Dropdowns for the fields that take one of a few names.
+CHOICES = {
+    "hessian_approximation": ("exact", "limited-memory"),
+    "solver": JUMP_SOLVERS,
+    "qp_solver": JUMP_QP_SOLVERS,
+    "objective": JUMP_OBJECTIVES,
+}
 
 
-class JumpPanel(Panel[Any]):
-    """Widgets for ``JumpParams``; ``.params`` is a ``JumpParams`` or None if unavailable."""
+class JumpPanel(Panel[JumpParams]):
+    """Widgets for ``JumpParams``; ``.params`` is the panel's ``JumpParams``."""
 
-    def __init__(self, gui: viser.GuiApi, on_change: Callable[[], None], params: Any = None):
-        available = JumpParams is not None
-        if params is None and available:
-            params = JumpParams()
+    def __init__(
+        self, gui: viser.GuiApi, on_change: Callable[[], None], params: JumpParams | None = None
+    ):
+        params = JumpParams() if params is None else params
         super().__init__(params, on_change)
-        self._form: DataclassForm | None = None
         with gui.add_folder("Jump NLP"):
-            if not available:
-                gui.add_markdown(
-                    "Jump NLP: **missing** (`planner.jump` is not installed). The plan "
-                    "shows the nominal stride instead."
-                )
-            else:
-                self._form = DataclassForm(gui, params, self._changed, LABELS, _choices())
-                add_symbols(self._form, SYMBOLS)
+            self._form = DataclassForm(gui, params, self._changed, LABELS, CHOICES)
+            add_symbols(self._form, SYMBOLS)
             self._add_message(gui)
 
-    @property
-    def available(self) -> bool:
-        """Whether the jump planner's parameters exist in this install."""
-        return self._form is not None
-
-    def _read(self) -> Any:
-        if self._form is None:
-            return None
+    def _read(self) -> JumpParams:
         return self._form.read(self._params)
 
-    def _write(self, params: Any) -> None:
-        if self._form is not None and params is not None:
-            self._form.write(params)
+    def _write(self, params: JumpParams) -> None:
+        self._form.write(params)

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import viser
 
+from planner.params import PerceptionParams
 from studio.panels._base import Panel
 from studio.panels._form import DataclassForm
-from studio.settings import LidarSettings, PerceptionParams
+from studio.settings import LidarSettings
 
 
 @dataclass(frozen=True)
@@ -19,11 +19,11 @@ class LidarPanelParams:
 
     Attributes:
         lidar: Synthetic scan settings.
-        perception: Perception parameters, or None while ``planner.perception`` is missing.
+        perception: Perception parameters (the detection's).
     """
 
     lidar: LidarSettings
-    perception: Any
+    perception: PerceptionParams
 
 
 # Human-readable labels with units for the detection's fields (their tooltips: the docstring).
@@ -50,7 +50,7 @@ PERCEPTION_LABELS = {
 
 
 class LidarPanel(Panel[LidarPanelParams]):
-    """Scan noise and drop-outs, and the detection parameters when perception is installed."""
+    """Scan noise and drop-outs, and the detection parameters."""
 
     def __init__(
         self,
@@ -59,12 +59,9 @@ class LidarPanel(Panel[LidarPanelParams]):
         params: LidarPanelParams | None = None,
     ):
         if params is None:
-            params = LidarPanelParams(
-                LidarSettings(), PerceptionParams() if PerceptionParams is not None else None
-            )
+            params = LidarPanelParams(LidarSettings(), PerceptionParams())
         super().__init__(params, on_change)
         lidar = params.lidar
-        self._form: DataclassForm | None = None
         with gui.add_folder("Lidar"):
             self._noise = gui.add_slider(
                 "noise σ [m]",
@@ -94,18 +91,12 @@ class LidarPanel(Panel[LidarPanelParams]):
                 "noise seed", initial_value=lidar.seed, min=0, step=1,
                 hint="Seed of the noise and drop-outs (the same seed: the same scan).",
             )  # fmt: skip
-            if PerceptionParams is None:
-                self._note = gui.add_markdown(
-                    "Lidar scan and detection: **missing** (`planner.perception` is not "
-                    "installed); the plan uses the true obstacle."
-                )
-            else:
-                with gui.add_folder("Detection", expand_by_default=False):
-                    # The beam resolution is the "resolution" field above.
-                    self._form = DataclassForm(
-                        gui, params.perception, self._changed, PERCEPTION_LABELS,
-                        exclude=("resolution_rad",),
-                    )  # fmt: skip
+            with gui.add_folder("Detection", expand_by_default=False):
+                # The beam resolution is the "resolution" field above.
+                self._form = DataclassForm(
+                    gui, params.perception, self._changed, PERCEPTION_LABELS,
+                    exclude=("resolution_rad",),
+                )  # fmt: skip
             self._add_message(gui)
         for widget in (self._noise, self._dropout, self._resolution, self._seed):
             widget.on_update(self._changed)
@@ -114,15 +105,11 @@ class LidarPanel(Panel[LidarPanelParams]):
         lidar = LidarSettings(
             self._noise.value, self._dropout.value, self._resolution.value, int(self._seed.value)
         )
-        perception = self._params.perception
-        if self._form is not None:
-            perception = self._form.read(perception)
-        return LidarPanelParams(lidar, perception)
+        return LidarPanelParams(lidar, self._form.read(self._params.perception))
 
     def _write(self, params: LidarPanelParams) -> None:
         self._noise.value = params.lidar.noise_m
         self._dropout.value = params.lidar.dropout
         self._resolution.value = params.lidar.resolution_deg
         self._seed.value = params.lidar.seed
-        if self._form is not None and params.perception is not None:
-            self._form.write(params.perception)
+        self._form.write(params.perception)

@@ -9,7 +9,7 @@ import viser
 
 from studio.datafiles import DataFolder
 from studio.presets import SUFFIX, PresetError, load_named, save_named, to_toml
-from studio.settings import StudioSettings, paper_defaults
+from studio.settings import StudioSettings, robot_defaults
 
 DEFAULT_PRESET_NAME = "studio"
 NONE_LISTED = "(no presets saved yet)"
@@ -54,7 +54,7 @@ class PresetsPanel:
             buttons = gui.add_button_group(
                 "preset", options=("Save", "Load", "Download", "Refresh list")
             )
-            self._reset = gui.add_button("Reset to paper defaults", icon=viser.Icon.RESTORE)
+            self._reset = gui.add_button("Reset to robot defaults", icon=viser.Icon.RESTORE)
             self._message = gui.add_markdown("")
         buttons.on_click(self._on_button)
         self._files.on_update(self._on_pick)
@@ -125,6 +125,6 @@ class PresetsPanel:
         return settings
 
     def reset(self) -> None:
-        """Apply the paper's defaults to every panel."""
-        self._apply(paper_defaults())
-        self._message.content = "reset to the paper's defaults"
+        """Apply the robot's defaults (:func:`~studio.settings.robot_defaults`) to every panel."""
+        self._apply(robot_defaults())
+        self._message.content = "reset to the robot's defaults"

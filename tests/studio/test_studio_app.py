@@ -15,7 +15,6 @@ from studio_testing import relaxed_defaults
 
 from planner.model import Obstacle
 from planner.params import ApproachParams, GaitParams, RobotParams
-from studio.planning import availability
 from studio.settings import (
     ApproachSettings,
     LidarSettings,
@@ -34,19 +33,6 @@ def replan(app, settings=None):
         app.apply_settings(settings)
     assert app.wait_idle(60)
     return app.last.plan
-
-
-def test_every_planner_part_is_installed():
-    """All planner parts have landed, so none may show as "not available yet".
-
-    The studio takes a planner module that fails to import for one not merged yet; a
-    broken import must fail here (with its traceback), not pass the panels' tests.
-    """
-    import planner.approach
-    import planner.jump
-    import planner.perception  # noqa: F401
-
-    assert availability() == {"approach": True, "perception": True, "jump": True}
 
 
 def test_first_plan_is_published(app):
@@ -141,7 +127,6 @@ def test_approach_panel(app):
 
 def test_jump_panel(app):
     plan = replan(app, DEFAULTS)
-    assert app.jump.available
     jump = plan.jump
     assert jump is not None and jump.success, plan.reason
     assert plan.settings.jump == app.jump.params

@@ -77,3 +77,14 @@ def test_every_panel_field_is_written():
         assert f"[{section}" in text
     for f in dataclasses.fields(ApproachParams):
         assert f"{f.name} = " in text
+
+
+def test_a_field_whose_default_is_none_is_read_back():
+    """An optional field ("auto" by default) set in a preset is read, not left at auto."""
+    s = StudioSettings()
+    assert s.jump.max_force_n is None and s.jump.landing_foot_offset_m is None
+    jump = dataclasses.replace(s.jump, max_force_n=900.0, landing_foot_offset_m=-0.02)
+    back = from_toml(to_toml(dataclasses.replace(s, jump=jump)))
+    assert back.jump.max_force_n == 900.0
+    assert back.jump.landing_foot_offset_m == -0.02
+    assert back == dataclasses.replace(s, jump=jump)
