@@ -14,6 +14,7 @@ import math
 import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from enum import StrEnum
 
 import numpy as np
 
@@ -503,9 +504,56 @@ class PerceptionParams:
 
 # --------------------------------------------------------------------------- jump
 
-JUMP_SOLVERS = ("sqpmethod", "ipopt")
-JUMP_QP_SOLVERS = ("daqp", "qpoases")  # the QP solver inside sqpmethod
-JUMP_OBJECTIVES = ("none", "min_peak_force", "max_clearance", "nominal_landing")
+
+class Choice(StrEnum):
+    """A named choice among strings: each member equals (and hashes as) its string.
+
+    So existing strings, TOML presets and JSON keep working, and the repr is the
+    string's (a ``repr`` of parameters, e.g. the warm-start table's key, is unchanged).
+    """
+
+    def __repr__(self) -> str:
+        return repr(self.value)
+
+    @classmethod
+    def parse(cls, name: str, value: object) -> Choice:
+        """The member equal to ``value``.
+
+        Raises:
+            ValueError: Naming the field, the value and the allowed values.
+        """
+        allowed = tuple(m.value for m in cls)
+        if isinstance(value, str) and value in allowed:
+            return cls(value)
+        raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+
+
+class JumpSolver(Choice):
+    """The jump NLP's solver (``JumpParams.solver``)."""
+
+    SQP = "sqpmethod"  # CasADi's SQP
+    IPOPT = "ipopt"
+
+
+class JumpQPSolver(Choice):
+    """The QP solver inside the SQP (``JumpParams.qp_solver``)."""
+
+    DAQP = "daqp"
+    QPOASES = "qpoases"
+
+
+class JumpObjective(Choice):
+    """The jump NLP's objective (``JumpParams.objective``)."""
+
+    NONE = "none"  # Sec. V-C: the paper's feasibility problem
+    MIN_PEAK_FORCE = "min_peak_force"
+    MAX_CLEARANCE = "max_clearance"
+    NOMINAL_LANDING = "nominal_landing"
+
+
+JUMP_SOLVERS = tuple(m.value for m in JumpSolver)
+JUMP_QP_SOLVERS = tuple(m.value for m in JumpQPSolver)
+JUMP_OBJECTIVES = tuple(m.value for m in JumpObjective)
 
 # Jump swing curves (Fig. 6, estimate). Both knees of the robot point backward, so a foot
 # tucked close under the hip folds the leg and hangs the knee ~25 cm below the hip: the curves
@@ -614,13 +662,13 @@ class JumpParams:
     # bench/bench_jump.py, 100 random obstacles: SQP solved 45/45 feasible ones warm (median
     # 7.5 ms with DAQP, 8.4 ms with qpOASES), IPOPT 42/45 within the 0.3 s budget (median
     # 110 ms, 15x slower).
-    solver: str = "sqpmethod"
+    solver: JumpSolver = JumpSolver.SQP
     # The autonomy sweep (100 episodes, seed 7) cleared 56 with qpOASES and 87 with DAQP: one
     # worker's planner, hot-started from an earlier episode's QPs, failed every later jump
     # that a fresh planner solved in 50 ms. With DAQP a used planner, reset, solves bit for
     # bit like a new one; the speed is the same (bench/bench_jump.py).
-    qp_solver: str = "daqp"
-    objective: str = "none"  # Sec. V-C: zero objective
+    qp_solver: JumpQPSolver = JumpQPSolver.DAQP
+    objective: JumpObjective = JumpObjective.NONE  # Sec. V-C: zero objective
     hessian_approximation: str = "limited-memory"  # or "exact"; measured, see bench_jump.py
     tolerance: float = 1e-6  # estimate
     max_iterations: int = 40  # estimate: SQP converges in < 20 when it converges
@@ -667,12 +715,12 @@ class JumpParams:
             value = getattr(self, name)
             if value is not None and not isinstance(value, SwingCurve):
                 raise ValueError(f"{name} must be a SwingCurve or None, got {value!r}")
-        if self.solver not in JUMP_SOLVERS:
-            raise ValueError(f"solver must be one of {JUMP_SOLVERS}, got {self.solver!r}")
-        if self.qp_solver not in JUMP_QP_SOLVERS:
-            raise ValueError(f"qp_solver must be one of {JUMP_QP_SOLVERS}, got {self.qp_solver!r}")
-        if self.objective not in JUMP_OBJECTIVES:
-            raise ValueError(f"objective must be one of {JUMP_OBJECTIVES}, got {self.objective!r}")
+        for name, kind in (
+            ("solver", JumpSolver),
+            ("qp_solver", JumpQPSolver),
+            ("objective", JumpObjective),
+        ):
+            object.__setattr__(self, name, kind.parse(name, getattr(self, name)))
         if self.hessian_approximation not in ("exact", "limited-memory"):
             raise ValueError(
                 "hessian_approximation must be 'exact' or 'limited-memory', "

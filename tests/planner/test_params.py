@@ -1,11 +1,12 @@
 """Every invalid parameter raises a ValueError naming the field, the value and the range."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from planner.params import ApproachParams, GaitParams, RobotParams, SwingCurve
+from planner.params import ApproachParams, GaitParams, JumpParams, RobotParams, SwingCurve
 
 CASES = [
     (RobotParams, "mass_kg", -33.0),
@@ -76,3 +77,29 @@ def test_defaults_and_derived_values():
 def test_params_are_frozen():
     with pytest.raises(AttributeError):
         RobotParams().mass_kg = 10.0  # type: ignore[misc]
+
+
+def test_jump_choices_are_enums_equal_to_their_strings():
+    """objective, solver and qp_solver: enums that equal, hash and print as their strings."""
+    import json
+
+    from planner.params import JumpObjective, JumpQPSolver, JumpSolver
+
+    p = JumpParams(objective="nominal_landing", solver="ipopt", qp_solver="qpoases")
+    assert p.objective is JumpObjective.NOMINAL_LANDING and p.objective == "nominal_landing"
+    assert p.solver is JumpSolver.IPOPT and p.qp_solver is JumpQPSolver.QPOASES
+    plain = JumpParams()
+    assert plain.objective is JumpObjective.NONE and plain.solver == "sqpmethod"
+    # A string-built and an enum-built parameter set are one cache key, with one repr
+    # (the warm-start table's key is a hash of the repr).
+    q = JumpParams(objective=JumpObjective.NOMINAL_LANDING, solver=JumpSolver.IPOPT)
+    q = replace(q, qp_solver="qpoases")
+    assert q == p and hash(q) == hash(p) and repr(q) == repr(p)
+    assert "objective='nominal_landing'" in repr(p)
+    assert json.dumps([p.objective, p.solver]) == '["nominal_landing", "ipopt"]'
+    assert f"{p.objective}" == "nominal_landing"
+    for field_name, bad in (("objective", "fastest"), ("solver", "snopt"), ("qp_solver", 3)):
+        with pytest.raises(ValueError, match=f"{field_name} must be one of .*got {bad!r}"):
+            JumpParams(**{field_name: bad})
+    with pytest.raises(ValueError, match="'none', 'min_peak_force', 'max_clearance'"):
+        JumpParams(objective="fastest")
