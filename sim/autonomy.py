@@ -52,6 +52,7 @@ from planner.model import (
 )
 from planner.params import (
     ApproachParams,
+    Choice,
     GaitParams,
     JumpParams,
     PerceptionParams,
@@ -60,47 +61,29 @@ from planner.params import (
     check_vector,
 )
 from planner.perception import ObstacleEstimate, ObstacleEstimator, detect_obstacle
+from planner.tuned import (  # noqa: F401  moved to planner.tuned
+    ROBOT_APPROACH,
+    ROBOT_GOAL_DISTANCE_M,
+    ROBOT_GOAL_SPEED_MPS,
+    ROBOT_JUMP,
+    ROBOT_Q_FINAL,
+    ROBOT_REFINE_MAX_ITERATIONS,
+    ROBOT_SPEED_CHANGE_TRAVEL,
+    ROBOT_TOUCHDOWN_BIAS,
+)
 from sim.bounding import StrideOverride
 from sim.simulator import Simulator, orbit_touchdown_state
 
-# Goal box of the approach for this robot: where the knee-aware jump NLP is feasible from
-# the nominal bound's touchdown state for every height 27.5–40 cm (+3 cm margin). Measured
-# on a grid (d step 2.5 cm): at 2.4 m/s the 40 cm box is feasible from 0.725 to 0.875 m, at
-# 2.6 m/s from 0.75 to 0.975 m; below 2.3 m/s the reach collapses (2.2 m/s: 0.70–0.75 m).
-# Table I's box (0.5–0.9 m, 1.8–3.2 m/s) is the paper's, for its robot and reference point.
-ROBOT_GOAL_DISTANCE_M = (0.76, 0.86)
-ROBOT_GOAL_SPEED_MPS = (2.4, 2.65)
-# Measured in MuJoCo (60 speed steps of ±0.2–0.6 m/s from 1.8–3.0 m/s, two seeds): the
-# stride that changes the speed stretches when braking (0.42 s for −0.6 m/s) and shortens
-# when speeding up (0.28 s for +0.6 m/s), so it covers about v_i T* whatever Δv_i. The
-# least-squares κ of d_{i+1} = d_i − T*(v_i + κ Δv_i) is −0.11; κ = 0 (the closest of
-# the valid 0–1) predicts one stride within 3.3 cm rms (8.5 max), eq. 2's ½ within 8.1 (18).
-ROBOT_SPEED_CHANGE_TRAVEL = 0.0
-# Terminal weight on the distance: Table I's 2.5 /m² is for its 40 cm wide box; in this 10 cm
-# box an error of 5 cm cost 0.006 against ~0.1 for a speed change, so plans ended on the box's
-# edge and the robot's 10–15 % speed-tracking lag then put the jump stride outside it. Measured
-# (200 episodes, seeds 1 and 5): 2.5 → 179 cleared, 10 → 180, 25 → 185, 50 → 179.
-ROBOT_Q_FINAL = ((25.0, 0.0), (0.0, 1.0))
-ROBOT_APPROACH = ApproachParams(
-    goal_distance_m=ROBOT_GOAL_DISTANCE_M,
-    goal_speed_mps=ROBOT_GOAL_SPEED_MPS,
-    speed_change_travel=ROBOT_SPEED_CHANGE_TRAVEL,
-    q_final=ROBOT_Q_FINAL,
-)
 
-# The loop's jump NLP: the paper's constraints with the "nominal_landing" objective (land in
-# the pitch and pitch rate the jump started from). On the same 100 episodes, with the landing
-# below: 83 cleared, against 71 with the paper's zero objective (and no touchdown bias), whose
-# arbitrary feasible point landed 0.1–0.2 rad more nose-down than the bound.
-# The torso gets 6 cm instead of the feet's 3: Simulator.state is the whole robot's CoM, and
-# with the legs tucked the torso flies ~1.3 cm below it (3.3 kg of legs raised ~13 cm), which
-# the NLP's body (centred on the CoM) does not model. Measured on 300 episodes (seeds 1, 5, 7,
-# with approach_speed_weight = 1): 3 cm → 288 cleared (12 torso contacts), 4.5 cm → 293,
-# 6 cm → 298.
-ROBOT_JUMP = JumpParams(objective="nominal_landing", body_safety_margin_m=0.06)
+class RefineMode(Choice):
+    """When an armed jump is re-planned in flight (``AutonomyParams.refine_in_flight``)."""
+
+    NEVER = "never"
+    AFTER_LANDING = "after_landing"  # in the strides after a landing stride
+    ALWAYS = "always"
 
 
-REFINE_MODES = ("never", "after_landing", "always")  # AutonomyParams.refine_in_flight
+REFINE_MODES = tuple(m.value for m in RefineMode)
 
 
 class Mode(StrEnum):
@@ -157,7 +140,7 @@ class AutonomyParams:
             is solved in the flight time left: "never", "after_landing" (when the stride
             before the jump is one of the ``refine_strides_after_landing`` after a landing
             stride, whose touchdowns are off the orbit the touchdown plan predicts from)
-            or "always". One of ``REFINE_MODES``.
+            or "always" (a :class:`RefineMode`; its strings are ``REFINE_MODES``).
         refine_strides_after_landing: How many strides after a landing stride count as
             off the orbit for ``refine_in_flight="after_landing"``.
         touchdown_shoulder_height_m: Front shoulder height at which the front feet
@@ -178,51 +161,38 @@ class AutonomyParams:
     min_jump_distance_m: float = 0.35  # estimate: the front foot stands in the window below
     recovery_speed_step_mps: float = 0.6  # tuned in MuJoCo; ~βv of Table I at 2 m/s
     max_jump_distance_m: float = 1.1  # measured: the NLP's reach at 3 m/s ends near 1.05 m
-    # Measured reach (see ROBOT_GOAL_DISTANCE_M): 0.70–0.95 m holds at 2.6–3.0 m/s up to
-    # 37 cm; the jump NLP decides whether the actual obstacle is feasible.
+    # Where the jump's reach holds at 2.6–3.0 m/s up to 37 cm (docs/tuning.md, "Goal box");
+    # the jump NLP decides whether the actual obstacle is feasible.
     fallback_goal_distance_m: tuple[float, float] | None = (0.70, 0.95)
     fallback_goal_speed_mps: tuple[float, float] = (2.3, 3.0)
     hind_reach_margin_m: float = 0.02  # estimate: the foot lands a little before t2
-    # Measured in MuJoCo over 41 steady strides at 2.0–2.6 m/s (std 0.012, 0.02, 0.09, 0.13):
-    # the simulated bound touches down higher and pitching down slower than the model's orbit
-    # (legs with mass, the foot PD). Without it the optimised jump hit the box in 48 of 100.
-    touchdown_bias: tuple[float, float, float, float] = (0.011, 0.009, 0.076, 0.38)
+    # The simulated bound touches down higher and pitching down slower than the model's
+    # orbit (legs with mass, the foot PD): see planner.tuned.ROBOT_TOUCHDOWN_BIAS.
+    touchdown_bias: tuple[float, float, float, float] = ROBOT_TOUCHDOWN_BIAS
     bias_window_strides: int = 8  # estimate: ~8 strides average out the scatter; 0: fixed
-    # Tuned in MuJoCo; the front pair lands first and takes the impact. With the approach's
-    # speed weight of 1 (400 episodes, seeds 1, 5, 7, 11): 0.5 → 365 cleared, 0.55 → 396,
-    # 0.6 → 385, 0.65 → 387 (before it, 100 episodes: 0.42 → 35, 0.5 → 80, 0.58 → 84, 0.62 → 84).
+    # Tuned in MuJoCo (docs/tuning.md): the front pair lands first and takes the impact.
     landing_front_share: float = 0.55
-    # Ours (the paper decides at touchdowns only): a start 3.5 m from the box was first
-    # planned a stride late, 1.9 m from it, where no approach reaches the goal box.
+    # Ours (the paper decides at touchdowns only): a track confirmed after a touchdown was
+    # otherwise planned a stride late, where no approach may reach the goal box.
     decide_mid_stride: bool = True
     # The bound's stance-plan weight on the lift-off speed while approaching (its own
     # weight_speed, 10, is kept for running, landing and recovering, where the speed must come
-    # back within three strides). At 10 a +0.7 m/s step took the front pair's vertical push
-    # down to 357 N and the next touchdown came 7 cm low, under the jump stride's plan.
-    # Measured on 300 episodes (seeds 1, 5, 7, body margin 3 cm): 10 → 271 cleared, 5 → 268,
-    # 3 → 280, 1.5 → 284, 1 → 288, 0.6 → 281.
+    # back within three strides): at 10 a speed step took the front pair's vertical push
+    # down and the next touchdown came low, under the jump stride's plan (docs/tuning.md).
     approach_speed_weight: float | None = 1.0
     min_mid_stride_budget_s: float = 0.1  # estimate: a jump plan's p95 with margin
     # Ours (the paper plans at the touchdown only): after a landing the recovery strides are
-    # off the orbit, and the second box of a 4 m course was jumped from 7–10 cm farther than
-    # planned. From hind lift-off the flight is ballistic. Measured on 111 strides in
-    # MuJoCo (approach strides; recovery strides in brackets): the prediction below leaves
-    # x 0.6 cm (2.8) std, θ 0.009 rad (0.017), ż 0.02 m/s (0.12). "always" re-plans
-    # approach-stride jumps too: 391 of 400 cleared against 396 (its capped re-plans land
-    # less well; the touchdown plan's prediction is what the margins were tuned with).
-    refine_in_flight: str = "after_landing"
-    # Measured (stride records): the 1st stride after the landing one bounces (0.43–0.50 s,
-    # apex 0.53–0.62 m), the 2nd touches down 5–7 cm high and 0.1–0.15 rad nose-down, the
-    # 3rd is still 0.05–0.15 rad off; the 4th is back within the orbit's scatter. 6, not 4:
-    # an approach begun in the recovery jumps from strides it disturbed (40 courses with 6 m
-    # gaps: 4 → 31 cleared, 6 → 33).
+    # off the orbit the touchdown plan predicts from, while from hind lift-off the flight is
+    # ballistic. Not "always": its capped re-plans land less well than the touchdown plans
+    # the margins were tuned with (docs/tuning.md, "In-flight re-plan").
+    refine_in_flight: RefineMode = RefineMode.AFTER_LANDING
+    # The strides after a landing stride stay off the orbit until the 4th; 6, not 4: an
+    # approach begun in the recovery jumps from strides it disturbed (docs/tuning.md).
     refine_strides_after_landing: int = 6
     touchdown_shoulder_height_m: float = 0.41  # measured: 0.416 ± 0.012 m at the touchdowns
-    swing_end_lead_s: float = 0.01  # fitted on the same strides (0 and 0.02 do worse)
-    # Measured: from a warm start 2–3 cm off, 12 SQP iterations take ≤ 18 ms and are feasible
-    # wherever the full solve is (see JumpPlanner.refine).
-    refine_max_iterations: int = 12
-    # Measured means on the same strides: the touchdown step's impact is in ẋ; the swinging
+    swing_end_lead_s: float = 0.01  # fitted on the same strides (docs/tuning.md)
+    refine_max_iterations: int = ROBOT_REFINE_MAX_ITERATIONS  # see planner.tuned
+    # Measured means (docs/tuning.md): the touchdown step's impact is in ẋ; the swinging
     # legs' reaction in θ̇ (the torso's rate, not the whole robot's).
     flight_bias: tuple[float, float, float, float, float, float] = (
         0.004,
@@ -253,10 +223,8 @@ class AutonomyParams:
             raise ValueError(f"decide_mid_stride must be a bool, got {self.decide_mid_stride!r}")
         check_range("min_mid_stride_budget_s", self.min_mid_stride_budget_s, 0.0, 1.0)
         check_range("refine_strides_after_landing", self.refine_strides_after_landing, 1, 100)
-        if self.refine_in_flight not in REFINE_MODES:
-            raise ValueError(
-                f"refine_in_flight must be one of {REFINE_MODES}, got {self.refine_in_flight!r}"
-            )
+        refine = RefineMode.parse("refine_in_flight", self.refine_in_flight)
+        object.__setattr__(self, "refine_in_flight", refine)
         check_range("touchdown_shoulder_height_m", self.touchdown_shoulder_height_m, 0.05, 1.0)
         check_range("swing_end_lead_s", self.swing_end_lead_s, -0.1, 0.1)
         if not isinstance(self.refine_max_iterations, int) or not (
@@ -1064,8 +1032,8 @@ class Autonomy:
         current = self.sim.controller.current
         mode = self.params.refine_in_flight
         after = None if self._landing_index is None else entry.index - self._landing_index
-        if mode == "always" or (
-            mode == "after_landing"
+        if mode == RefineMode.ALWAYS or (
+            mode == RefineMode.AFTER_LANDING
             and after is not None
             and after <= self.params.refine_strides_after_landing
         ):

@@ -215,9 +215,9 @@ def build_table(
 def main() -> None:
     """Build the loop's table into the repository's data directory."""
     from planner.params import GaitParams, RobotParams
-    from sim.autonomy import ROBOT_JUMP, AutonomyParams
+    from planner.tuned import ROBOT_JUMP, ROBOT_TOUCHDOWN_BIAS
 
-    offset = AutonomyParams().touchdown_bias
+    offset = ROBOT_TOUCHDOWN_BIAS  # the loop's prior (sim.autonomy.AutonomyParams)
     table = build_table(RobotParams(), GaitParams(), ROBOT_JUMP, offset)
     path = table_path(table.key)
     table.save(path)
