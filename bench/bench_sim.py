@@ -7,7 +7,12 @@ controller, lidar, perception, autonomy, contact and clearance monitors, records
 ``--episode-seconds`` of plain bounding with the only box 40 m away, beyond the
 lidar, so no jump is solved; the jump planner built beforehand), each beside the
 bare ``mj_step`` baseline; CPU-time RTFs (``time.process_time``) too, since wall
-time on a shared machine measures the neighbours. Then a profile of the loop.
+time on a shared machine measures the neighbours. Then a profile of the loop, and
+why the controller keeps its own 1 kHz copies: the time per control tick of each
+specialised copy (both legs' kinematics, four stance force shapes, two swing
+curves) beside the shared implementation it equals (planner.kinematics,
+planner.model.stance_shape_value, planner.bezier.evaluate; tests/sim/
+test_sim_fast_copies.py holds them equal to 1e-12).
 
     python bench/bench_sim.py [--runs 5] [--seconds 2] [--tree DIR]
 
@@ -20,6 +25,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
+import math
 import os
 import pstats
 import statistics
@@ -27,6 +33,7 @@ import sys
 import time
 
 import mujoco
+import numpy as np
 
 if "--tree" in sys.argv:  # before the project's imports
     sys.path.insert(0, os.path.abspath(sys.argv[sys.argv.index("--tree") + 1]))
@@ -80,6 +87,77 @@ def whole_episode(planner, seconds: float) -> tuple[float, float]:
     far = Obstacle(distance_m=40.0, height_m=0.3, depth_m=0.05)
     scenario = Scenario((far,), speed_mps=2.4, seed=0, duration_s=seconds)
     return _rtf(seconds, lambda: run_episode(scenario, jump_planner=planner))
+
+
+def _shared_kinematics(legs, q, qd, robot) -> list[tuple[float, ...]]:
+    """Both legs' foot kinematics from planner.kinematics' leg_fk and leg_jacobian."""
+    from planner.kinematics import leg_fk, leg_jacobian
+
+    c, s = math.cos(q[2]), math.sin(q[2])
+    out = []
+    for leg in legs:
+        hip, knee = q[leg.hip_qpos], q[leg.knee_qpos]
+        fx, fz = leg_fk(hip, knee, robot)
+        a1, b1, a2, b2 = leg_jacobian(hip, knee, robot)
+        bx = fx + leg.shoulder_x_body
+        rx, rz = c * bx - s * fz, s * bx + c * fz
+        jx1, jz1 = c * a1 - s * b1, s * a1 + c * b1
+        jx2, jz2 = c * a2 - s * b2, s * a2 + c * b2
+        d1, d2 = qd[leg.hip_dof], qd[leg.knee_dof]
+        vx = qd[0] - qd[2] * rz + jx1 * d1 + jx2 * d2
+        vz = qd[1] + qd[2] * rx + jz1 * d1 + jz2 * d2
+        out.append((q[0] + rx, q[1] + rz, vx, vz, jx1, jz1, jx2, jz2))
+    return out
+
+
+def fast_copies(sim: Simulator, ticks: int) -> list[tuple[str, float, float]]:
+    """(what, specialised µs, shared µs) per control tick, CPU time, one process."""
+    from planner import bezier
+    from planner.model import stance_shape_value
+    from sim.bounding.legs import both_kinematics
+    from sim.bounding.stance import shape_value
+    from sim.bounding.swing import bezier_to_power, horner
+
+    ctrl, robot = sim.controller, sim.robot
+    legs = tuple(ctrl.legs.values())
+    l1, l2 = robot.thigh_length_m, robot.shank_length_m
+    q, qd = sim.data.qpos.tolist(), sim.data.qvel.tolist()
+    gait = sim.gait
+    pair = tuple(tuple(float(v) for v in half) for half in (gait.shape_rise, gait.shape_fall))
+    curve = np.array([0.05, 0.3, -0.2, 0.1, 0.12])  # a swing curve's five points
+    poly = bezier_to_power(tuple(curve))
+    rate = 5.0
+    ss = [(k % 200) / 200.0 for k in range(ticks)]
+
+    def per_tick(fn) -> float:
+        t0 = time.process_time()
+        for k in range(ticks):
+            fn(ss[k])
+        return 1e6 * (time.process_time() - t0) / ticks
+
+    def swing_shared(u):  # value and rate of x and z, as the swing PD needs them
+        for _ in range(2):
+            bezier.evaluate(curve, u)
+            bezier.evaluate(bezier.derivative(curve), u) * rate
+
+    def swing_fast(u):
+        for _ in range(2):
+            horner(poly, u)
+
+    rows = [
+        (
+            "both legs' kinematics",
+            lambda s: both_kinematics(legs, q, qd, l1, l2),
+            lambda s: _shared_kinematics(legs, q, qd, robot),
+        ),
+        (
+            "4 stance force shapes",
+            lambda s: [shape_value(pair, s) for _ in range(4)],
+            lambda s: [stance_shape_value(pair, s) for _ in range(4)],
+        ),
+        ("2 swing curves (value, rate)", swing_fast, swing_shared),
+    ]
+    return [(name, per_tick(fast), per_tick(shared)) for name, fast, shared in rows]
 
 
 def main() -> None:
@@ -144,6 +222,11 @@ def main() -> None:
     pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(12)
     print("\nprofile (tottime; cProfile inflates Python-side costs):")
     print("\n".join(out.getvalue().splitlines()[6:22]))
+
+    print("\nspecialised 1 kHz copies vs the shared implementations (CPU us per control tick):")
+    print(f"{'per tick':<30} {'specialised':>12} {'shared':>10} {'shared / specialised':>21}")
+    for name, fast, shared in fast_copies(sim, 20000):
+        print(f"{name:<30} {fast:12.2f} {shared:10.2f} {shared / fast:21.1f}")
 
 
 if __name__ == "__main__":

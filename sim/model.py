@@ -13,13 +13,14 @@ every value and its source.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from assets import asset_path
+from planner import kinematics
+from planner.kinematics import leg_fk, leg_ik  # noqa: F401  (moved to planner.kinematics)
 from planner.params import RobotParams, check_positive, check_range
 from sim import constants as C
 
@@ -41,8 +42,9 @@ class ModelParams:
         timestep_s: Physics time step.
         n_obstacles: Size of the scene's obstacle pool (mocap boxes).
         home_height_m: Shoulder height of the standing keyframe.
-        front_knee_forward: Front knees point forward (else backward).
-        hind_knee_forward: Hind knees point forward (else backward).
+        front_knee_backward: Front knees point backward (else forward), the polarity of
+            ``planner.params.JumpParams.front_knee_backward``, which must match it.
+        hind_knee_backward: Hind knees point backward (else forward).
     """
 
     thigh_mass_fraction: float = 0.7  # estimate: hip and knee motors sit at the hip (Cheetah 2)
@@ -57,8 +59,8 @@ class ModelParams:
     timestep_s: float = 0.0005  # 2 kHz physics (issue: >= 2 kHz)
     n_obstacles: int = 8  # enough for any studio course; unused slots are parked
     home_height_m: float = 0.40  # the swing curves' touchdown height
-    front_knee_forward: bool = False  # estimate: backward keeps the knee above the tuck-back
-    hind_knee_forward: bool = False  # estimate: backward keeps the knee above the tuck-back
+    front_knee_backward: bool = True  # estimate: backward keeps the knee above the tuck-back
+    hind_knee_backward: bool = True  # estimate: backward keeps the knee above the tuck-back
 
     def __post_init__(self) -> None:
         check_range(
@@ -86,48 +88,16 @@ PARKED_OBSTACLE_POS = (-1000.0, 0.0, -10.0)  # far behind and under the floor
 
 
 # --------------------------------------------------------------------------- kinematics
+# The two-link leg (leg_ik, leg_fk, the knee's sign) is planner.kinematics'.
 
 
 def knee_sign(leg: str, mp: ModelParams = ModelParams()) -> float:
-    """+1 for a knee that points backward (knee angle > 0), −1 for one that points forward."""
-    forward = mp.front_knee_forward if leg == C.FRONT else mp.hind_knee_forward
-    return -1.0 if forward else 1.0
+    """+1 for a knee that points backward (knee angle > 0), −1 for one that points forward.
 
-
-def leg_ik(
-    foot_in_hip: tuple[float, float], robot: RobotParams = RobotParams(), sign: float = 1.0
-) -> tuple[float, float]:
-    """Hip and knee angles that put the foot at a point in the body frame.
-
-    Joint convention of the MJCF: both hinges have axis ``0 -1 0``, so a
-    positive hip angle swings the foot forward; a positive knee angle bends
-    the knee backward. The thigh direction is (sin q1, −cos q1), the shank
-    direction (sin(q1+q2), −cos(q1+q2)).
-
-    Args:
-        foot_in_hip: Foot (x forward, z up) relative to the hip axis, body frame.
-        robot: Link lengths.
-        sign: Knee branch, :func:`knee_sign` (+1 knee backward, −1 knee forward).
-
-    Returns:
-        (hip, knee) angles in rad; the target is clipped to the reachable annulus.
+    :func:`planner.kinematics.knee_sign` of the model's flag for leg pair ``leg``.
     """
-    l1, l2 = robot.thigh_length_m, robot.shank_length_m
-    px, pz = foot_in_hip
-    d = min(max(math.hypot(px, pz), abs(l1 - l2) + 1e-6), l1 + l2 - 1e-6)
-    cos_knee = (d * d - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
-    knee = math.copysign(math.acos(min(max(cos_knee, -1.0), 1.0)), sign)
-    hip = math.atan2(px, -pz) - math.atan2(l2 * math.sin(knee), l1 + l2 * math.cos(knee))
-    return hip, knee
-
-
-def leg_fk(hip: float, knee: float, robot: RobotParams = RobotParams()) -> tuple[float, float]:
-    """Foot position relative to the hip axis in the body frame (inverse of :func:`leg_ik`)."""
-    l1, l2 = robot.thigh_length_m, robot.shank_length_m
-    return (
-        l1 * math.sin(hip) + l2 * math.sin(hip + knee),
-        -l1 * math.cos(hip) - l2 * math.cos(hip + knee),
-    )
+    backward = mp.front_knee_backward if leg == C.FRONT else mp.hind_knee_backward
+    return kinematics.knee_sign(backward)
 
 
 # --------------------------------------------------------------------------- MJCF text

@@ -20,6 +20,7 @@ from functools import lru_cache
 import mujoco
 import numpy as np
 
+from planner.kinematics import leg_ik
 from planner.model import (
     BodyState,
     Obstacle,
@@ -37,7 +38,7 @@ from sim.bounding import (
     robot_state,
 )
 from sim.lidar import Lidar, LidarParams, LidarScan
-from sim.model import PARKED_OBSTACLE_POS, ModelParams, knee_sign, leg_ik, load_model
+from sim.model import PARKED_OBSTACLE_POS, ModelParams, knee_sign, load_model
 
 OBSTACLE_WIDTH_M = 1.0  # lateral extent of the boxes (the model is planar)
 

@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from assets import asset_path
+from planner.kinematics import leg_ik
 from planner.params import PerceptionParams, RobotParams
 from sim import constants as C
 from sim.bounding import BoundingController
-from sim.model import ModelParams, leg_fk, leg_ik, load_model, robot_xml, scene_xml
+from sim.model import ModelParams, load_model, robot_xml, scene_xml
 from sim.simulator import Simulator
 
 SCENES = sorted(asset_path("cheetah2").glob("*.xml"))
@@ -159,16 +160,8 @@ def test_every_constant_name_exists_in_the_model():
         model.geom(C.obstacle_geom(i))
 
 
-def test_leg_ik_inverts_fk():
-    rng = np.random.default_rng(1)
-    for _ in range(50):
-        hip, knee = rng.uniform(-1.5, 1.5), rng.uniform(0.1, 2.6)
-        assert leg_ik(leg_fk(hip, knee)) == pytest.approx((hip, knee), abs=1e-9)
-        assert leg_ik(leg_fk(hip, -knee), sign=-1.0) == pytest.approx((hip, -knee), abs=1e-9)
-
-
 def test_forward_knees_compile_and_stand():
-    mp = ModelParams(front_knee_forward=True)
+    mp = ModelParams(front_knee_backward=False)
     model = load_model(mp=mp)
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
