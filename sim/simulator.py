@@ -269,9 +269,14 @@ class Simulator:
             # MuJoCo reset the state after a divergence: count it as a fall, never NaN.
             self.fell = True
         # Scan contacts only when something besides the feet on the floor may touch:
-        # more contacts than touching feet, or an obstacle within reach. (Touching feet
-        # count as 0 or 1, as the sum of NumPy bools has always given: any contact
-        # beyond one foot's is scanned.)
+        # more contacts than touching feet, or an obstacle within reach. Touching feet
+        # count as 0 or 1, not 2: the test this replaced added two NumPy bools, which
+        # is a logical or, so any contact beyond one foot's is scanned. Counting both
+        # feet would change behaviour: it skips the scan when two contacts meet two
+        # touching sensors, but a touch sensor also counts the shank capsule's contacts
+        # inside its site's sphere, so two touching sensors need not be two foot
+        # contacts (a body_ground contact could go unseen); and the active-contact set
+        # would no longer hold the feet. Kept as it is, for bit-identical results.
         if self._active_contacts:
             self._scan_contacts()
             return
