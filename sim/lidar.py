@@ -1,4 +1,4 @@
-"""Planar (sagittal) lidar cast with ``mujoco.mj_multiRay`` (DESIGN.md "sim").
+"""Planar (sagittal) lidar cast with ``mujoco.mj_multiRay`` (docs/design.md, "The robot").
 
 A Hokuyo-like scanner at the front of the torso: 541 beams from +45° to
 −90° in 0.25° steps, in the body frame (0 = body forward, positive up), so
@@ -38,9 +38,9 @@ class LidarParams:
         dropout: Probability that a beam returns nothing.
     """
 
-    angle_max_deg: float = 45.0  # DESIGN.md
-    angle_min_deg: float = -90.0  # DESIGN.md
-    n_beams: int = 541  # DESIGN.md: 0.25° resolution
+    angle_max_deg: float = 45.0  # docs/design.md
+    angle_min_deg: float = -90.0  # docs/design.md
+    n_beams: int = 541  # docs/design.md: 0.25° resolution
     max_range_m: float = 30.0  # Hokuyo UTM-30LX-like
     noise_m: float = 0.01  # Hokuyo-like, ~1 cm
     dropout: float = 0.0
