@@ -29,14 +29,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib.util
 import math
 import os
-import subprocess
 import sys
-import tempfile
 import time
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -50,6 +46,7 @@ except ImportError:  # optional: only this benchmark's third solver
 # Run from a checkout: import this tree's planner, not an installed one.
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from bench.baseline import APPROACH_BASELINE_REV, load_module_at
 from planner.approach import (
     HorizonWorkspace,
     build_approach_qp,
@@ -59,9 +56,8 @@ from planner.approach import (
 from planner.params import ApproachParams
 
 BIG = 1e20  # qpOASES and OSQP want finite bounds
-ROOT = Path(__file__).resolve().parent.parent
 # main before the approach speed work (buffers, screening, no per-call validation)
-BASELINE_REV = "dbd7a6e"
+BASELINE_REV = APPROACH_BASELINE_REV
 
 
 def load_baseline(rev: str = BASELINE_REV):
@@ -69,20 +65,7 @@ def load_baseline(rev: str = BASELINE_REV):
 
     It imports only ``planner.params``, which is today's.
     """
-    src = subprocess.run(
-        ["git", "show", f"{rev}:planner/approach.py"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
-    path = Path(tempfile.mkdtemp(prefix="baseline_approach_")) / "baseline_approach.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("baseline_approach", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["baseline_approach"] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
+    return load_module_at(rev, "planner/approach.py", "baseline_approach")
 
 
 def same_plan(a, b) -> bool:

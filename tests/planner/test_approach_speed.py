@@ -4,8 +4,9 @@ The speed work (reused buffers, positional PIQP updates, screening of window
 horizons, no per-call validation of plain floats) must not change a decision:
 
 - against ``planner/approach.py`` as of the last revision before it (loaded from
-  git, the way ``bench/bench_approach.py`` loads it), every plan agrees bit for
-  bit (tolerance 0) on random starts, for all three searches and two parameter sets;
+  git by ``bench/baseline.py``, as ``bench/bench_approach.py`` loads it), every plan
+  agrees bit for bit (tolerance 0) on random starts, for all three searches and two
+  parameter sets;
 - every horizon the screen records as infeasible without a QP is infeasible for
   an independent LP (HiGHS) over the speed changes, with eq. (2) simulated
   stride by stride;
@@ -14,23 +15,20 @@ horizons, no per-call validation of plain floats) must not change a decision:
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import subprocess
-import sys
 import threading
-from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.optimize as so
 
+from bench.baseline import APPROACH_BASELINE_REV, load_module_at
 from planner import approach
-from planner.approach import HorizonWorkspace, plan_approach
+from planner.approach import HorizonWorkspace, plan_approach, reach
 from planner.params import ApproachParams
 
-ROOT = Path(__file__).resolve().parents[2]
-BASELINE_REV = "dbd7a6e"  # main before the approach speed work
+BASELINE_REV = APPROACH_BASELINE_REV  # main before the approach speed work
 ROBOT = ApproachParams(
     speed_change_travel=0.0, goal_distance_m=(0.76, 0.86), goal_speed_mps=(2.4, 2.65)
 )
@@ -38,25 +36,12 @@ PARAM_SETS = pytest.mark.parametrize("p", [ApproachParams(), ROBOT], ids=["paper
 
 
 @pytest.fixture(scope="module")
-def baseline(tmp_path_factory):
+def baseline():
     """The old module, or a skip when git or the revision is not at hand."""
     try:
-        src = subprocess.run(
-            ["git", "show", f"{BASELINE_REV}:planner/approach.py"],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout
+        return load_module_at(BASELINE_REV, "planner/approach.py", "baseline_approach_test")
     except (OSError, subprocess.CalledProcessError) as err:
         pytest.skip(f"baseline revision {BASELINE_REV} not available from git: {err}")
-    path = tmp_path_factory.mktemp("baseline") / "baseline_approach_test.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("baseline_approach_test", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["baseline_approach_test"] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def same_plan(a, b) -> bool:
@@ -156,10 +141,10 @@ def test_screened_horizons_are_infeasible_for_an_independent_lp(p):
     screened = kept = 0
     for _ in range(120):
         d0, v0 = float(rng.uniform(0.5, 9.0)), float(rng.uniform(0.8, 4.2))
-        n_hat = approach._estimate(d0, v0, p)
+        n_hat = reach.horizon_estimate(d0, v0, p)
         for n in {max(n_hat - 1, 1), n_hat, min(n_hat + 1, p.max_steps)}:
-            passes = approach._horizon_test(
-                n, d0, v0, p, approach._SCREEN_SPEED_TOL, approach._SCREEN_DISTANCE_TOL
+            passes = reach.horizon_test(
+                n, d0, v0, p, reach.SCREEN_SPEED_TOL, reach.SCREEN_DISTANCE_TOL
             )
             if not passes:
                 assert not lp_feasible(d0, v0, n, p), (d0, v0, n)
@@ -197,7 +182,7 @@ def test_horizon_range_identical_to_the_baseline(baseline, p):
     old_p = baseline.ApproachParams(**{k: getattr(p, k) for k in p.__dataclass_fields__})
     for _ in range(400):
         d0, v0 = float(rng.uniform(0.3, 45.0)), float(rng.uniform(0.5, 5.0))
-        assert approach.horizon_range(d0, v0, p) == baseline.horizon_range(d0, v0, old_p)
+        assert reach.horizon_range(d0, v0, p) == baseline.horizon_range(d0, v0, old_p)
 
 
 @PARAM_SETS
