@@ -69,7 +69,7 @@ class LiveChanges:
 
     def begin(self, loop: Autonomy) -> None:
         """At the run's first step: the jump's force shapes and the scanner's beam step."""
-        loop.jump_shapes = self.settings.shapes.force_shapes()
+        loop.update_params(jump_shapes=self.settings.shapes.force_shapes())
         # The scenario carries noise and drop-outs; the beam step is set here (the
         # scan at t = 0 was taken already, with the scanner's default 0.25°).
         loop.sim.lidar.configure(lidar_params(self.settings.lidar, loop.sim.lidar.params))
@@ -95,24 +95,27 @@ class LiveChanges:
         changed: list[str] = []  # decisions and commands: from the next stride
         world: list[str] = []  # the simulated world: from this touchdown on
         later: list[str] = []
+        updates: dict[str, Any] = {}  # for the loop's update_params, all in one call
         if settings.approach != old.approach:
-            loop.approach_params = settings.approach.params
+            updates["approach"] = settings.approach.params
             changed.append("approach MPC")
         perception = perception_params(settings)
-        if perception is not None and perception != loop.perception:
-            loop.perception = perception
+        if perception != loop.perception:
+            updates["perception"] = perception
             changed.append("perception")
         if settings.jump != old.jump:
             self._waiting["jump"] = settings.jump
             self._announced -= {"jump", "jump retry"}  # news about this set, not the last
         if "jump" in self._waiting:
-            changed += self._apply_jump(loop, rec, t)
+            changed += self._jump_update(rec, t, updates)
         if settings.shapes != old.shapes:
             self._waiting["shapes"] = settings.shapes
         if "shapes" in self._waiting:
-            changed += self._apply_shapes(loop, rec, t)
+            changed += self._shapes_update(loop, rec, t, updates)
         if settings.robot != old.robot:
-            changed += apply_speed(loop, settings, old, later)
+            changed += speed_update(loop, settings, old, later, updates)
+        if updates:
+            loop.update_params(**updates)
         if settings.lidar != old.lidar:
             world += _apply_lidar(loop, settings.lidar, old.lidar, later)
         if settings.obstacles != old.obstacles:
@@ -126,13 +129,14 @@ class LiveChanges:
             rec.changes.append((t, f"{'; '.join(later)}: applies from the next run"))
         self._log(loop, rec, t, world, changed)
 
-    def _apply_jump(self, loop: Autonomy, rec: RunRecord, t: float) -> list[str]:
+    def _jump_update(self, rec: RunRecord, t: float, updates: dict[str, Any]) -> list[str]:
         """The waiting jump NLP once built; its build's news logged once each."""
         wanted = self._waiting["jump"]
         planner = self._planners.jump_planner(wanted, block=False)
         failed = self._planners.build_failure(wanted)
         if planner is not None:
-            loop.planner, loop.jump_params = planner, self._waiting.pop("jump")
+            del self._waiting["jump"]
+            updates["jump_planner"] = planner  # built for ``wanted``: its params
             self._announced.discard("jump")
             return ["jump NLP"]
         if failed is not None and failed[0] >= BUILD_TRIES:
@@ -150,7 +154,9 @@ class LiveChanges:
             rec.changes.append((t, "jump parameters changed: NLP building, applies when built"))
         return []
 
-    def _apply_shapes(self, loop: Autonomy, rec: RunRecord, t: float) -> list[str]:
+    def _shapes_update(
+        self, loop: Autonomy, rec: RunRecord, t: float, updates: dict[str, Any]
+    ) -> list[str]:
         """The waiting force shapes, unless a plan made with the old ones may still run."""
         entry = loop.log[-1]
         if entry.jump_kind == "precautionary" and entry.jump_success:
@@ -160,7 +166,7 @@ class LiveChanges:
                 self._announced.add("shapes")
                 rec.changes.append((t, "force shapes changed: applied after this jump"))
             return []
-        loop.jump_shapes = self._waiting.pop("shapes").force_shapes()
+        updates["jump_shapes"] = self._waiting.pop("shapes").force_shapes()
         self._announced.discard("shapes")
         return ["force shapes"]
 
@@ -197,8 +203,12 @@ def _apply_lidar(
     return out
 
 
-def apply_speed(
-    loop: Autonomy, settings: StudioSettings, old: StudioSettings, later: list[str]
+def speed_update(
+    loop: Autonomy,
+    settings: StudioSettings,
+    old: StudioSettings,
+    later: list[str],
+    updates: dict[str, Any],
 ) -> list[str]:
     """The panel's v0 becomes the loop's nominal speed (commanded now when it owns it)."""
     out = []
@@ -207,9 +217,9 @@ def apply_speed(
     if settings.robot.speed_mps == old.robot.speed_mps:
         return out
     speed = float(np.clip(settings.robot.speed_mps, 1.0, 4.0))  # Scenario's range
-    loop.params = dataclasses.replace(loop.params, nominal_speed_mps=speed)
+    updates["params"] = dataclasses.replace(loop.params, nominal_speed_mps=speed)
     if loop.mode in (Mode.RUNNING, Mode.RECOVERING):
-        loop.sim.set_speed(speed)  # taken up at the next front touchdown
+        # update_params commands it now: taken up at the next front touchdown.
         out.append(f"speed {speed:.2f} m/s")
     else:  # the approach MPC commands the speed until the landing
         out.append(f"nominal speed {speed:.2f} m/s (after the landing)")

@@ -16,7 +16,6 @@ import numpy as np
 
 from sim import constants as C
 from sim.autonomy import Autonomy, JumpRecord
-from sim.bounding import STANCE
 from sim.episode import EpisodeResult
 from studio.settings import StudioSettings
 
@@ -201,7 +200,8 @@ class FrameRecorder:
         rec.body_names = [m.body(b).name for b in ids]
         rec.x_offset_m = rec.settings.robot.start_x_m - sim.obstacle_x0
         self._body_ids = np.array(ids)
-        self._site_ids = [sim.controller.legs[leg].site_id for leg in C.LEGS]
+        legs = sim.controller.telemetry().legs  # front, hind (sim.constants.LEGS)
+        self._site_ids = [leg.foot_site_id for leg in legs]
         self._scan: LiveScan | None = None
         self._jump: PlannedJump | None = None
         self._course_of: Any = None  # the simulator's obstacle list the course was made from
@@ -211,14 +211,12 @@ class FrameRecorder:
         """The frame of the loop's present instant."""
         sim = loop.sim
         d = sim.data
-        legs = [sim.controller.legs[leg] for leg in C.LEGS]
+        controller = sim.controller.telemetry()
+        legs = controller.legs
         s = sim.state()
         scan = self._live_scan(loop)
         jump = self._planned_jump(loop)
         course = self._course_now(loop)
-        # Ground force per leg pair from the controller's measured impulse of the last
-        # tick (the robot's momentum change split by contact force; grf_x is not kept).
-        dt = sim.controller.params.control_period_s
         return Frame(
             index=index,
             time_s=sim.time_s,
@@ -227,11 +225,12 @@ class FrameRecorder:
             xquat=d.xquat[self._body_ids].copy(),
             com=np.array([s.x_m, s.z_m, s.pitch_rad, s.vx_mps]),
             feet=np.array([[d.site_xpos[i][0], d.site_xpos[i][2]] for i in self._site_ids]),
-            stance=tuple(leg.phase == STANCE for leg in legs),
-            force_applied=np.array([[leg.imp_x / dt, leg.imp_z / dt] for leg in legs]),
-            force_profile=np.array([[leg.des_x, leg.des_z] for leg in legs]),
+            stance=tuple(leg.in_stance for leg in legs),
+            # The controller's measured impulse of the last tick over its period.
+            force_applied=np.array([leg.measured_force_n for leg in legs]),
+            force_profile=np.array([leg.profile_force_n for leg in legs]),
             mode=str(loop.mode),
-            stride=sim.controller.stride_index,
+            stride=controller.stride_index,
             touchdown=touchdown,
             scan=scan,
             detection=loop.last_detection,
