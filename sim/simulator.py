@@ -62,7 +62,6 @@ class ContactEvent:
     position_m: tuple[float, float, float]
 
 
-@lru_cache(maxsize=256)
 def orbit_touchdown_state(speed_mps: float, robot: RobotParams, gait: GaitParams) -> BodyState:
     """:func:`planner.model.nominal_touchdown_state`, from the cached :func:`periodic_orbit`.
 

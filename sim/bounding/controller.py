@@ -34,6 +34,7 @@ from sim.bounding.stance import (
     measure_impulses,
     plan_stance,
     shape_key,
+    shape_mean,
     stance_force,
     stance_pitch,
 )
@@ -185,8 +186,7 @@ class BoundingController:
         self.reset(self.params.startup_speed_mps, t_s)
         self.set_speed(speed, self.params.startup_ramp_mps)
         m, g, ts = self.mass, self.g, self.gait.stance_duration_s
-        mean = self._default_shapes.front_z
-        mean = 0.5 * (float(np.mean(mean[0])) + float(np.mean(mean[1])))
+        mean = shape_mean(self._default_shapes.front_z)
         # Vertical: weight over the stance plus a take-off velocity; horizontal: a nudge.
         az = m * (g * ts + self.params.startup_hop_mps) / (2.0 * mean * ts)
         ax = m * self.params.startup_speed_mps / (2.0 * mean * ts)
@@ -278,6 +278,7 @@ class BoundingController:
         self._sensordata, self._qfrc_bias, self._ctrl = data.sensordata, data.qfrc_bias, data.ctrl
 
     def _shoulder(self, leg: LegState, x, z, th, vx, vz, w):
+        """Shoulder position and velocity (x, z, ẋ, ż) in the world for a torso state."""
         c, s = math.cos(th), math.sin(th)
         d = leg.shoulder_x_body
         return x + d * c, z + d * s, vx - d * s * w, vz + d * c * w
