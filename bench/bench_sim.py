@@ -224,8 +224,13 @@ def main() -> None:
     print("\n".join(out.getvalue().splitlines()[6:22]))
 
     print("\nspecialised 1 kHz copies vs the shared implementations (CPU us per control tick):")
+    try:
+        rows = fast_copies(sim, 20000)
+    except ImportError as err:  # a --tree from before sim/bounding/ was a package
+        print(f"not in this tree ({err})")
+        return
     print(f"{'per tick':<30} {'specialised':>12} {'shared':>10} {'shared / specialised':>21}")
-    for name, fast, shared in fast_copies(sim, 20000):
+    for name, fast, shared in rows:
         print(f"{name:<30} {fast:12.2f} {shared:10.2f} {shared / fast:21.1f}")
 
 

@@ -42,6 +42,8 @@ One stride runs from a front touchdown to the next (the phases of
 
 Inputs per stride: a desired speed (:meth:`BoundingController.set_speed`) and
 an optional :class:`StrideOverride` for the next stride (jump or landing).
+Outputs: a :class:`StrideRecord` per stride (``BoundingController.records``,
+``.current``) and, after any tick, :meth:`BoundingController.telemetry`.
 
 Modules, one concept each: :mod:`~sim.bounding.params` (gains, the per-stride
 override), :mod:`~sim.bounding.stance` (stance basis, stance plan, pitch law,
