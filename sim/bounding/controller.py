@@ -60,7 +60,7 @@ class BoundingController:
         model: mujoco.MjModel,
         robot: RobotParams = RobotParams(),
         gait: GaitParams = GaitParams(),
-        params: BoundingParams = BoundingParams(),  # noqa: B008 (a frozen dataclass)
+        params: BoundingParams = BoundingParams(),
         model_params: ModelParams = ModelParams(),
     ):
         self.model = model
