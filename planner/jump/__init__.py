@@ -15,12 +15,16 @@ The package follows TOWR's split:
 - :mod:`~planner.jump.constraints`: one function per row of Table II;
 - :mod:`~planner.jump.costs`: the registry of objectives;
 - :mod:`~planner.jump.formulation`: the NLP from the constraint names and the objective;
-- :mod:`~planner.jump.solver`: :class:`JumpPlanner` (build once, multi-start, refine);
+- :mod:`~planner.jump.build`: the NLP's CasADi solvers, built once per parameter set;
+- :mod:`~planner.jump.solver`: :class:`JumpPlanner` (solve, refine), with
+  :mod:`~planner.jump.starts` its multi-start;
 - :mod:`~planner.jump.table`: the warm-start table of its first start;
 - :mod:`~planner.jump.verify`: the fine-grid clearance check;
 - :mod:`~planner.jump.solution` and :mod:`~planner.jump.prediction`.
 """
 
+from planner.jump.build import BUILD_PROGRESS
+from planner.jump.build import solver_options as _solver_options  # moved to planner.jump.build
 from planner.jump.constraints import (
     AERIAL_1,
     AERIAL_2,
@@ -54,15 +58,8 @@ from planner.jump.costs import OBJECTIVES, Objective, register
 from planner.jump.formulation import JumpNLP, build_jump_nlp
 from planner.jump.prediction import TouchdownPrediction, predict_touchdown_state
 from planner.jump.solution import JumpSolution
-from planner.jump.solver import (
-    BUILD_PROGRESS,
-    CASADI_LOCK,
-    COLD_GUESSES,
-    POLISH_VIOLATION,
-    JumpPlanner,
-    PlannerError,
-    _solver_options,
-)
+from planner.jump.solver import CASADI_LOCK, JumpPlanner, PlannerError
+from planner.jump.starts import COLD_GUESSES, POLISH_VIOLATION
 from planner.jump.variables import (
     N_SHAPE,
     PARAMETERS,
