@@ -142,7 +142,7 @@ class StudioApp:
         host: Interface to bind (127.0.0.1: this machine only).
         port: Port to ask for; viser takes the next free one when it is busy.
         debounce_s: Quiet time after a change before replanning.
-        settings: Initial parameters (paper defaults when None).
+        settings: Initial parameters (the robot's defaults when None).
         data_dir: The folder every preset and run is read from and written to.
         token: Required of every connection (None: none on loopback, a new random one
             on any other interface).
@@ -177,7 +177,12 @@ class StudioApp:
         self._last_feasible: StudioPlan | None = None
         self._map_params: object = None
         settings = settings or StudioSettings()
+        self._build_panel(settings)
+        self._set_first_view()
+        self._start_workers(settings, debounce_s)
 
+    def _build_panel(self, settings: StudioSettings) -> None:
+        """The side panel: status, run controls and the tabs of every panel."""
         gui = self.server.gui
         gui.configure_theme(control_width="large", show_share_button=False)
         # Docked beside the canvas, the panel covers none of the 3-D view; tabs on one row.
@@ -191,6 +196,11 @@ class StudioApp:
         self.live = LiveSession(
             self.server, gui, lambda: self.settings, self.scene, folder=self.data
         )
+        self._build_tabs(gui, settings)
+        self._time.on_update(lambda _e: self._on_plan_time())
+
+    def _build_tabs(self, gui: viser.GuiApi, settings: StudioSettings) -> None:
+        """One tab per panel, each showing ``settings``."""
         tabs = gui.add_tab_group()
         with tabs.add_tab("Scene", viser.Icon.ROAD):
             self.obstacles = ObstaclesPanel(
@@ -232,8 +242,9 @@ class StudioApp:
                 gui, lambda: self.settings, self.apply_settings, self.live.panel.run,
                 self.live.runner.stop,
             )  # fmt: skip
-        self._time.on_update(lambda _e: self._on_plan_time())
 
+    def _set_first_view(self) -> None:
+        """Z up, and the camera a new tab starts with."""
         self.server.scene.set_up_direction("+z")
         # The first view: the start and a box 4 m ahead (CameraRig.reset's framing).
         first = frame_region(DEFAULT_REGION, side=False)
@@ -241,6 +252,8 @@ class StudioApp:
         self.server.initial_camera.position = first.position
         self.server.initial_camera.look_at = first.look_at
 
+    def _start_workers(self, settings: StudioSettings, debounce_s: float) -> None:
+        """The replanning and N* map workers, the first plan and the bounds' warm-up."""
         self.worker: LatestValueWorker[StudioSettings, StudioPlan] = LatestValueWorker(
             self._compute, self._publish, self._on_error, debounce_s, name="replan"
         )

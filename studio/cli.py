@@ -17,9 +17,12 @@ import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Annotated, Any, Literal, NoReturn
+from typing import TYPE_CHECKING, Annotated, Any, Literal, NoReturn
 
 import tyro
+
+if TYPE_CHECKING:  # the commands import these themselves, when they run
+    from sim.episode import EpisodeResult, Scenario
 
 EXIT_USAGE = 2  # as sim.commands.EXIT_USAGE (checked by tests/sim/test_commands.py)
 JSON_FLAG = Annotated[bool, tyro.conf.arg(aliases=("--json-output",))]
@@ -221,7 +224,7 @@ def check_save_path(path: str) -> Path:
     return target
 
 
-def record_run(scenario: Any, target: Path) -> Any:
+def record_run(scenario: Scenario, target: Path) -> EpisodeResult:
     """Run a scenario as the studio's Run does (frames recorded) and save it to ``target``.
 
     Returns:

@@ -74,6 +74,31 @@ class LiveView:
     def __init__(self, scene: viser.SceneApi, robot: RobotParams = RobotParams()):
         self._scene = scene
         self._root = scene.add_frame("/live", show_axes=False, visible=False)
+        self._add_robot(scene, robot)
+        self._label = scene.add_label("/live/label", "", position=(0.0, 0.0, 0.9))
+        self._add_overlays(scene)
+        self._plan_nodes: list[Any] = []
+        self._plan_now = scene.add_icosphere(
+            "/live/plan/now", radius=0.035, color=COLORS["plan_now"], visible=False
+        )
+        self._course_nodes: list[Any] = []
+        self._shown_course: Any = None
+        self._shown_scan: Any = None
+        self._shown_detection: Any = "unset"
+        self._shown_jump: Any = None
+        self._trace_rec: RunRecord | None = None
+        self._trace_pts: list[np.ndarray] = []
+        self._trace_len = -1
+        self.drawn = 0  # frames drawn so far
+        self.last_frame: Frame | None = None
+        # Overlay toggles and the lidar fan (studio/view.py): set by the View panel.
+        self.layers: dict[str, bool] = {
+            "plan": True, "trace": True, "lidar": True, "segments": True, "forces": True
+        }  # fmt: skip
+        self.lidar_beam_step = 0  # 0: hits only; k: every k-th beam
+
+    def _add_robot(self, scene: viser.SceneApi, robot: RobotParams) -> None:
+        """The robot's bodies with their visual geoms, as MuJoCo builds the model."""
         model = load_model(robot)
         torso = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, C.TORSO_BODY)
         self.body_names: list[str] = []
@@ -102,7 +127,9 @@ class LiveView:
                 )
             self.body_names.append(name)
             self._bodies.append(frame)
-        self._label = scene.add_label("/live/label", "", position=(0.0, 0.0, 0.9))
+
+    def _add_overlays(self, scene: viser.SceneApi) -> None:
+        """The lidar, force and trace nodes (hidden until a frame shows them)."""
         self._beams = scene.add_line_segments(
             "/live/lidar/beams", np.zeros((1, 2, 3), np.float32), colors=COLORS["beam"],
             thickness=0.002,
@@ -135,25 +162,6 @@ class LiveView:
             "/live/trace", np.zeros((1, 2, 3), np.float32), colors=COLORS["trace"],
             thickness=0.015, visible=False,
         )  # fmt: skip
-        self._plan_nodes: list[Any] = []
-        self._plan_now = scene.add_icosphere(
-            "/live/plan/now", radius=0.035, color=COLORS["plan_now"], visible=False
-        )
-        self._course_nodes: list[Any] = []
-        self._shown_course: Any = None
-        self._shown_scan: Any = None
-        self._shown_detection: Any = "unset"
-        self._shown_jump: Any = None
-        self._trace_rec: RunRecord | None = None
-        self._trace_pts: list[np.ndarray] = []
-        self._trace_len = -1
-        self.drawn = 0  # frames drawn so far
-        self.last_frame: Frame | None = None
-        # Overlay toggles and the lidar fan (studio/view.py): set by the View panel.
-        self.layers: dict[str, bool] = {
-            "plan": True, "trace": True, "lidar": True, "segments": True, "forces": True
-        }  # fmt: skip
-        self.lidar_beam_step = 0  # 0: hits only; k: every k-th beam
 
     def set_layers(self, layers: dict[str, bool], beam_step: int | None = None) -> None:
         """Show or hide overlays (and redraw the fan) from the next frame drawn."""

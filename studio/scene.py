@@ -13,7 +13,8 @@ import viser
 from planner.jump import clearance_profile
 from planner.model import FRONT, HIND, shoulder_position
 from planner.params import RobotParams
-from studio.planning import StudioPlan
+from planner.perception import Detection, ScanAnalysis
+from studio.planning import ScanResult, StudioPlan
 from studio.robot_model import MjcfRobot
 from studio.robot_pose import RobotPose, pose_at
 from studio.view import LAYERS, LIDAR_MODES, lidar_step
@@ -258,6 +259,17 @@ class StudioScene:
             self._used.update(lidar_nodes)
             return
         self._lidar_scan = scan
+        self._draw_beams(scan)
+        analysis = scan.analysis
+        if analysis is None:
+            return
+        offset = np.asarray(scan.sensor_xz_m, dtype=float)
+        self._draw_analysis(analysis, offset)
+        if scan.detection is not None:
+            self._draw_detection(scan.detection, offset)
+
+    def _draw_beams(self, scan: ScanResult) -> None:
+        """The beams' hits, and every k-th ray of the fan (the View panel's lidar mode)."""
         sx, sz = scan.sensor_xz_m
         world = scan.angles_rad + scan.pitch_rad
         ok = np.isfinite(scan.ranges_m)
@@ -284,10 +296,9 @@ class StudioScene:
                 colors=COLORS["hit"],
                 point_size=0.015,
             )
-        analysis = scan.analysis
-        if analysis is None:
-            return
-        offset = np.array([sx, sz])
+
+    def _draw_analysis(self, analysis: ScanAnalysis, offset: np.ndarray) -> None:
+        """The pre-processed points and the IEPF segments, the face's in its colour."""
         pts = np.asarray(analysis.points, dtype=float).reshape(-1, 2) + offset
         if len(pts):
             cloud = np.column_stack([pts[:, 0], np.full(len(pts), -0.03), pts[:, 1]])
@@ -311,9 +322,9 @@ class StudioScene:
             ).reshape(-1, 2, 3)
             seg3 = np.stack([np.column_stack([s[:, 0], np.full(2, -0.05), s[:, 1]]) for s in segs])
             self._add("/plan/lidar/segments", "line_segments", seg3, colors=colors, thickness=0.02)
-        det = scan.detection
-        if det is None:
-            return
+
+    def _draw_detection(self, det: Detection, offset: np.ndarray) -> None:
+        """The detected face's top and what perception measured."""
         fx, fz = np.asarray(det.face_top_m, dtype=float) + offset
         self._add(
             "/plan/lidar/detected_mark",

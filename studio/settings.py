@@ -25,7 +25,8 @@ from planner.params import (
     check_range,
     check_vector,
 )
-from sim.autonomy import ROBOT_APPROACH, ROBOT_JUMP
+from planner.tuned import ROBOT_APPROACH, ROBOT_JUMP
+from planner.tuned import paper_defaults as tuned_paper_defaults
 
 SHAPE_CHANNELS = ("front_x", "front_z", "hind_x", "hind_z")
 APPROACH_SEARCHES = ("estimate", "window", "exhaustive")  # planner.approach.SEARCHES
@@ -83,7 +84,7 @@ class ApproachSettings:
 
     Attributes:
         params: The MPC parameters: Table I, but with the goal box of this robot
-            (``sim.autonomy.ROBOT_APPROACH``: 0.76–0.86 m from the CoM at 2.4–2.65 m/s,
+            (``planner.tuned.ROBOT_APPROACH``: 0.76–0.86 m from the CoM at 2.4–2.65 m/s,
             where its knee-aware jump is feasible for 27.5–40 cm; Table I's 0.5–0.9 m and
             1.8–3.2 m/s are for the paper's robot).
         search: "window" (N̂ ± 1, eq. 9), "estimate" (that window, extended until it
@@ -187,9 +188,9 @@ class LidarSettings:
         seed: Random seed of the noise and drop-outs.
     """
 
-    noise_m: float = 0.01  # DESIGN.md: ~1 cm Hokuyo noise
+    noise_m: float = 0.01  # docs/design.md: ~1 cm Hokuyo noise
     dropout: float = 0.0  # estimate: no drop-outs by default
-    resolution_deg: float = 0.25  # DESIGN.md: 0.25° (541 beams)
+    resolution_deg: float = 0.25  # docs/design.md: 0.25° (541 beams)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -258,7 +259,20 @@ class StudioSettings:
 def robot_defaults() -> StudioSettings:
     """Every panel's default: the simulated robot's tuned approach and jump presets.
 
-    The approach goal box and the jump NLP are tuned for this robot (see
-    :class:`ApproachSettings`); the rest is the paper's (Sec. V-C, Sec. VI).
+    The approach goal box and the jump NLP are :func:`planner.tuned.robot_defaults`'
+    (see :class:`ApproachSettings`); the rest is the paper's (Sec. V-C, Sec. VI).
     """
     return StudioSettings()
+
+
+def paper_defaults() -> StudioSettings:
+    """The robot's defaults with the paper's approach MPC and jump NLP (Table I).
+
+    These are :func:`planner.tuned.paper_defaults`': Table I's goal box and speeds
+    are the paper's robot's (see :class:`ApproachSettings`), not the simulated one's.
+    """
+    paper = tuned_paper_defaults()
+    return StudioSettings(
+        approach=ApproachSettings(paper.approach),
+        jump=paper.jump,
+    )

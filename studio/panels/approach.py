@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import viser
 
+from planner.params import ApproachParams
 from studio.panels._base import Panel
 from studio.settings import APPROACH_SEARCHES, ApproachSettings
 
@@ -22,100 +23,10 @@ class ApproachPanel(Panel[ApproachSettings]):
     ):
         params = params if params is not None else ApproachSettings()
         super().__init__(params, on_change)
-        p = params.params
         with gui.add_folder("Approach MPC"):
-            self._beta = gui.add_slider(
-                "max speed change per stride β",
-                min=0.02,
-                max=0.95,
-                step=0.01,
-                initial_value=p.beta,
-                hint="β (Table I): the largest speed change per stride, |Δv_i| ≤ β v_i (0.3).",
-            )
-            self._mu = gui.add_number(
-                "input weight discount μ",
-                initial_value=p.mu,
-                min=0.05,
-                max=5.0,
-                step=0.05,
-                hint="μ (Table I): discount base of the input weights "
-                "r_i = max(μ^(i−(N−1)), μ_min).",
-            )
-            self._mu_min = gui.add_number(
-                "input weight floor μ_min",
-                initial_value=p.mu_min,
-                min=0.01,
-                max=5.0,
-                step=0.05,
-                hint="μ_min (Table I): floor of the input weights (must be below μ).",
-            )
-            self._q = gui.add_vector2(
-                "final weights (distance, speed)",
-                initial_value=(p.q_final[0][0], p.q_final[1][1]),
-                min=(0.01, 0.01),
-                max=(100.0, 100.0),
-                step=0.1,
-                hint="Q_F = diag(q_d, q_v) (eq. 6): terminal weight on the final distance and "
-                "speed.",
-            )
-            self._goal_d = gui.add_vector2(
-                "goal distance range [m]",
-                initial_value=p.goal_distance_m,
-                min=(0.0, 0.0),
-                max=(5.0, 5.0),
-                step=0.05,
-                hint="d_F (Sec. IV-B): goal box on the distance at the jump stride.",
-            )
-            self._goal_v = gui.add_vector2(
-                "goal speed range [m/s]",
-                initial_value=p.goal_speed_mps,
-                min=(0.0, 0.0),
-                max=(6.0, 6.0),
-                step=0.05,
-                hint="v_F (Sec. IV-B): goal box on the speed at the jump stride.",
-            )
-            self._bounds = gui.add_vector2(
-                "speed range [m/s]",
-                initial_value=p.speed_bounds_mps,
-                min=(0.05, 0.05),
-                max=(8.0, 8.0),
-                step=0.05,
-                hint="v_min ≤ v_i ≤ v_max (eq. 7) on every stride.",
-            )
-            self._period = gui.add_number(
-                "stride period [s]",
-                initial_value=p.step_period_s,
-                min=0.05,
-                max=2.0,
-                step=0.005,
-                hint="T* (eq. 2): stride period of the approach model.",
-            )
-            self._kappa = gui.add_slider(
-                "speed-change travel share",
-                min=0.0,
-                max=1.0,
-                step=0.05,
-                initial_value=p.speed_change_travel,
-                hint="κ (ours): share of a stride's speed change in its travel, "
-                "d ← d − T*(v + κΔv); "
-                "eq. 2: ½, the MuJoCo robot: 0 (its speed-change stride covers ~v T*).",
-            )
-            self._max_steps = gui.add_number(
-                "longest horizon [strides]",
-                initial_value=p.max_steps,
-                min=1,
-                max=500,
-                step=1,
-                hint="N_max: the longest horizon the MPC considers.",
-            )
-            self._search = gui.add_dropdown(
-                "horizon search",
-                options=APPROACH_SEARCHES,
-                initial_value=params.search,
-                hint="N* search. window: N̂ ± 1 (eq. 9); estimate: the window extended until it "
-                "brackets the "
-                "optimum; exhaustive: every feasible horizon (eq. 8).",
-            )
+            self._add_weights(gui, params.params)
+            self._add_goal(gui, params.params)
+            self._add_horizon(gui, params)
             self._add_message(gui)
         for widget in (
             self._beta,
@@ -131,6 +42,106 @@ class ApproachPanel(Panel[ApproachSettings]):
             self._search,
         ):
             widget.on_update(self._changed)
+
+    def _add_weights(self, gui: viser.GuiApi, p: ApproachParams) -> None:
+        """β and the weights: μ, μ_min and Q_F."""
+        self._beta = gui.add_slider(
+            "max speed change per stride β",
+            min=0.02,
+            max=0.95,
+            step=0.01,
+            initial_value=p.beta,
+            hint="β (Table I): the largest speed change per stride, |Δv_i| ≤ β v_i (0.3).",
+        )
+        self._mu = gui.add_number(
+            "input weight discount μ",
+            initial_value=p.mu,
+            min=0.05,
+            max=5.0,
+            step=0.05,
+            hint="μ (Table I): discount base of the input weights r_i = max(μ^(i−(N−1)), μ_min).",
+        )
+        self._mu_min = gui.add_number(
+            "input weight floor μ_min",
+            initial_value=p.mu_min,
+            min=0.01,
+            max=5.0,
+            step=0.05,
+            hint="μ_min (Table I): floor of the input weights (must be below μ).",
+        )
+        self._q = gui.add_vector2(
+            "final weights (distance, speed)",
+            initial_value=(p.q_final[0][0], p.q_final[1][1]),
+            min=(0.01, 0.01),
+            max=(100.0, 100.0),
+            step=0.1,
+            hint="Q_F = diag(q_d, q_v) (eq. 6): terminal weight on the final distance and speed.",
+        )
+
+    def _add_goal(self, gui: viser.GuiApi, p: ApproachParams) -> None:
+        """The goal box at the jump stride and the speed bounds of every stride."""
+        self._goal_d = gui.add_vector2(
+            "goal distance range [m]",
+            initial_value=p.goal_distance_m,
+            min=(0.0, 0.0),
+            max=(5.0, 5.0),
+            step=0.05,
+            hint="d_F (Sec. IV-B): goal box on the distance at the jump stride.",
+        )
+        self._goal_v = gui.add_vector2(
+            "goal speed range [m/s]",
+            initial_value=p.goal_speed_mps,
+            min=(0.0, 0.0),
+            max=(6.0, 6.0),
+            step=0.05,
+            hint="v_F (Sec. IV-B): goal box on the speed at the jump stride.",
+        )
+        self._bounds = gui.add_vector2(
+            "speed range [m/s]",
+            initial_value=p.speed_bounds_mps,
+            min=(0.05, 0.05),
+            max=(8.0, 8.0),
+            step=0.05,
+            hint="v_min ≤ v_i ≤ v_max (eq. 7) on every stride.",
+        )
+
+    def _add_horizon(self, gui: viser.GuiApi, params: ApproachSettings) -> None:
+        """The stride model (T*, κ), the longest horizon and the horizon search."""
+        p = params.params
+        self._period = gui.add_number(
+            "stride period [s]",
+            initial_value=p.step_period_s,
+            min=0.05,
+            max=2.0,
+            step=0.005,
+            hint="T* (eq. 2): stride period of the approach model.",
+        )
+        self._kappa = gui.add_slider(
+            "speed-change travel share",
+            min=0.0,
+            max=1.0,
+            step=0.05,
+            initial_value=p.speed_change_travel,
+            hint="κ (ours): share of a stride's speed change in its travel, "
+            "d ← d − T*(v + κΔv); "
+            "eq. 2: ½, the MuJoCo robot: 0 (its speed-change stride covers ~v T*).",
+        )
+        self._max_steps = gui.add_number(
+            "longest horizon [strides]",
+            initial_value=p.max_steps,
+            min=1,
+            max=500,
+            step=1,
+            hint="N_max: the longest horizon the MPC considers.",
+        )
+        self._search = gui.add_dropdown(
+            "horizon search",
+            options=APPROACH_SEARCHES,
+            initial_value=params.search,
+            hint="N* search. window: N̂ ± 1 (eq. 9); estimate: the window extended until it "
+            "brackets the "
+            "optimum; exhaustive: every feasible horizon (eq. 8).",
+        )
 
     def _read(self) -> ApproachSettings:
         off = self._params.params.q_final[0][1]  # the GUI edits the diagonal only

@@ -9,10 +9,11 @@ import viser
 
 from studio.datafiles import DataFolder
 from studio.presets import SUFFIX, PresetError, load_named, save_named, to_toml
-from studio.settings import StudioSettings, robot_defaults
+from studio.settings import StudioSettings, paper_defaults, robot_defaults
 
 DEFAULT_PRESET_NAME = "studio"
 NONE_LISTED = "(no presets saved yet)"
+RESETS = ("robot defaults", "paper's Table I")
 
 
 def literal(text: str) -> str:
@@ -54,11 +55,11 @@ class PresetsPanel:
             buttons = gui.add_button_group(
                 "preset", options=("Save", "Load", "Download", "Refresh list")
             )
-            self._reset = gui.add_button("Reset to robot defaults", icon=viser.Icon.RESTORE)
+            self._reset = gui.add_button_group("reset to", options=RESETS)
             self._message = gui.add_markdown("")
         buttons.on_click(self._on_button)
         self._files.on_update(self._on_pick)
-        self._reset.on_click(lambda _e: self.reset())
+        self._reset.on_click(lambda e: self.reset(paper=e.target.value == RESETS[1]))
         self.refresh_list()
 
     @property
@@ -124,7 +125,12 @@ class PresetsPanel:
         self.refresh_list()
         return settings
 
-    def reset(self) -> None:
-        """Apply the robot's defaults (:func:`~studio.settings.robot_defaults`) to every panel."""
-        self._apply(robot_defaults())
-        self._message.content = "reset to the robot's defaults"
+    def reset(self, paper: bool = False) -> None:
+        """Apply the robot's defaults (or the paper's approach MPC and jump NLP) to every panel.
+
+        Args:
+            paper: Table I's planner parameters (:func:`~studio.settings.paper_defaults`)
+                instead of the robot's (:func:`~studio.settings.robot_defaults`).
+        """
+        self._apply(paper_defaults() if paper else robot_defaults())
+        self._message.content = f"reset to the {'paper' if paper else 'robot'}'s defaults"

@@ -8,7 +8,6 @@ refreshed from the streaming thread a few times a second.
 
 from __future__ import annotations
 
-import html
 import threading
 import time
 from collections.abc import Callable
@@ -19,10 +18,10 @@ from typing import Any
 import numpy as np
 import viser
 
-from planner.clock import clock_label
 from studio.datafiles import DataFolder
 from studio.live import LiveStreamer
 from studio.panels.presets import literal
+from studio.panels.run_summary import banner_html, jump_forces, jump_start_time, timeline
 from studio.plots import Chart
 from studio.runner import (
     RATES,
@@ -30,9 +29,8 @@ from studio.runner import (
     Frame,
     LiveRunner,
     RunRecord,
-    phase_label,
-    stride_value,
 )
+from studio.settings import StudioSettings
 from studio.view import on_group_click
 
 FAST = "as fast as possible"
@@ -63,187 +61,6 @@ def rate_from_label(label: str) -> float | None:
     if label not in RATE_LABELS:
         raise ValueError(f"rate must be one of {RATE_LABELS}, got {label!r}")
     return float(label.rstrip("×"))
-
-
-def _fmt(v: Any, scale: float = 1.0, digits: int = 2) -> str:
-    return "–" if v is None else f"{float(v) * scale:.{digits}f}"
-
-
-def banner_html(
-    record: RunRecord | None,
-    runner: LiveRunner,
-    frame: Frame | None,
-    planning: bool = False,
-    stale: str | None = None,
-) -> str:
-    """The outcome banner: live status, then one line per obstacle and the summary.
-
-    Args:
-        record: The run shown (None: none yet).
-        runner: The simulation runner.
-        frame: The frame shown.
-        planning: The workbench is still planning the course (never READY then).
-        stale: The scene was edited after the shown run ended: what that run's outcome
-            was (the banner then says it no longer applies, instead of showing it).
-    """
-    if record is None or stale is not None:
-        if planning:
-            body = (
-                "<b style='color:#9a6700'>○ PLANNING</b> the course in the workbench… "
-                "(<b>Run</b> can start meanwhile: the run plans for itself)"
-            )
-        else:
-            body = "<b>● READY</b> — press <b>Run</b> to simulate the course in MuJoCo"
-        if stale is not None:
-            body += (
-                "<br><small style='color:#777'>the scene was edited after the last run "
-                f"({html.escape(stale)}): its outcome and layers are cleared (Replay "
-                "shows it again)</small>"
-            )
-        return f"<div id='cheetah-run-banner' style='font-size:0.85em'>{body}</div>"
-    lines = []
-    start = record.settings.robot.start_x_m
-    summary = record.summary
-    if summary is not None:
-        outcome = summary.get("outcome", "")
-        color = {"cleared": "#1a7f37", "incomplete": "#9a6700"}.get(outcome, "#cf222e")
-        lines.append(
-            f"<b style='color:{color}'>● {html.escape(outcome.upper())}</b> — "
-            f"{html.escape(summary.get('reason', ''))}"
-        )
-        for k, ob in enumerate(summary.get("obstacles", [])):
-            o = ob["obstacle"]
-            where = f"#{k + 1} ({100 * o['height_m']:.0f} cm at {o['distance_m'] + start:.2f} m)"
-            margin = ob.get("min_clearance_m")
-            if ob.get("collided"):
-                parts = ", ".join(ob.get("contact_geoms", [])) or "contact"
-                text = f"<span style='color:#cf222e'>✗ collided</span> {where}: {parts}"
-            elif ob.get("cleared"):
-                gap = f", margin {100 * margin:.1f} cm" if margin is not None else ""
-                text = f"<span style='color:#1a7f37'>✓ cleared</span> {where}{gap}"
-            elif summary.get("fell"):
-                text = f"<span style='color:#cf222e'>✗ fell</span> before {where}"
-            else:
-                text = f"<span style='color:#9a6700'>– not passed</span> {where}"
-            lines.append(text)
-        if summary.get("fell") and "fell" not in lines[0]:
-            lines.append("<span style='color:#cf222e'>✗ the robot fell</span>")
-        solves = summary.get("jump_solve_times_s") or []
-        compute = record.settings.compute
-        sim_t, wall = summary.get("sim_time_s"), summary.get("wall_time_s")
-        lines.append(
-            f"<small>{len(record.strides)} strides · {_fmt(sim_t)} s simulated in {_fmt(wall)} s"
-            f" · {len(solves)} jump solves"
-            + (f", longest {1e3 * max(solves):.0f} ms" if solves else "")
-            + f" on the {html.escape(clock_label(compute.timing, compute.scale))} clock"
-            + "</small>"
-        )
-    elif record.error:
-        lines.append(f"<b style='color:#cf222e'>● ERROR</b> {html.escape(record.error)}")
-    elif record.stopped:
-        lines.append("<b style='color:#9a6700'>● STOPPED</b> by Reset")
-    else:
-        state = "PAUSED" if runner.paused else "RUNNING"
-        if frame is None:
-            lines.append(f"<b style='color:#0969da'>● {state}</b> — building the jump NLP…")
-        else:
-            phase = html.escape(phase_label(frame))
-            lines.append(
-                f"<b style='color:#0969da'>● {state}</b> t = {frame.time_s:.2f} s · "
-                f"x = {frame.com[0] + record.x_offset_m:.2f} m · {phase} · "
-                f"stride {frame.stride}"
-            )
-    if record.changes:
-        t_last = record.changes[-1][0]
-        # Everything applied at the last change's touchdown (world and decisions).
-        texts = [text for t, text in record.changes if t == t_last]
-        lines.append(f"<small>t = {t_last:.2f} s: {html.escape('; '.join(texts))}</small>")
-    if runner.message:
-        lines.append(f"<small style='color:#9a6700'>{html.escape(runner.message)}</small>")
-    return (
-        "<div id='cheetah-run-banner' style='font-size:0.85em;line-height:1.4'>"
-        + "<br>".join(lines)
-        + "</div>"
-    )
-
-
-def timeline(record: RunRecord) -> dict[str, np.ndarray]:
-    """The Fig. 9 series of a run's stride log, gap-free (uPlot cannot scale NaN).
-
-    Strides without a value read as: no detection → left out of the perception
-    series (``t_det``); no new command → the previous command holds; no plan → N* = 0,
-    Δv = 0 and a solve time of 0 ms.
-    """
-
-    def col(name: str, scale: float = 1.0) -> list[float | None]:
-        vals = [stride_value(e, name) for e in record.strides]
-        return [None if v is None else float(v) * scale for v in vals]
-
-    t = col("time_s")
-    cmd, last = [], float(record.settings.robot.speed_mps)
-    for v in col("speed_command_mps"):
-        last = last if v is None else v
-        cmd.append(last)
-
-    def zero(vals: list[float | None]) -> np.ndarray:
-        return np.array([0.0 if v is None else v for v in vals])
-
-    d, h = col("detected_distance_m"), col("detected_height_m")
-    seen = [k for k, v in enumerate(d) if v is not None]
-    return {
-        "t": np.array(t),
-        "t_det": np.array([t[k] for k in seen]),
-        "d": np.array([d[k] for k in seen]),
-        "h": np.array([h[k] for k in seen]),
-        "v": zero(col("speed_mps")),
-        "cmd": np.array(cmd),
-        "dv": zero(col("speed_change_mps")),
-        "n": zero(col("n_star")),
-        "jump_ms": zero(col("jump_solve_s", 1e3)),
-        "approach_ms": zero(col("approach_solve_s", 1e3)),
-    }
-
-
-def jump_start_time(record: RunRecord) -> float | None:
-    """Run time at which the last executed jump stride began (None: no jump executed)."""
-    jump = next(
-        (f.jump for f in reversed(record.frames) if f.jump is not None and f.jump.executed), None
-    )
-    if jump is None:
-        return None
-    return next(
-        (float(stride_value(e, "time_s")) for e in record.strides
-         if stride_value(e, "index") == jump.stride_index),
-        None,
-    )  # fmt: skip
-
-
-def jump_forces(record: RunRecord) -> tuple[np.ndarray, ...] | None:
-    """Applied (measured in MuJoCo) and planned forces over the last executed jump stride.
-
-    Returns:
-        (t, applied Fx f, Fz f, Fx h, Fz h, planned Fx f, Fz f, Fx h, Fz h) or None.
-    """
-    frames = record.frames
-    jump = next((f.jump for f in reversed(frames) if f.jump is not None and f.jump.executed), None)
-    if jump is None:
-        return None
-    t0 = next(
-        (float(stride_value(e, "time_s")) for e in record.strides
-         if stride_value(e, "index") == jump.stride_index),
-        None,
-    )  # fmt: skip
-    if t0 is None:
-        return None
-    traj = jump.solution.trajectory
-    dur = float(traj.duration_s)
-    sel = [f for f in frames if t0 <= f.time_s <= t0 + dur]
-    if len(sel) < 2:
-        return None
-    t = np.array([f.time_s - t0 for f in sel])
-    applied = np.array([f.force_applied.reshape(-1) for f in sel])  # fx_f, fz_f, fx_h, fz_h
-    planned = np.asarray(traj.forces(t))
-    return (t, *applied.T, *planned.T)
 
 
 class RunPanel:
@@ -314,6 +131,17 @@ class RunPanel:
             self._save = gui.add_button("Save run (.npz)", icon=viser.Icon.DEVICE_FLOPPY)
             self._load = gui.add_button("Load run", icon=viser.Icon.FOLDER_OPEN)
             self._file_msg = gui.add_markdown("")
+        self._build_timeline(gui)
+        self._build_jump_forces(gui)
+        self._slider.on_update(lambda _e: self._scrub())
+        self._save.on_click(lambda _e: self.save(self._path.value))
+        self._load.on_click(lambda _e: self.load(self._path.value))
+        self._files.on_update(self._on_pick)
+        self._tab_built = True
+        self.refresh_files()
+
+    def _build_timeline(self, gui: viser.GuiApi) -> None:
+        """The stride timeline's charts (the paper's Fig. 9), scrubbing the replay."""
         scrub = self.replay_at
         with gui.add_folder("Stride timeline (Fig. 9)"):
             gui.add_markdown(
@@ -372,6 +200,9 @@ class RunPanel:
                 axes=({"label": "time [s]"}, {"label": "solve time [ms]"}),
                 spans={"y": 5.0}, floors={"y": 0.0}, on_scrub=scrub, empty="No run yet.",
             )  # fmt: skip
+
+    def _build_jump_forces(self, gui: viser.GuiApi) -> None:
+        """The chart of the forces applied in MuJoCo against the planned ones."""
         with gui.add_folder("Jump forces: applied vs planned"):
             self._force_note = gui.add_markdown("No jump executed yet.")
             self.chart_forces = Chart(
@@ -395,12 +226,6 @@ class RunPanel:
                 on_scrub=lambda t: self.replay_at(t + self._jump_t0),
             )  # fmt: skip
         self._jump_t0 = 0.0  # run time of the shown jump stride's start
-        self._slider.on_update(lambda _e: self._scrub())
-        self._save.on_click(lambda _e: self.save(self._path.value))
-        self._load.on_click(lambda _e: self.load(self._path.value))
-        self._files.on_update(self._on_pick)
-        self._tab_built = True
-        self.refresh_files()
 
     # ------------------------------------------------------------------ actions
     def press(self, button: str) -> None:
@@ -715,7 +540,7 @@ class LiveSession:
         self,
         server: viser.ViserServer,
         gui: viser.GuiApi,
-        settings: Callable[[], Any],
+        settings: Callable[[], StudioSettings],
         workbench_scene: Any = None,
         fps: float = 40.0,
         folder: DataFolder | None = None,

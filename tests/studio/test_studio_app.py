@@ -305,12 +305,10 @@ def test_jump_form_rejects_garbage_and_accepts_auto(app):
     assert app.jump.params.max_force_n is None and app.jump.params == before
 
 
-def test_compute_plan_survives_random_valid_settings(monkeypatch):
+def test_compute_plan_survives_random_valid_settings():
     """Every parameter set the panels can produce gives a plan (maybe infeasible), never raises."""
     from studio import planning
 
-    full = planning.availability
-    monkeypatch.setattr(planning, "availability", lambda: {**full(), "jump": False})
     rng = np.random.default_rng(7)
     verdicts = []
     for _ in range(40):
@@ -349,8 +347,9 @@ def test_compute_plan_survives_random_valid_settings(monkeypatch):
         plan = planning.compute_plan(settings)
         verdicts.append(plan.feasible)
         ap = plan.approach
-        if not plan.feasible:  # said why, and no stage it reached was feasible
-            assert plan.reason and (ap is None or not ap.feasible), plan.reason
+        if not plan.feasible:  # said why: the approach, or else the jump that followed it
+            assert plan.reason
+            assert ap is None or not ap.feasible or "jump" in plan.reason, plan.reason
         elif ap is None:
             assert plan.reason == "no obstacle ahead of the robot", plan.reason
         else:  # a feasible plan is one the approach's constraints allow, checked here

@@ -88,3 +88,20 @@ def test_a_field_whose_default_is_none_is_read_back():
     assert back.jump.max_force_n == 900.0
     assert back.jump.landing_foot_offset_m == -0.02
     assert back == dataclasses.replace(s, jump=jump)
+
+
+def test_paper_defaults_are_table_one_and_robot_defaults_the_tuned_presets():
+    from planner.params import JumpParams
+    from planner.tuned import ROBOT_APPROACH, ROBOT_JUMP
+    from studio.settings import paper_defaults, robot_defaults
+
+    paper, robot = paper_defaults(), robot_defaults()
+    assert robot == StudioSettings()
+    assert robot.approach.params == ROBOT_APPROACH and robot.jump == ROBOT_JUMP
+    # Table I: beta 0.3, goal box 0.5-0.9 m at 1.8-3.2 m/s (the paper's robot).
+    assert paper.approach.params.beta == 0.3
+    assert paper.approach.params.goal_distance_m == (0.5, 0.9)
+    assert paper.approach.params.goal_speed_mps == (1.8, 3.2)
+    assert paper.jump == JumpParams()
+    # Only the planner parameters differ.
+    assert dataclasses.replace(paper, approach=robot.approach, jump=robot.jump) == robot
