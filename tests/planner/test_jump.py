@@ -163,7 +163,8 @@ def feet_positions(t, y, bounds, sol):
 
 def sim_knee(dx, dz, pitch, leg):
     """Knee minus hip, world axes, from the simulator's IK and link directions."""
-    from sim.model import ModelParams, knee_sign, leg_ik
+    from planner.kinematics import leg_ik
+    from sim.model import ModelParams, knee_sign
 
     c, s = math.cos(pitch), math.sin(pitch)
     q1, _ = leg_ik((c * dx + s * dz, -s * dx + c * dz), ROBOT, knee_sign(leg, ModelParams()))
@@ -215,7 +216,7 @@ def check_independently(state: BodyState, obstacle: Obstacle, sol) -> None:
     ez = y[:, 1:2] - half_h * np.cos(th) + lam * np.sin(th)
     over = (ex >= near) & (ex <= far)
     assert np.all(ez[over] >= obstacle.height_m), "the torso hits the box"
-    # Legs: knee from the sim's IK (sim.model.leg_ik, body frame), thigh and shank sampled
+    # Legs: knee from the IK (planner.kinematics.leg_ik, body frame), thigh and shank sampled
     # every ~5 mm, above the true box widened by the link radius while the leg flies.
     pad = PARAMS.leg_pad_m
     for leg, sign, (lx, lz), fly in (
@@ -447,16 +448,17 @@ def test_predict_touchdown_state():
 
 
 def test_knee_matches_the_simulator_kinematics():
-    """planner.jump.knee_offset against MuJoCo's forward kinematics of the sim's MJCF.
+    """planner.kinematics.knee_offset against MuJoCo's forward kinematics of the sim's MJCF.
 
     Random foot targets (world-aligned offsets from the hip, within reach) and body
-    pitches: the sim's IK (sim.model.leg_ik, with the model's knee_sign for each leg)
+    pitches: the IK (planner.kinematics.leg_ik, with the sim model's knee_sign for each leg)
     sets the joints, mj_kinematics places the bodies, and the knee (the shank body's
     origin) must be where the planner's closed form puts it.
     """
     mujoco = pytest.importorskip("mujoco")
+    from planner.kinematics import leg_ik
     from sim import constants as C
-    from sim.model import ModelParams, knee_sign, leg_ik, load_model
+    from sim.model import ModelParams, knee_sign, load_model
 
     mp = ModelParams()
     assert PARAMS.front_knee_backward == (knee_sign(C.FRONT, mp) > 0)
