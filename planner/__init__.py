@@ -50,12 +50,16 @@ from planner.perception import (
     sensor_in_world,
     synthetic_scan,
 )
+from planner.pipeline import JUMP_PLANNERS, PlanStatus, RunningJumpPlan, plan_running_jump
+from planner.tuned import Defaults, Preset, paper_defaults, robot_defaults
 
 __all__ = [
+    "JUMP_PLANNERS",
     "ApproachParams",
     "ApproachPlan",
     "ApproachQP",
     "BodyState",
+    "Defaults",
     "Detection",
     "ForceShapes",
     "GaitParams",
@@ -67,8 +71,11 @@ __all__ = [
     "ObstacleEstimate",
     "ObstacleEstimator",
     "PerceptionParams",
+    "PlanStatus",
     "PlannerError",
+    "Preset",
     "RobotParams",
+    "RunningJumpPlan",
     "ScanAnalysis",
     "StanceScalings",
     "StrideTrajectory",
@@ -82,11 +89,14 @@ __all__ = [
     "detect_obstacle",
     "impact_angular_momentum",
     "nominal_touchdown_state",
+    "paper_defaults",
     "periodic_bound",
     "plan_approach",
     "plan_landing",
+    "plan_running_jump",
     "predict_next_state",
     "predict_touchdown_state",
+    "robot_defaults",
     "sensor_in_world",
     "synthetic_scan",
 ]

@@ -35,19 +35,18 @@ ahead, so the paper's N* is the MPC's horizon plus one).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
 
 import numpy as np
 
-from planner.approach import ApproachPlan, plan_approach
+from planner.approach import ApproachPlan
 from planner.clock import MODELLED, ComputeClock, Stopwatch
 from planner.jump import JumpPlanner, JumpSolution
 from planner.model import (
     BodyState,
     ForceShapes,
-    Obstacle,
     shoulder_position,
 )
 from planner.params import (
@@ -61,6 +60,21 @@ from planner.params import (
     check_vector,
 )
 from planner.perception import ObstacleEstimate, ObstacleEstimator, detect_obstacle
+from planner.pipeline import (
+    MAX_JUMP_DISTANCE_M,
+    MIN_JUMP_DISTANCE_M,
+    ROBOT_FALLBACK_DISTANCE_M,
+    ROBOT_FALLBACK_SPEED_MPS,
+    JumpKind,
+    fallback_params,
+    jump_kind,
+    jump_obstacle,
+    jump_start_state,
+    jump_stride,
+    plan_approach_with_fallback,
+    solve_jump,
+)
+from planner.pipeline import build_jump_planner as make_jump_planner  # moved to planner.pipeline
 from planner.tuned import (  # noqa: F401  moved to planner.tuned
     ROBOT_APPROACH,
     ROBOT_GOAL_DISTANCE_M,
@@ -158,13 +172,13 @@ class AutonomyParams:
     recover_strides: int = 2  # estimate
     min_detections: int = 3  # estimate: ~75 ms of scans
     plan_budget_fraction: float = 0.9  # estimate: finish before the next touchdown
-    min_jump_distance_m: float = 0.35  # estimate: the front foot stands in the window below
+    min_jump_distance_m: float = MIN_JUMP_DISTANCE_M  # estimate: the foot stands in the window
     recovery_speed_step_mps: float = 0.6  # tuned in MuJoCo; ~βv of Table I at 2 m/s
-    max_jump_distance_m: float = 1.1  # measured: the NLP's reach at 3 m/s ends near 1.05 m
+    max_jump_distance_m: float = MAX_JUMP_DISTANCE_M  # measured: the reach at 3 m/s ≈ 1.05 m
     # Where the jump's reach holds at 2.6–3.0 m/s up to 37 cm (docs/tuning.md, "Goal box");
     # the jump NLP decides whether the actual obstacle is feasible.
-    fallback_goal_distance_m: tuple[float, float] | None = (0.70, 0.95)
-    fallback_goal_speed_mps: tuple[float, float] = (2.3, 3.0)
+    fallback_goal_distance_m: tuple[float, float] | None = ROBOT_FALLBACK_DISTANCE_M
+    fallback_goal_speed_mps: tuple[float, float] = ROBOT_FALLBACK_SPEED_MPS
     hind_reach_margin_m: float = 0.02  # estimate: the foot lands a little before t2
     # The simulated bound touches down higher and pitching down slower than the model's
     # orbit (legs with mass, the foot PD): see planner.tuned.ROBOT_TOUCHDOWN_BIAS.
@@ -465,33 +479,9 @@ KEEP = _Keep()  # Autonomy.update_params: leave this group as it is (None is a v
 
 def _fallback_approach(approach: ApproachParams, params: AutonomyParams) -> ApproachParams | None:
     """The approach parameters with the loop's wider fallback box, or None without one."""
-    if params.fallback_goal_distance_m is None:
-        return None
-    return replace(
-        approach,
-        goal_distance_m=params.fallback_goal_distance_m,
-        goal_speed_mps=params.fallback_goal_speed_mps,
+    return fallback_params(
+        approach, params.fallback_goal_distance_m, params.fallback_goal_speed_mps
     )
-
-
-def make_jump_planner(
-    robot: RobotParams = RobotParams(),
-    gait: GaitParams = GaitParams(),
-    params: JumpParams = ROBOT_JUMP,
-) -> JumpPlanner:
-    """Build the jump NLP once and warm it up on a nominal jump.
-
-    Building takes ~1 s and a cold SQP solve can take as long again; a robot
-    would do both before it starts running, so the loop never pays them mid-run.
-    """
-    planner = JumpPlanner(robot, gait, params)
-    # Start each solve from the warm-start table built for the loop's starts (the bound's
-    # touchdown plus the touchdown bias's prior), when one matches these parameters.
-    planner.use_warm_table(AutonomyParams().touchdown_bias)
-    start = orbit_touchdown_state(2.4, robot, gait)
-    planner.solve(start, Obstacle(0.8, 0.3))
-    planner.refine(start, Obstacle(0.8, 0.3), max_iterations=AutonomyParams.refine_max_iterations)
-    return planner
 
 
 class Autonomy:
@@ -827,29 +817,24 @@ class Autonomy:
         d_next = d_now - travel_m
         entry.predicted_travel_m = travel_m
         watch = self.clock.start()
-        lo, hi = self.approach_params.goal_distance_m
-        jump_lo = self.params.min_jump_distance_m
-        if lo <= d_next <= hi:
-            self._plan_final_jump(entry, est, d_next, v_next, watch, deadline, "final")
+        kind = jump_kind(
+            d_next, self.approach_params.goal_distance_m, self.params.min_jump_distance_m
+        )
+        if kind in (JumpKind.FINAL, JumpKind.EMERGENCY):  # emergency: jump now or never
+            self._plan_final_jump(entry, est, d_next, v_next, watch, deadline, kind)
             return
-        if d_next < jump_lo:
+        if kind == JumpKind.TOO_CLOSE:
             self._stop(entry, f"obstacle seen too late: {d_next:.2f} m left at the next stride")
             return
-        if d_next < lo:  # inside the goal box's near edge: jump now or never
-            self._plan_final_jump(entry, est, d_next, v_next, watch, deadline, "emergency")
-            return
 
-        plan = plan_approach(d_next, max(v_next, 1e-3), self.approach_params)
-        self._charge_approach(watch, plan)
-        if not plan.feasible and self._fallback_approach is not None:
-            # The robot drifted off the plan (it tracks a speed step to ~90 % in one
-            # stride) and the goal box is out of reach: aim for the wider box where the
-            # jump is still feasible at some heights instead of giving up.
-            wide = plan_approach(d_next, max(v_next, 1e-3), self._fallback_approach)
-            self._charge_approach(watch, wide)
-            if wide.feasible:
-                entry.approach_reason = f"goal box out of reach ({plan.reason}); wide box"
-                plan = wide
+        choice = plan_approach_with_fallback(
+            d_next, v_next, self.approach_params, self._fallback_approach
+        )
+        for tried in choice.tried:
+            self._charge_approach(watch, tried)
+        plan = choice.plan
+        if choice.used_fallback:
+            entry.approach_reason = f"goal box out of reach ({choice.tried[0].reason}); wide box"
         entry.approach_solve_s = watch.elapsed_s
         entry.approach_wall_s = watch.measured_s
         if plan.feasible:
@@ -861,15 +846,10 @@ class Autonomy:
             self.sim.set_speed(cmd)
             if plan.n_steps == 1:
                 # Paper's N* = 2: precautionary plan for the stride after next.
-                state_j = self._jump_start_state(cmd)
+                d_jump, v_jump = jump_stride(plan, d_next, v_next)  # v_jump is cmd
+                state_j = self._jump_start_state(v_jump)
                 self._precaution = self._solve_jump(
-                    entry,
-                    est,
-                    state_j,
-                    float(plan.distances_m[1]),
-                    est.height_m,
-                    "precautionary",
-                    watch,
+                    entry, est, state_j, d_jump, est.height_m, JumpKind.PRECAUTIONARY, watch
                 )
                 elapsed = watch.elapsed_s
                 budget = deadline + self.approach_params.step_period_s * (
@@ -885,7 +865,7 @@ class Autonomy:
             # Too close for any approach into the goal box (the next stride would start
             # inside its near edge), yet maybe within the jump's reach beyond its far edge
             # (which grows with speed): jump now, or stop before the obstacle.
-            self._plan_final_jump(entry, est, d_next, v_next, watch, deadline, "stretch")
+            self._plan_final_jump(entry, est, d_next, v_next, watch, deadline, JumpKind.STRETCH)
         # Otherwise farther than any horizon reaches: keep running; it comes into range.
 
     def _charge_approach(self, watch: Stopwatch, plan: ApproachPlan) -> None:
@@ -951,18 +931,14 @@ class Autonomy:
                 self.touchdown_bias += (dev - self.touchdown_bias) / window
         self._bias_pending.clear()
 
+    def _orbit(self, speed_mps: float) -> BodyState:
+        """The periodic orbit's touchdown state at a speed (cached by the simulator)."""
+        return orbit_touchdown_state(speed_mps, self.robot, self.gait)
+
     def _jump_start_state(self, speed_mps: float) -> BodyState:
         """Predicted touchdown state of the jump stride: the orbit at that speed plus the bias."""
-        s = orbit_touchdown_state(max(speed_mps, 0.5), self.robot, self.gait)
         self._fold_touchdown_bias()
-        b = self.touchdown_bias
-        return replace(
-            s,
-            z_m=s.z_m + b[0],
-            pitch_rad=s.pitch_rad + b[1],
-            vz_mps=s.vz_mps + b[2],
-            pitch_rate_radps=s.pitch_rate_radps + b[3],
-        )
+        return jump_start_state(speed_mps, self.touchdown_bias, self._orbit)
 
     def _predict_travel(self, state: BodyState, command: float) -> tuple[float, float]:
         """Speed at the next touchdown and distance run until then (eq. 2).
@@ -988,8 +964,8 @@ class Autonomy:
         kind: str,
         watch: Stopwatch,
     ) -> tuple[JumpSolution, float] | None:
-        obstacle = Obstacle(distance_m=max(distance, 0.0), height_m=max(height, 1e-3))
-        sol = self.planner.solve(state, obstacle, shapes=self.jump_shapes, clock=self.clock)
+        obstacle = jump_obstacle(distance, height)
+        sol = solve_jump(self.planner, state, obstacle, self.jump_shapes, self.clock)
         watch.charge_s(sol.compute_time_s)
         entry.jump_kind = kind
         entry.jump_success = sol.success
@@ -1107,7 +1083,7 @@ class Autonomy:
         try:
             sol = self.planner.refine(
                 state,
-                Obstacle(max(distance, 0.0), max(height, 1e-3)),
+                jump_obstacle(distance, height),
                 shapes=self.jump_shapes,
                 landing_target=(bound.pitch_rad, bound.pitch_rate_radps),
                 max_iterations=p.refine_max_iterations,

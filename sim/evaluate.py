@@ -33,17 +33,12 @@ from rich.progress import (
 )
 
 from planner.clock import make_clock
-from planner.jump import JumpPlanner
 from planner.model import Obstacle
-from planner.params import GaitParams, JumpParams, RobotParams, check_range
-from sim.autonomy import ROBOT_JUMP, make_jump_planner
+from planner.params import check_range
+from planner.pipeline import JUMP_PLANNERS
 from sim.episode import EpisodeResult, Scenario, run_episode
 
 BACKENDS = ("local", "ray")
-# Jump planners kept per worker process (the studio's sweeps may change the jump
-# parameters between sweeps; a worker keeps the last few).
-_MAX_PLANNERS = 2
-_PLANNERS: dict[tuple, JumpPlanner] = {}
 
 
 @dataclass(frozen=True)
@@ -127,29 +122,12 @@ def course(
     return [first, Obstacle(first.far_face_m + gap_m, height_m, depth_m)]
 
 
-def planner_for(
-    robot: RobotParams = RobotParams(),
-    gait: GaitParams = GaitParams(),
-    jump: JumpParams = ROBOT_JUMP,
-) -> JumpPlanner:
-    """This process's jump planner for these parameters: built once, then reused.
-
-    A worker (a pool process or a Ray actor) keeps the last few planners it built,
-    so a sweep builds one per worker, not one per episode (docs/design.md, "Sweeps").
-    """
-    key = (robot, gait, jump)
-    planner = _PLANNERS.pop(key, None)
-    if planner is None:
-        planner = make_jump_planner(robot, gait, jump)
-    _PLANNERS[key] = planner  # most recently used last
-    while len(_PLANNERS) > _MAX_PLANNERS:
-        _PLANNERS.pop(next(iter(_PLANNERS)))
-    return planner
-
-
 def _worker_episode(scenario: Scenario) -> dict:
     try:
-        result = run_episode(scenario, jump_planner=planner_for())
+        # The process's planners (planner.pipeline.JUMP_PLANNERS): a worker builds one and
+        # reuses it; the studio's preview, in another thread, never shares it.
+        with JUMP_PLANNERS.lease() as planner:
+            result = run_episode(scenario, jump_planner=planner)
     except Exception as err:  # a crash is a result too: it must show in the table
         return {"error": f"{type(err).__name__}: {err}", "scenario": _scenario_row(scenario)}
     return summarise(result)
@@ -315,9 +293,10 @@ def _ray_rows(
 ) -> Iterator[dict]:
     """Rows from Ray actors, one per worker, in the order of ``items``.
 
-    Each actor is a long-lived process, so :func:`planner_for` builds its planner
-    once. Without an address Ray starts here with ``workers`` CPUs and is shut
-    down at the end; a cluster that was running is left running.
+    Each actor is a long-lived process, so it builds its jump planner once
+    (:data:`planner.pipeline.JUMP_PLANNERS`). Without an address Ray starts here with
+    ``workers`` CPUs and is shut down at the end; a cluster that was running is left
+    running.
     """
     import ray
     from ray.util import ActorPool

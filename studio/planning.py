@@ -1,11 +1,11 @@
 """The planning pipeline the studio draws: settings in, one :class:`StudioPlan` out.
 
 Pure Python (no viser): the studio's worker thread calls :func:`compute_plan`
-and the tests call it directly. It chains the planner's parts the way the
-autonomy loop does (DESIGN.md, "Data flow"): synthetic lidar scan →
-perception → approach MPC → jump NLP from the predicted state at the last
-approach stride. Parts of the planner that are not installed yet are
-reported as "not available yet" instead of being imitated.
+and the tests call it directly. It runs the autonomy loop's decision chain
+(:mod:`planner.pipeline`; docs/design.md, "Data flow"): synthetic lidar scan →
+perception → approach MPC → jump NLP from the predicted, touchdown-biased
+state of the jump stride, with the loop's goal, fallback box and bias, so that
+the preview shows what a run would plan for the same scene.
 
 World frame: x along the track from the origin (the ground's distance
 marks), z up. The robot's CoM is at ``start_x_m`` at front touchdown of
@@ -14,7 +14,6 @@ stride 0; the approach distance d is from the CoM to the obstacle's near face.
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 import functools
 import importlib
@@ -27,36 +26,52 @@ from typing import Any
 
 import numpy as np
 
+from planner.approach import ApproachPlan
+from planner.jump import JumpSolution
 from planner.model import (
     BodyState,
     Obstacle,
     PeriodicBound,
     StrideTrajectory,
     build_stride,
-    periodic_bound,
 )
-from planner.params import GaitParams, RobotParams
-from studio.settings import ShapeParams, StudioSettings
+from planner.params import JumpParams, PerceptionParams, RobotParams
+from planner.perception import (
+    Detection,
+    ScanAnalysis,
+    analyse_scan,
+    sensor_in_world,
+    synthetic_scan,
+)
+from planner.pipeline import (
+    JUMP_PLANNERS,
+    ROBOT_FALLBACK_DISTANCE_M,
+    ROBOT_FALLBACK_SPEED_MPS,
+    JumpKind,
+    PlanStatus,
+    RunningJumpPlan,
+    fallback_params,
+    jump_obstacle,
+    plan_running_jump,
+)
+from planner.tuned import ROBOT_TOUCHDOWN_BIAS
+from sim.bounding import known_periodic_orbit, periodic_orbit
+from studio.settings import LidarSettings, ShapeParams, StudioSettings
 
+# remove when studio/app.py, studio/scene.py stop using it (the planner is always there)
 NOT_AVAILABLE = "not available yet"
 
 
-def planner_api(module: str, name: str) -> Any | None:
-    """A public name of a planner module, or None while that module has not landed."""
-    try:
-        return getattr(importlib.import_module(f"planner.{module}"), name)
-    except (ImportError, AttributeError):
-        return None
+# remove when studio/app.py, studio/scene.py stop using it
+def planner_api(module: str, name: str) -> Any:
+    """A public name of a planner module (a plain import now)."""
+    return getattr(importlib.import_module(f"planner.{module}"), name)
 
 
+# remove when studio/app.py, studio/scene.py stop using it
 def availability() -> dict[str, bool]:
-    """Which planner parts are installed: approach, perception, jump."""
-    return {
-        "approach": planner_api("approach", "plan_approach") is not None,
-        "perception": planner_api("perception", "detect_obstacle") is not None
-        and planner_api("perception", "synthetic_scan") is not None,
-        "jump": planner_api("jump", "JumpPlanner") is not None,
-    }
+    """Every planner part is installed."""
+    return {"approach": True, "perception": True, "jump": True}
 
 
 @dataclass(frozen=True)
@@ -70,16 +85,16 @@ class ScanResult:
         angles_rad: Beam angles in the sensor frame.
         detection: The perception result (None when nothing was detected).
         solve_time_s: Scan plus detection time.
-        analysis: Every intermediate result of the detection (``ScanAnalysis``).
+        analysis: Every intermediate result of the detection.
     """
 
     sensor_xz_m: tuple[float, float]
     pitch_rad: float
     ranges_m: np.ndarray
     angles_rad: np.ndarray
-    detection: Any
+    detection: Detection | None
     solve_time_s: float
-    analysis: Any = None
+    analysis: ScanAnalysis | None = None
 
 
 @dataclass(frozen=True)
@@ -88,22 +103,23 @@ class StudioPlan:
 
     Attributes:
         settings: The parameter set this plan was made from.
-        feasible: Whether every available stage produced a feasible plan.
+        feasible: Whether every stage produced a feasible plan.
         reason: Why not, when infeasible; otherwise a short summary.
         start_state: Periodic bound state at stride 0 (x = start_x_m in the world).
         nominal: The nominal stride at v0 from the start (None if no bound exists).
         obstacle: The obstacle the plan targets (world distances), or None.
         d0_m: CoM-to-obstacle distance at the start used by the approach.
-        d0_source: "lidar" or "ground truth" (while perception is not available).
+        d0_source: "lidar" or "ground truth" (when the lidar saw nothing).
         scan: Lidar scan and detection, or None.
-        approach: ``ApproachPlan`` or None.
-        jump: ``JumpSolution`` or None.
+        approach: The approach MPC's plan, or None (none needed: the first stride jumps).
+        jump: The jump NLP's solution, or None.
         jump_start_x_m: World x of the CoM at the start of the jump stride.
         jump_obstacle: The obstacle relative to the jump start (as the jump planner saw it).
-        notes: Per stage: a message when a stage is unavailable or skipped.
+        notes: Per stage: a message when a stage is skipped or falls back.
         timings_s: Per stage wall time.
         total_time_s: Time of the whole pipeline.
         jump_pending: True for the intermediate plan handed to ``on_stage``.
+        chain: The decision chain's result (status, reason, jump start state).
     """
 
     settings: StudioSettings
@@ -115,67 +131,51 @@ class StudioPlan:
     d0_m: float | None
     d0_source: str
     scan: ScanResult | None
-    approach: Any
-    jump: Any
+    approach: ApproachPlan | None
+    jump: JumpSolution | None
     jump_start_x_m: float | None
     jump_obstacle: Obstacle | None
     notes: dict[str, str] = field(default_factory=dict)
     timings_s: dict[str, float] = field(default_factory=dict)
     total_time_s: float = 0.0
     jump_pending: bool = False
+    chain: RunningJumpPlan | None = None
 
     @property
     def n_star(self) -> int | None:
         """The approach horizon N* (None without a feasible approach plan)."""
-        if self.approach is None or not getattr(self.approach, "feasible", False):
+        if self.approach is None or not self.approach.feasible:
             return None
         return int(self.approach.n_steps)
 
     @property
     def jump_trajectory(self) -> StrideTrajectory | None:
         """The jump's analytic trajectory, if the jump planner produced one."""
-        if self.jump is None:
-            return None
-        return getattr(self.jump, "trajectory", None)
+        return None if self.jump is None else self.jump.trajectory
 
 
-# Keyed by (speed, front z shape): the bound's gait takes its common shape from front_z
-# (ShapeParams.gait), so edits of the other channels reuse it.
-_ORBITS: collections.OrderedDict[tuple[float, Any], PeriodicBound] = collections.OrderedDict()
-_ORBITS_KEPT = 512  # a few shape sets × the speed grid
+# Front z shapes whose grid bounds were missing once, and grid bounds being found in the
+# background (the orbits themselves are sim.bounding.periodic_orbit's, cached there).
 _ORBITS_LOCK = threading.Lock()
-_ORBITS_WANTED: set[tuple[float, Any]] = set()  # being found in the background
-_SHAPES_MISSED: set[Any] = set()  # front z shapes whose grid bounds were missing once
+_ORBITS_WANTED: set[tuple[float, Any]] = set()
+_SHAPES_MISSED: set[Any] = set()
 
 
 def _cached_bound(speed_mps: float, shapes: ShapeParams) -> PeriodicBound | None:
     """The periodic bound at a speed if it has been found already, else None."""
-    key = (float(speed_mps), shapes.front_z)
-    with _ORBITS_LOCK:
-        found = _ORBITS.get(key)
-        if found is not None:
-            _ORBITS.move_to_end(key)
-        return found
+    return known_periodic_orbit(float(speed_mps), RobotParams(), shapes.gait())
 
 
 def _bound(speed_mps: float, shapes: ShapeParams) -> PeriodicBound:
-    """Periodic bound at a speed (cached: 15–25 ms to find)."""
-    found = _cached_bound(speed_mps, shapes)
-    if found is not None:
-        return found
-    bound = periodic_bound(speed_mps, RobotParams(), shapes.gait())
-    with _ORBITS_LOCK:
-        _ORBITS[(float(speed_mps), shapes.front_z)] = bound
-        while len(_ORBITS) > _ORBITS_KEPT:
-            _ORBITS.popitem(last=False)
-    return bound
+    """Periodic bound at a speed (cached by :func:`sim.bounding.periodic_orbit`: 15–25 ms)."""
+    return periodic_orbit(float(speed_mps), RobotParams(), shapes.gait())
 
 
 # Speed step of the cached bounds the jump's start state is interpolated between.
 BOUND_GRID_MPS = 0.05
 
 
-def jump_start_state(speed_mps: float, shapes: ShapeParams) -> BodyState:
+def orbit_touchdown_state(speed_mps: float, shapes: ShapeParams) -> BodyState:
     """The periodic bound's touchdown state at a speed, from cached bounds on a grid.
 
     The approach ends at a new speed for nearly every edit, and finding the orbit
@@ -189,7 +189,8 @@ def jump_start_state(speed_mps: float, shapes: ShapeParams) -> BodyState:
     (one solve instead of two); from the second such miss with the same shapes the
     grid pair is found in a background thread (a shape slider being dragged passes
     through shapes that are never used again: finding their grids would only slow
-    the next edit down).
+    the next edit down). The jump's start adds the touchdown bias to this
+    (:func:`planner.pipeline.jump_start_state`).
 
     Raises:
         ValueError: If the speed is outside (0, 6] m/s.
@@ -217,6 +218,9 @@ def jump_start_state(speed_mps: float, shapes: ShapeParams) -> BodyState:
     )
 
 
+jump_start_state = orbit_touchdown_state  # the former name (the bias is the pipeline's now)
+
+
 def _find_later(shapes: ShapeParams, speeds: tuple[float, ...]) -> None:
     """Find the bounds at these speeds in a background thread (once per key)."""
     with _ORBITS_LOCK:
@@ -230,7 +234,7 @@ def _find_later(shapes: ShapeParams, speeds: tuple[float, ...]) -> None:
                 try:
                     _bound(key[0], shapes)
                 except (RuntimeError, ValueError):
-                    pass  # no orbit there: jump_start_state solves the speed itself
+                    pass  # no orbit there: orbit_touchdown_state solves the speed itself
                 finally:
                     with _ORBITS_LOCK:
                         _ORBITS_WANTED.discard(key)
@@ -239,81 +243,54 @@ def _find_later(shapes: ShapeParams, speeds: tuple[float, ...]) -> None:
 
 
 def warm_bounds(shapes: ShapeParams, lo_mps: float = 1.0, hi_mps: float = 4.0) -> None:
-    """Find the grid bounds of :func:`jump_start_state` over a speed range ahead of time."""
+    """Find the grid bounds of :func:`orbit_touchdown_state` over a speed range ahead of time."""
     for k in range(math.floor(lo_mps / BOUND_GRID_MPS), math.ceil(hi_mps / BOUND_GRID_MPS) + 1):
         speed = round(k * BOUND_GRID_MPS, 9)
         if 0.0 < speed <= 6.0:
             try:
                 _bound(speed, shapes)
             except (RuntimeError, ValueError):
-                continue  # no orbit there: jump_start_state reports it when asked
+                continue  # no orbit there: orbit_touchdown_state reports it when asked
 
 
-_JUMP_PLANNERS: collections.OrderedDict[Any, Any] = collections.OrderedDict()
-_JUMP_PLANNERS_KEPT = 4
-_JUMP_LOCK = threading.Lock()
+def prepare_jump_planner(params: JumpParams | None) -> None:
+    """Build (and warm up) the jump planner for these parameters now, not at the first plan.
 
-
-def _jump_planner(params: Any) -> Any:
-    """One JumpPlanner per parameter set (its NLP is built once, then warm-started).
-
-    The force shapes are NLP parameters, passed to each solve. The last few
-    planners are kept, so going back to earlier parameters is fast.
+    The planners are :data:`planner.pipeline.JUMP_PLANNERS`' (the NLP is built once per
+    process and shared with the runner's planners, :mod:`planner.jump.solver`).
     """
-    with _JUMP_LOCK:
-        if params in _JUMP_PLANNERS:
-            _JUMP_PLANNERS.move_to_end(params)
-            return _JUMP_PLANNERS[params]
-    cls = planner_api("jump", "JumpPlanner")
-    # The NLP is built once per process and shared with the runner's planners
-    # (planner.jump.solver); the warm-start table of the loop's starts gives the first start.
-    planner = cls(robot=RobotParams(), gait=GaitParams(), params=params)
-    if hasattr(planner, "use_warm_table"):
-        from sim.autonomy import AutonomyParams
-
-        planner.use_warm_table(AutonomyParams().touchdown_bias)
-    with _JUMP_LOCK:
-        _JUMP_PLANNERS[params] = planner
-        while len(_JUMP_PLANNERS) > _JUMP_PLANNERS_KEPT:
-            _JUMP_PLANNERS.popitem(last=False)
-    return planner
+    if params is not None:
+        JUMP_PLANNERS.prepare(params)
 
 
-def prepare_jump_planner(params: Any) -> None:
-    """Build (and warm up) the jump planner for these parameters now, not at the first plan."""
-    if params is not None and availability()["jump"]:
-        _jump_planner(params)
-
-
-def jump_planner_ready(params: Any) -> bool:
+def jump_planner_ready(params: JumpParams | None) -> bool:
     """Whether the jump NLP for these parameters is built already (else the next plan builds it)."""
-    if params is None or not availability()["jump"]:
-        return True
-    with _JUMP_LOCK:
-        return params in _JUMP_PLANNERS
+    return params is None or JUMP_PLANNERS.ready(params)
 
 
-def perception_params(settings: StudioSettings) -> Any:
+def perception_params(settings: StudioSettings) -> PerceptionParams:
     """The perception parameters with the lidar panel's beam resolution applied."""
     params = settings.perception
-    if params is None:
-        return None
     resolution = math.radians(settings.lidar.resolution_deg)
-    if getattr(params, "resolution_rad", resolution) != resolution:
+    if params.resolution_rad != resolution:
         params = dataclasses.replace(params, resolution_rad=resolution)
     return params
 
 
-def _scan(settings: StudioSettings, state: BodyState, obstacles: tuple[Obstacle, ...]):
+def _scan(
+    settings: StudioSettings, state: BodyState, obstacles: tuple[Obstacle, ...]
+) -> ScanResult:
     """The scan from ``state``, reused while its inputs are unchanged (so is its drawing)."""
     return _scan_cached(settings.lidar, perception_params(settings), state, obstacles)
 
 
 @functools.lru_cache(maxsize=16)
-def _scan_cached(lidar: Any, params: Any, state: BodyState, obstacles: tuple[Obstacle, ...]):
-    synthetic_scan = planner_api("perception", "synthetic_scan")
-    analyse_scan = planner_api("perception", "analyse_scan")
-    sensor_in_world = planner_api("perception", "sensor_in_world")
+def _scan_cached(
+    lidar: LidarSettings,
+    params: PerceptionParams,
+    state: BodyState,
+    obstacles: tuple[Obstacle, ...],
+) -> ScanResult:
     t0 = time.perf_counter()
     sx, sz = sensor_in_world(state.x_m, state.z_m, state.pitch_rad, params)
     # World boxes (x_near, x_far, height): Obstacle distances here are from the track origin.
@@ -340,8 +317,46 @@ def _scan_cached(lidar: Any, params: Any, state: BodyState, obstacles: tuple[Obs
     )
 
 
+class _Plan:
+    """A plan being made: the fields so far, the notes and timings, and the result's builder."""
+
+    def __init__(self, settings: StudioSettings) -> None:
+        self.settings = settings
+        self.t_start = time.perf_counter()
+        self.notes: dict[str, str] = {}
+        self.timings: dict[str, float] = {}
+        self.fields: dict[str, Any] = dict(
+            start_state=None,
+            nominal=None,
+            obstacle=None,
+            d0_m=None,
+            d0_source="",
+            scan=None,
+            approach=None,
+            jump=None,
+            jump_start_x_m=None,
+            jump_obstacle=None,
+            chain=None,
+        )
+
+    def result(self, feasible: bool, reason: str, jump_pending: bool = False) -> StudioPlan:
+        return StudioPlan(
+            self.settings,
+            feasible,
+            reason,
+            notes=dict(self.notes),
+            timings_s=dict(self.timings),
+            total_time_s=time.perf_counter() - self.t_start,
+            jump_pending=jump_pending,
+            **self.fields,
+        )
+
+
 def compute_plan(
-    settings: StudioSettings, on_stage: Callable[[StudioPlan], None] | None = None
+    settings: StudioSettings,
+    on_stage: Callable[[StudioPlan], None] | None = None,
+    *,
+    solve_jump: bool = True,
 ) -> StudioPlan:
     """Run the whole planning pipeline on one parameter set.
 
@@ -353,49 +368,40 @@ def compute_plan(
         on_stage: Called with the plan so far (perception and approach, the
             jump still to come, ``jump_pending`` set) just before the jump NLP
             is solved, so a GUI can show the fast stages at once.
+        solve_jump: False stops before the jump NLP (the approach stages alone, e.g.
+            to time what the studio adds to the jump's solve).
 
     Returns:
         The plan.
     """
-    t_start = time.perf_counter()
-    avail = availability()
-    notes: dict[str, str] = {}
-    timings: dict[str, float] = {}
-    robot = RobotParams()
+    plan = _Plan(settings)
+    failed = _nominal_stage(plan)
+    if failed is not None:
+        return failed
+    start_x = settings.robot.start_x_m
+    target = settings.obstacles.first_ahead_of(start_x + 0.5 * RobotParams().body_length_m)
+    plan.fields["obstacle"] = target
+    if target is None:
+        plan.notes["approach"] = "no obstacle ahead: running at v0"
+        return plan.result(True, "no obstacle ahead of the robot")
+    d0, h0 = _perception_stage(plan, target)
+    return _chain_stage(plan, target, d0, h0, on_stage, solve_jump)
+
+
+def _nominal_stage(plan: _Plan) -> StudioPlan | None:
+    """The nominal bound at v0: the start state of the approach and of the drawing.
+
+    Returns:
+        The failed plan, or None when the stage succeeded.
+    """
+    settings, robot = plan.settings, RobotParams()
     v0, start_x = settings.robot.speed_mps, settings.robot.start_x_m
-
-    def result(feasible: bool, reason: str, jump_pending: bool = False, **kw: Any) -> StudioPlan:
-        base = dict(
-            start_state=None,
-            nominal=None,
-            obstacle=None,
-            d0_m=None,
-            d0_source="",
-            scan=None,
-            approach=None,
-            jump=None,
-            jump_start_x_m=None,
-            jump_obstacle=None,
-        )
-        base.update(kw)
-        return StudioPlan(
-            settings,
-            feasible,
-            reason,
-            notes=dict(notes),
-            timings_s=dict(timings),
-            total_time_s=time.perf_counter() - t_start,
-            jump_pending=jump_pending,
-            **base,
-        )
-
-    # Nominal bound at v0: the start state of the approach and of the drawing.
     t0 = time.perf_counter()
     try:
         bound = _bound(v0, settings.shapes)
     except (RuntimeError, ValueError) as err:
-        timings["bound"] = time.perf_counter() - t0
-        return result(False, f"no periodic bound at v0 = {v0:.2f} m/s: {err}")
+        plan.timings["bound"] = time.perf_counter() - t0
+        return plan.result(False, f"no periodic bound at v0 = {v0:.2f} m/s: {err}")
     start = BodyState(
         start_x,
         bound.state.z_m,
@@ -412,91 +418,120 @@ def compute_plan(
         settings.shapes.gait(),
         settings.shapes.force_shapes(),
     )
-    timings["bound"] = time.perf_counter() - t0
-    kw: dict[str, Any] = {"start_state": start, "nominal": nominal}
+    plan.timings["bound"] = time.perf_counter() - t0
+    plan.fields.update(start_state=start, nominal=nominal)
     # The bound's force profiles must be within what the legs can push (RobotParams).
     t = np.linspace(0.0, float(nominal.duration_s), 241)
     peak = float(np.max(np.abs(nominal.forces(t)[:, [1, 3]])))
     if peak > robot.max_leg_force_n * (1.0 + 1e-9):
-        return result(
+        return plan.result(
             False,
             f"the nominal bound at v0 needs a vertical force of {peak:.0f} N per leg pair, "
             f"above F_max = {robot.max_leg_force_n:.0f} N: make the z shapes fuller",
-            **kw,
         )
+    return None
 
-    target = settings.obstacles.first_ahead_of(start_x + 0.5 * robot.body_length_m)
-    kw["obstacle"] = target
-    if target is None:
-        notes["approach"] = "no obstacle ahead: running at v0"
-        return result(True, "no obstacle ahead of the robot", **kw)
 
-    # Perception: where the robot believes the obstacle is.
+def _perception_stage(plan: _Plan, target: Obstacle) -> tuple[float, float]:
+    """Where the robot believes the obstacle is: (d0 from the CoM, height).
+
+    The true obstacle stands in when the scan fails or sees nothing (with a note).
+    """
+    settings = plan.settings
+    start_x = settings.robot.start_x_m
     d0, h0, source = target.distance_m - start_x, target.height_m, "ground truth"
-    if avail["perception"] and settings.perception is not None:
-        try:
-            scan = _scan(settings, start, settings.obstacles.obstacles)
-        except ValueError as err:
-            scan = None
-            notes["perception"] = f"scan failed: {err}"
-        kw["scan"] = scan
-        if scan is not None:
-            timings["perception"] = scan.solve_time_s
-            det = scan.detection
-            if det is None:
-                why = getattr(scan.analysis, "reason", "") or "no obstacle in the scan"
-                notes["perception"] = f"lidar: {why}; using the true obstacle"
-            else:
-                d0 = float(det.com_distance_m)  # the approach measures from the CoM
-                h0 = float(det.height_m)
-                source = "lidar"
-    else:
-        notes["perception"] = f"perception {NOT_AVAILABLE}: using the true obstacle"
-    kw.update(d0_m=d0, d0_source=source)
-
-    # Approach MPC.
-    jump_speed, jump_d = v0, d0
-    if avail["approach"]:
-        plan_approach = planner_api("approach", "plan_approach")
-        t0 = time.perf_counter()
-        try:
-            approach = plan_approach(
-                d0, v0, settings.approach.params, search=settings.approach.search
-            )
-        except ValueError as err:
-            timings["approach"] = time.perf_counter() - t0
-            return result(False, f"approach MPC rejected the input: {err}", **kw)
-        timings["approach"] = time.perf_counter() - t0
-        kw["approach"] = approach
-        if not approach.feasible:
-            return result(False, f"approach infeasible: {approach.reason}", **kw)
-        jump_d = float(approach.distances_m[-1])
-        jump_speed = float(approach.speeds_mps[-1])
-    else:
-        notes["approach"] = f"approach MPC {NOT_AVAILABLE}"
-
-    # Jump NLP from the predicted state at the last approach stride.
-    if not avail["jump"] or settings.jump is None:
-        notes["jump"] = f"jump NLP {NOT_AVAILABLE}"
-        summary = "nominal stride only" if not avail["approach"] else "approach planned"
-        return result(True, f"{summary}; jump NLP {NOT_AVAILABLE}", **kw)
-    if on_stage is not None:
-        on_stage(result(True, "approach planned; solving the jump NLP…", jump_pending=True, **kw))
-    t0 = time.perf_counter()
     try:
-        jump_state = jump_start_state(jump_speed, settings.shapes)
-    except (RuntimeError, ValueError) as err:
-        return result(False, f"no periodic bound at the jump speed {jump_speed:.2f}: {err}", **kw)
-    jump_obstacle = Obstacle(jump_d, h0, target.depth_m)
-    kw.update(jump_start_x_m=target.distance_m - jump_d, jump_obstacle=jump_obstacle)
-    try:
-        planner = _jump_planner(settings.jump)
-        jump = planner.solve(jump_state, jump_obstacle, settings.shapes.force_shapes())
+        scan = _scan(settings, plan.fields["start_state"], settings.obstacles.obstacles)
     except ValueError as err:
-        timings["jump"] = time.perf_counter() - t0
-        return result(False, f"jump NLP rejected the input: {err}", **kw)
-    timings["jump"] = time.perf_counter() - t0
-    kw["jump"] = jump
-    if not jump.success:
-        return result(False, f"jump infeasible: {jump.reason or jump.status}", **kw)
-    return result(True, "jump planned", **kw)
+        scan = None
+        plan.notes["perception"] = f"scan failed: {err}"
+    plan.fields["scan"] = scan
+    if scan is not None:
+        plan.timings["perception"] = scan.solve_time_s
+        det = scan.detection
+        if det is None:
+            why = (scan.analysis.reason if scan.analysis is not None else "") or (
+                "no obstacle in the scan"
+            )
+            plan.notes["perception"] = f"lidar: {why}; using the true obstacle"
+        else:
+            d0 = float(det.com_distance_m)  # the approach measures from the CoM
+            h0 = float(det.height_m)
+            source = "lidar"
+    plan.fields.update(d0_m=d0, d0_source=source)
+    return d0, h0
+
+
+def _chain_stage(
+    plan: _Plan,
+    target: Obstacle,
+    d0: float,
+    h0: float,
+    on_stage: Callable[[StudioPlan], None] | None,
+    solve_jump: bool,
+) -> StudioPlan:
+    """The loop's decision chain from (d0, v0): approach, biased jump start, jump NLP."""
+    settings = plan.settings
+    t0 = time.perf_counter()
+    stage = {"approach_done": t0}
+
+    def approach_done(so_far: RunningJumpPlan) -> None:
+        stage["approach_done"] = time.perf_counter()
+        plan.timings["approach"] = stage["approach_done"] - t0
+        _fill(plan, target, h0, so_far)
+        if not solve_jump:
+            raise _StopBeforeJump
+        if on_stage is not None:
+            on_stage(plan.result(True, "approach planned; solving the jump NLP…", True))
+
+    try:
+        chain = plan_running_jump(
+            d0,
+            h0,
+            settings.robot.speed_mps,
+            depth_m=target.depth_m,
+            approach=settings.approach.params,
+            jump=settings.jump,
+            # The run's loop (sim.autonomy.AutonomyParams): its prior bias and fallback box.
+            touchdown_bias=ROBOT_TOUCHDOWN_BIAS,
+            fallback=fallback_params(
+                settings.approach.params, ROBOT_FALLBACK_DISTANCE_M, ROBOT_FALLBACK_SPEED_MPS
+            ),
+            shapes=settings.shapes.force_shapes(),
+            search=settings.approach.search,
+            orbit=functools.partial(orbit_touchdown_state, shapes=settings.shapes),
+            on_approach=approach_done,
+        )
+    except _StopBeforeJump:
+        plan.notes["jump"] = "jump NLP not solved (approach only)"
+        return plan.result(True, "approach planned")
+    if "approach" not in plan.timings:
+        plan.timings["approach"] = time.perf_counter() - t0
+    else:
+        plan.timings["jump"] = time.perf_counter() - stage["approach_done"]
+    _fill(plan, target, h0, chain)
+    if chain.approach is None and chain.jump_distance_m is not None:
+        plan.notes["approach"] = f"{chain.kind} jump: the first stride is the jump stride"
+    if chain.status == PlanStatus.PLANNED:
+        return plan.result(True, "jump planned")
+    return plan.result(False, chain.reason)
+
+
+class _StopBeforeJump(Exception):
+    """Raised by the chain's approach callback when the jump is not to be solved."""
+
+
+def _fill(plan: _Plan, target: Obstacle, height_m: float, chain: RunningJumpPlan) -> None:
+    """The plan's fields from the chain's result so far."""
+    choice = chain.approach
+    # A stretch jump follows no approach (none reached the goal box); its plan is the chain's.
+    plan.fields.update(
+        approach=None if choice is None or chain.kind == JumpKind.STRETCH else choice.plan,
+        jump=chain.jump,
+        chain=chain,
+    )
+    if chain.jump_distance_m is not None:
+        plan.fields["jump_start_x_m"] = target.distance_m - chain.jump_distance_m
+        plan.fields["jump_obstacle"] = chain.obstacle or jump_obstacle(
+            chain.jump_distance_m, height_m, target.depth_m
+        )

@@ -44,25 +44,22 @@ def test_a_sweep_of_courses_places_the_second_box_beyond_the_first():
         Sweep(second_gap_m=-1.0)
 
 
-def test_a_worker_builds_its_jump_planner_once_per_parameter_set(monkeypatch):
-    import dataclasses
-
+def test_a_worker_builds_its_jump_planner_once(monkeypatch):
+    """A worker's episodes lease the process's planner: built once, reset by each episode."""
+    from planner import pipeline
     from sim import evaluate
-    from sim.autonomy import ROBOT_JUMP
+    from sim.episode import Scenario
 
-    built = []
-    monkeypatch.setattr(evaluate, "_PLANNERS", {})
-    monkeypatch.setattr(evaluate, "make_jump_planner", lambda *a: built.append(a) or object())
-    first = evaluate.planner_for()
-    assert evaluate.planner_for() is first and len(built) == 1  # reused
-    other = dataclasses.replace(ROBOT_JUMP, max_solve_time_s=1.0)
-    second = evaluate.planner_for(jump=other)
-    assert second is not first and len(built) == 2
-    assert evaluate.planner_for() is first and len(built) == 2  # both kept
-    evaluate.planner_for(jump=dataclasses.replace(ROBOT_JUMP, max_solve_time_s=2.0))
-    assert len(built) == 3
-    assert evaluate.planner_for() is first and len(built) == 3  # recently used: kept
-    assert evaluate.planner_for(jump=other) is not second and len(built) == 4  # evicted
+    built, used = [], []
+    pool = pipeline.PlannerPool(build=lambda *a: built.append(a) or object())
+    monkeypatch.setattr(evaluate, "JUMP_PLANNERS", pool)
+    monkeypatch.setattr(
+        evaluate, "run_episode", lambda s, jump_planner: used.append(jump_planner) or s
+    )
+    monkeypatch.setattr(evaluate, "summarise", lambda result: {"ok": True})
+    for seed in range(3):
+        assert evaluate._worker_episode(Scenario(seed=seed)) == {"ok": True}
+    assert len(built) == 1 and used[0] is used[1] is used[2]
 
 
 def test_the_progress_bar_counts_and_is_quiet_off_a_terminal(capsys):
