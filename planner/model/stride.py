@@ -1,296 +1,39 @@
-"""The simplified planar bounding model with closed-form dynamics (Sec. V-A, V-B).
+"""The stride: six closed-form pieces from front touchdown to landing (Sec. V-A, V-B).
 
-A planar rigid body with massless legs, q = (x, z, θ):
-
-    ẍ = u_x,   z̈ = u_z − g,   θ̈ = α (−(x − p_foot) u_z + z u_x),   α = m / I,
-
-with u = F / m and p_foot the horizontal position of the stance foot, fixed
-for the whole stance (the paper's "fixed horizontal foot placement relative
-to the hip at the beginning of stance"): the shoulder's position at touchdown
-plus the neutral-point offset ẋ·T_stance/2 plus the swing curve's extra
-offset (see :func:`touchdown_offset_x`). A jump stride runs through four phases: front
-stance [0, t1], aerial I [t1, t2], hind stance [t2, t3] and the jumping
-aerial [t3, t4]. Each stance force is two adjoined cubic Béziers (rise and
-fall shapes of :class:`~planner.params.GaitParams`) scaled by α_x, α_z of
-that leg pair, so the stride has six polynomial pieces. On each piece x and z
-are degree-5 Béziers and θ is degree 10, found by repeated antidifferentiation
-(the closed form of the paper's eqs. 18, 19, 21); aerial pieces use the same
-formulas with zero force. The state at any time follows without numerical
-integration.
-
+Front stance, aerial I, hind stance and the jumping aerial; each stance is split at
+mid-stance into its rise and fall pieces (:data:`~planner.model.state.PIECES`).
 :func:`build_stride` accepts numbers or CasADi symbols for the state, the
 scalings, the flight time and the shapes; the resulting
 :class:`StrideTrajectory` answers sample queries per piece in either backend,
-and time queries (``state(t)``, ``feet(t)``...) when numeric.
+and time queries (``state(t)``, ``feet(t)``...) when numeric. The model itself is
+described in :mod:`planner.model`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
 from typing import Any
 
-import casadi as ca
 import numpy as np
-from scipy.optimize import least_squares
 
 from planner import bezier
-from planner.params import GaitParams, RobotParams, check_finite, check_range
-
-FRONT, HIND = "front", "hind"
-# Piece index → (phase name, leg in stance or None). Stances are split at mid-stance.
-PIECES: tuple[tuple[str, str | None], ...] = (
-    ("front_stance", FRONT),
-    ("front_stance", FRONT),
-    ("aerial_1", None),
-    ("hind_stance", HIND),
-    ("hind_stance", HIND),
-    ("aerial_2", None),
+from planner.model.pieces import (
+    Piece,
+    _backend,
+    body_lower_corners,
+    body_point,
+    integrate_piece,
+    shoulder_position,
+    touchdown_offset_x,
 )
-STATE_NAMES = ("x_m", "z_m", "pitch_rad", "vx_mps", "vz_mps", "pitch_rate_radps")
-
-
-@dataclass(frozen=True)
-class BodyState:
-    """Planar CoM state in the world frame; pitch θ positive nose-up (Sec. V-A).
-
-    Attributes:
-        x_m: Horizontal CoM position.
-        z_m: CoM height above the ground.
-        pitch_rad: Body pitch θ, positive nose-up.
-        vx_mps: Horizontal CoM velocity.
-        vz_mps: Vertical CoM velocity.
-        pitch_rate_radps: Pitch rate θ̇.
-    """
-
-    x_m: float
-    z_m: float
-    pitch_rad: float
-    vx_mps: float
-    vz_mps: float
-    pitch_rate_radps: float
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            object.__setattr__(self, f.name, check_finite(f.name, getattr(self, f.name)))
-
-    def as_array(self) -> np.ndarray:
-        """The state as (x, z, θ, ẋ, ż, θ̇)."""
-        return np.array([getattr(self, name) for name in STATE_NAMES], dtype=float)
-
-    @classmethod
-    def from_array(cls, values: Any) -> BodyState:
-        """Build a state from (x, z, θ, ẋ, ż, θ̇)."""
-        values = np.asarray(values, dtype=float).reshape(-1)
-        if values.size != 6:
-            raise ValueError(f"a body state has 6 entries, got {values.size}")
-        return cls(*(float(v) for v in values))
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    """An axis-aligned box obstacle on flat ground.
-
-    Attributes:
-        distance_m: Horizontal distance from a reference point named by the
-            caller to the obstacle's near face (for ``JumpPlanner.solve``: the
-            CoM at front touchdown; for ``Scenario``: the robot's initial CoM).
-        height_m: Height of the top face above the ground, in (0, 2] m.
-        depth_m: Extent along the track (near face to far face), in (0, 5] m.
-    """
-
-    distance_m: float
-    height_m: float
-    depth_m: float = 0.05  # Sec. VI: a thin board-like obstacle
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "distance_m", check_finite("distance_m", self.distance_m))
-        object.__setattr__(
-            self, "height_m", check_range("height_m", self.height_m, 0.0, 2.0, low_open=True)
-        )
-        object.__setattr__(
-            self, "depth_m", check_range("depth_m", self.depth_m, 0.0, 5.0, low_open=True)
-        )
-
-    @property
-    def far_face_m(self) -> float:
-        """Distance to the far face."""
-        return self.distance_m + self.depth_m
-
-
-@dataclass(frozen=True)
-class ForceShapes:
-    """Bézier shapes of the four stance force channels, rise and fall halves.
-
-    Each entry is 4 cubic coefficients; the channel's force is α · shape. The
-    paper uses one common shape for all channels (Sec. V-C); the studio can
-    edit each one.
-    """
-
-    front_x: tuple[Any, Any]
-    front_z: tuple[Any, Any]
-    hind_x: tuple[Any, Any]
-    hind_z: tuple[Any, Any]
-
-    @classmethod
-    def from_gait(cls, gait: GaitParams) -> ForceShapes:
-        """All four channels with the gait's common rise and fall shapes."""
-        pair = (np.asarray(gait.shape_rise, dtype=float), np.asarray(gait.shape_fall, dtype=float))
-        return cls(pair, pair, pair, pair)
-
-
-def stance_shape_value(shape_pair: tuple[Any, Any], s: Any) -> np.ndarray:
-    """A stance force shape at normalised stance times s ∈ [0, 1] (rise half, then fall half).
-
-    The planner's reference for one channel of :class:`ForceShapes` over a whole
-    stance: :func:`build_stride` puts the rise curve on the first half-stance piece and
-    the fall curve on the second, so the shape at stance time s is the rise curve at 2s
-    for s < 0.5 and the fall curve at 2s − 1 from mid-stance on. The force is α times
-    this value. Times outside [0, 1] are clamped into it.
-
-    Args:
-        shape_pair: (rise, fall), each 4 cubic Bézier coefficients.
-        s: Normalised stance time, scalar or 1-D array.
-
-    Returns:
-        The shape's values, one per entry of s (a 1-D array).
-    """
-    s = np.atleast_1d(np.asarray(s, dtype=float))
-    rise = bezier.evaluate(np.asarray(shape_pair[0], dtype=float), np.clip(2.0 * s, 0.0, 1.0))
-    fall = bezier.evaluate(np.asarray(shape_pair[1], dtype=float), np.clip(2.0 * s - 1.0, 0.0, 1.0))
-    return np.where(s < 0.5, rise, fall)
-
-
-@dataclass(frozen=True)
-class StanceScalings:
-    """Scalings α of the Bézier force shapes (N), one per leg pair and axis (Sec. V-C)."""
-
-    alpha_x_front: Any
-    alpha_z_front: Any
-    alpha_x_hind: Any
-    alpha_z_hind: Any
-
-
-def _backend(*values: Any):
-    """Return (cos, sin, fmin, fmax, stack) for numpy or CasADi arguments."""
-    if any(bezier.is_symbolic(v) for v in values):
-        return ca.cos, ca.sin, ca.fmin, ca.fmax
-    return np.cos, np.sin, np.minimum, np.maximum
-
-
-@dataclass
-class Piece:
-    """One polynomial piece of the stride.
-
-    Attributes:
-        name: Phase name (front_stance, aerial_1, hind_stance, aerial_2).
-        leg: Leg pair in stance, or None in flight.
-        t_start_s: Start time (number or expression).
-        duration_s: Duration (number or expression).
-        foot_x_m: Stance foot position (None in flight).
-        ux, uz: Bézier coefficients of u = F/m (degree 3).
-        x, z, pitch: Bézier coefficients of position (degrees 5, 5, 10).
-        vx, vz, pitch_rate: Bézier coefficients of velocity w.r.t. *time* (degrees 4, 4, 9).
-    """
-
-    name: str
-    leg: str | None
-    t_start_s: Any
-    duration_s: Any
-    foot_x_m: Any
-    ux: Any
-    uz: Any
-    x: Any
-    z: Any
-    pitch: Any
-    vx: Any
-    vz: Any
-    pitch_rate: Any
-
-    def end_state(self) -> tuple[Any, ...]:
-        """(x, z, θ, ẋ, ż, θ̇) at the end of the piece: the last Bézier coefficients."""
-        return tuple(c[-1] for c in (self.x, self.z, self.pitch, self.vx, self.vz, self.pitch_rate))
-
-
-def integrate_piece(
-    state: tuple[Any, ...],
-    ux: Any,
-    uz: Any,
-    duration_s: Any,
-    foot_x_m: Any,
-    alpha: float,
-    gravity: float,
-) -> tuple[Any, ...]:
-    """Closed-form solution of the model over one piece of duration T.
-
-    With s = (t − t0)/T, velocities are antiderivatives of the accelerations
-    scaled by T and positions antiderivatives of the velocities scaled by T
-    (c_{k+1} = c_k + T β_k/(n+1)); θ̈ is assembled from Bernstein products,
-    which is where the degree 2n + 4 of eq. (20) comes from.
-
-    Args:
-        state: (x, z, θ, ẋ, ż, θ̇) at the start of the piece.
-        ux: Bézier coefficients of u_x = F_x / m.
-        uz: Bézier coefficients of u_z = F_z / m.
-        duration_s: Piece duration T.
-        foot_x_m: Stance foot position (any value in flight, where u = 0).
-        alpha: m / I.
-        gravity: g.
-
-    Returns:
-        Coefficients (x, z, θ, ẋ, ż, θ̇).
-    """
-    x0, z0, th0, vx0, vz0, w0 = state
-    vx = bezier.antiderivative(ux, vx0, duration_s)
-    x = bezier.antiderivative(vx, x0, duration_s)
-    vz = bezier.antiderivative(uz - gravity, vz0, duration_s)
-    z = bezier.antiderivative(vz, z0, duration_s)
-    # θ̈ = α(−(x − p) u_z + z u_x); subtracting p from every coefficient shifts the polynomial.
-    pitch_acc = alpha * (bezier.product(z, ux) - bezier.product(x - foot_x_m, uz))
-    pitch_rate = bezier.antiderivative(pitch_acc, w0, duration_s)
-    pitch = bezier.antiderivative(pitch_rate, th0, duration_s)
-    return x, z, pitch, vx, vz, pitch_rate
-
-
-def shoulder_position(x: Any, z: Any, pitch: Any, leg: str, robot: RobotParams) -> tuple[Any, Any]:
-    """World position of a leg pair's shoulder (hip axis) from the CoM pose.
-
-    Args:
-        x: CoM x.
-        z: CoM z.
-        pitch: Body pitch θ (nose-up positive).
-        leg: "front" or "hind".
-        robot: Robot parameters.
-
-    Returns:
-        (x, z) of the shoulder in the world.
-    """
-    cos, sin, _, _ = _backend(x, z, pitch)
-    d = robot.front_shoulder_in_body_m if leg == FRONT else robot.hind_shoulder_in_body_m
-    return x + d * cos(pitch), z + d * sin(pitch)
-
-
-def touchdown_offset_x(vx: Any, leg: str, gait: GaitParams) -> Any:
-    """Horizontal foot placement ahead of the shoulder at touchdown.
-
-    The neutral point ẋ·T_stance/2 (so the foot passes under the hip at
-    mid-stance) plus the swing curve's last x. ``vx`` is the CoM speed at
-    touchdown, which in the flight before touchdown is constant.
-    """
-    curve = gait.swing_front if leg == FRONT else gait.swing_hind
-    return 0.5 * gait.stance_duration_s * vx + curve.x_m[-1]
-
-
-def body_point(x: Any, z: Any, pitch: Any, point_in_body: tuple[float, float]) -> tuple[Any, Any]:
-    """World position of a point given in the body frame (x forward, z up)."""
-    cos, sin, _, _ = _backend(x, z, pitch)
-    a, b = point_in_body
-    return x + a * cos(pitch) - b * sin(pitch), z + a * sin(pitch) + b * cos(pitch)
-
-
-def body_lower_corners(robot: RobotParams) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Lower front and lower rear corners of the torso box, in the body frame."""
-    half_l, half_h = 0.5 * robot.body_length_m, 0.5 * robot.body_height_m
-    return (half_l, -half_h), (-half_l, -half_h)
+from planner.model.state import (
+    FRONT,
+    HIND,
+    PIECES,
+    BodyState,
+    ForceShapes,
+    StanceScalings,
+)
+from planner.params import GaitParams, RobotParams, check_finite, check_range
 
 
 def build_stride(
@@ -641,99 +384,3 @@ class StrideTrajectory:
         """Name of the phase at time t."""
         _, k, _ = self._locate(t)
         return self.pieces[int(k[0])].name
-
-
-# --------------------------------------------------------------------------- periodic bound
-
-
-@dataclass(frozen=True)
-class PeriodicBound:
-    """A periodic orbit of the stride map: the nominal bound at one speed.
-
-    Attributes:
-        state: State at front touchdown (x = 0).
-        scalings: Force scalings that keep the orbit periodic.
-        flight_time_s: Aerial II duration (the gait's nominal aerial duration).
-        residual: Largest periodicity residual of the solution.
-    """
-
-    state: BodyState
-    scalings: StanceScalings
-    flight_time_s: float
-    residual: float
-
-
-def periodic_bound(
-    speed_mps: float, robot: RobotParams = RobotParams(), gait: GaitParams = GaitParams()
-) -> PeriodicBound:
-    """Find the periodic bound at a forward speed with the nominal force profiles.
-
-    Unknowns: the touchdown state (z, θ, ż, θ̇) and the horizontal scalings
-    α_x^f, α_x^h; the vertical scalings are the vertical impulse scaling of
-    the bounding controller (both stances together supply m g T*). Equations:
-    the stride map returns (z, θ, ẋ, ż, θ̇) to themselves, and both feet touch
-    down with the shoulder at the swing curve's touchdown height.
-
-    Args:
-        speed_mps: Forward speed ẋ at touchdown, in (0, 6] m/s.
-        robot: Robot parameters.
-        gait: Gait parameters.
-
-    Returns:
-        The periodic orbit.
-
-    Raises:
-        ValueError: If the speed is out of range.
-        RuntimeError: If no periodic orbit is found (residual above 1e-8).
-    """
-    speed = check_range("speed_mps", speed_mps, 0.0, 6.0, low_open=True)
-    az = gait.nominal_vertical_scaling_n(robot)
-    z_td_front = -gait.swing_front.z_m[-1]
-    z_td_hind = -gait.swing_hind.z_m[-1]
-
-    def residual(u: np.ndarray) -> np.ndarray:
-        z0, th0, vz0, w0, axf, axh = u
-        traj = build_stride(
-            (0.0, z0, th0, speed, vz0, w0),
-            StanceScalings(axf, az, axh, az),
-            gait.aerial_duration_s,
-            robot,
-            gait,
-        )
-        end = np.array(traj.final_state(), dtype=float)
-        p = traj.pieces[2]
-        _, zh2 = shoulder_position(p.x[-1], p.z[-1], p.pitch[-1], HIND, robot)
-        _, zf0 = shoulder_position(0.0, z0, th0, FRONT, robot)
-        return np.array(
-            [
-                end[1] - z0,
-                end[2] - th0,
-                end[3] - speed,
-                end[4] - vz0,
-                end[5] - w0,
-                zf0 - z_td_front,
-                zh2 - z_td_hind,
-            ]
-        )
-
-    # Start near the symmetric bound (nose-down, pitching down at front touchdown, α_x = 0);
-    # far-away starts can converge to a violently pitching orbit that also solves the equations.
-    guess = np.array([z_td_front, -0.09, -0.3, -2.9, 0.0, 0.0])
-    sol = least_squares(residual, guess, xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm")
-    err = float(np.max(np.abs(residual(sol.x))))
-    if err > 1e-8:
-        raise RuntimeError(f"no periodic bound found at {speed:g} m/s (residual {err:.3g})")
-    z0, th0, vz0, w0, axf, axh = (float(v) for v in sol.x)
-    return PeriodicBound(
-        BodyState(0.0, z0, th0, speed, vz0, w0),
-        StanceScalings(axf, az, axh, az),
-        gait.aerial_duration_s,
-        err,
-    )
-
-
-def nominal_touchdown_state(
-    speed_mps: float, robot: RobotParams = RobotParams(), gait: GaitParams = GaitParams()
-) -> BodyState:
-    """The periodic bound's state at front touchdown (x_m = 0): where jump plans start."""
-    return periodic_bound(speed_mps, robot, gait).state
