@@ -2,7 +2,7 @@
 
 Each function returns a :class:`ConstraintBlock` (expressions and bounds) and carries
 its equation in its docstring; the numbering is Table II's (our reconstruction, see
-``DESIGN.md``), plus the blocks we add ("body", "legs"). :data:`CONSTRAINTS` maps each
+``docs/design.md``), plus the blocks we add ("body", "legs"). :data:`CONSTRAINTS` maps each
 name to its builder and :func:`constraint_names` lists the ones a ``JumpParams`` asks
 for, in the order the formulation stacks them.
 """
