@@ -129,18 +129,9 @@ def plan_landing(
     Raises:
         ValueError: If inputs are not finite or out of range.
     """
-    if not isinstance(landing_state, BodyState):
-        raise ValueError(f"landing_state must be a BodyState, got {landing_state!r}")
-    speed = landing_state.vx_mps if speed_mps is None else speed_mps
-    speed = check_range("speed_mps", speed, 0.5, 6.0)
-    impact = check_range("impact_angular_momentum_nms", impact_angular_momentum_nms, -100, 100)
-    if max_force_n is not None:
-        check_range("max_force_n", max_force_n, 0.0, 1e5, low_open=True)
-    shapes = shapes or ForceShapes.from_gait(gait)
-    if not isinstance(shapes, ForceShapes):
-        raise ValueError(f"shapes must be a ForceShapes, got {shapes!r}")
-    channels = (shapes.front_x, shapes.front_z, shapes.hind_x, shapes.hind_z)
-    shapes = ForceShapes(*(tuple(np.asarray(h, dtype=float) for h in ch) for ch in channels))
+    speed, impact, shapes = _checked_inputs(
+        landing_state, gait, speed_mps, impact_angular_momentum_nms, shapes, max_force_n
+    )
     m, g, inertia = robot.mass_kg, robot.gravity_mps2, robot.pitch_inertia_kgm2
     t_stance = gait.stance_duration_s
 
@@ -180,6 +171,30 @@ def plan_landing(
         extra_angular_momentum_nms=float(extra),
         speed_mps=speed,
     )
+
+
+def _checked_inputs(
+    landing_state: BodyState,
+    gait: GaitParams,
+    speed_mps: float | None,
+    impact_angular_momentum_nms: float,
+    shapes: ForceShapes | None,
+    max_force_n: float | None,
+) -> tuple[float, float, ForceShapes]:
+    """:func:`plan_landing`'s inputs checked: (speed, impact, shapes as float arrays)."""
+    if not isinstance(landing_state, BodyState):
+        raise ValueError(f"landing_state must be a BodyState, got {landing_state!r}")
+    speed = landing_state.vx_mps if speed_mps is None else speed_mps
+    speed = check_range("speed_mps", speed, 0.5, 6.0)
+    impact = check_range("impact_angular_momentum_nms", impact_angular_momentum_nms, -100, 100)
+    if max_force_n is not None:
+        check_range("max_force_n", max_force_n, 0.0, 1e5, low_open=True)
+    shapes = shapes or ForceShapes.from_gait(gait)
+    if not isinstance(shapes, ForceShapes):
+        raise ValueError(f"shapes must be a ForceShapes, got {shapes!r}")
+    channels = (shapes.front_x, shapes.front_z, shapes.hind_x, shapes.hind_z)
+    shapes = ForceShapes(*(tuple(np.asarray(h, dtype=float) for h in ch) for ch in channels))
+    return speed, impact, shapes
 
 
 def _impulse_factor(shape: tuple) -> float:
