@@ -208,7 +208,7 @@ def test_bad_scenarios_raise():
 
 
 def test_landing_shares_the_vertical_impulse_between_both_stances(paper_runs):
-    """The landing stride's two stances give m(ż_nom − ż(t4) + g T*), front share 0.6.
+    """The landing stride's two stances give m(ż_nom − ż(t4) + g T*), at the loop's front share.
 
     Independent check: the impulse of each stance is integrated from the force
     profile with scipy's quad, not from the Bézier coefficient means.
@@ -223,7 +223,10 @@ def test_landing_shares_the_vertical_impulse_between_both_stances(paper_runs):
     robot, gait = RobotParams(), GaitParams()
     solution = PAPER_LOOPS[0.34].jumps[0].solution  # the plan the run executed
     assert paper_runs[0.34].obstacles[0].jumped and solution.success
-    override = landing_override(solution, robot, gait, 2.4, front_share=0.6)
+    share = AutonomyParams().landing_front_share  # what the loop passes: also the default
+    override = landing_override(solution, robot, gait, 2.4)
+    assert override == landing_override(solution, robot, gait, 2.4, front_share=share)
+    assert override != landing_override(solution, robot, gait, 2.4, front_share=0.6)
     land = BodyState(*(float(v) for v in solution.trajectory.final_state()))
     bound = nominal_touchdown_state(2.4, robot, gait)
     g_stride = robot.gravity_mps2 * gait.stride_period_s
@@ -242,7 +245,7 @@ def test_landing_shares_the_vertical_impulse_between_both_stances(paper_runs):
     hind = impulse(override.alpha_z_hind, shapes.hind_z)
     assert override.alpha_z_front <= robot.max_leg_force_n + 1e-9
     assert front + hind == pytest.approx(needed, rel=1e-6)
-    assert front / (front + hind) == pytest.approx(0.6, rel=1e-6)
+    assert front / (front + hind) == pytest.approx(share, rel=1e-6)
     assert override.alpha_x_front is None and override.alpha_x_hind is None  # by feedback
 
 
@@ -374,3 +377,22 @@ def test_in_flight_prediction_matches_the_simulated_touchdown(planner):
     assert np.all(np.abs(errors[:, 0]) < 0.02)
     assert np.all(np.abs(errors[:, 2]) < 0.03)
     assert np.all(np.abs(errors[:, 4]) < 0.1)
+
+
+def test_the_modes_follow_the_transition_table(paper_runs):
+    """Every mode change of a run is a row of the table; an unexpected event raises."""
+    from sim.autonomy import TRANSITIONS, Event, next_mode
+
+    rows = {(t.mode, t.next) for t in TRANSITIONS}
+    for height in (0.275, 0.34, 0.40):
+        modes = [Mode(e.mode) for e in paper_runs[height].strides]
+        assert {Mode.APPROACHING, Mode.JUMPING, Mode.LANDING, Mode.RECOVERING} <= set(modes)
+        for a, b in itertools.pairwise(modes):
+            assert a == b or (a, b) in rows, (a, b)
+    assert next_mode(Mode.RECOVERING, Event.TOUCHDOWN, recovered=True) == Mode.RUNNING
+    assert next_mode(Mode.RECOVERING, Event.TOUCHDOWN) == Mode.RECOVERING
+    assert next_mode(Mode.RUNNING, Event.PLANNED) == Mode.APPROACHING
+    with pytest.raises(ValueError, match="does not expect 'jump_stride' in mode 'running'"):
+        next_mode(Mode.RUNNING, Event.JUMP_STRIDE)
+    with pytest.raises(ValueError, match="'planned' in mode 'jumping'"):
+        next_mode(Mode.JUMPING, Event.PLANNED)

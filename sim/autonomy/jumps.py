@@ -1,0 +1,210 @@
+"""The autonomy loop's jump stages: plan, arm, re-plan in flight, land, or stop."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner.clock import Stopwatch
+from planner.jump import JumpSolution
+from planner.model import BodyState
+from planner.perception import ObstacleEstimate
+from planner.pipeline import jump_obstacle, solve_jump
+from sim.autonomy.flight import landing_override, predict_front_touchdown
+from sim.autonomy.params import RefineMode
+from sim.autonomy.records import JumpRecord, StrideLog
+from sim.autonomy.transitions import Event, next_mode
+from sim.bounding import StrideOverride
+
+
+class JumpStages:
+    """The jump stages of :class:`~sim.autonomy.Autonomy`, which they are part of.
+
+    A mixin only to keep each module under ~600 lines: the methods use the loop's
+    state (its simulator, parameters, planner, log and armed jump).
+    """
+
+    def _solve_jump(
+        self,
+        entry: StrideLog,
+        est: ObstacleEstimate,
+        state: BodyState,
+        distance: float,
+        height: float,
+        kind: str,
+        watch: Stopwatch,
+    ) -> tuple[JumpSolution, float] | None:
+        obstacle = jump_obstacle(distance, height)
+        sol = solve_jump(self.planner, state, obstacle, self.jump_shapes, self.clock)
+        watch.charge_s(sol.compute_time_s)
+        entry.jump_kind = kind
+        entry.jump_success = sol.success
+        entry.jump_status = sol.status
+        entry.jump_reason = sol.reason
+        entry.jump_solve_s = sol.compute_time_s
+        entry.jump_wall_s = sol.solve_time_s
+        entry.jump_distance_m = distance
+        return (sol, est.face_x_m) if sol.success else None
+
+    def _plan_final_jump(
+        self,
+        entry: StrideLog,
+        est: ObstacleEstimate,
+        d_next: float,
+        v_next: float,
+        watch: Stopwatch,
+        deadline: float,
+        kind: str,
+    ) -> None:
+        self._approaching()
+        state_j = self._jump_start_state(v_next)
+        found = self._solve_jump(entry, est, state_j, d_next, est.height_m, kind, watch)
+        elapsed = watch.elapsed_s
+        if found is not None and elapsed > deadline:
+            entry.note = f"jump plan late ({elapsed * 1e3:.0f} ms > {deadline * 1e3:.0f} ms)"
+            found = None
+        if found is None and self._precaution is not None:
+            found = self._precaution
+            entry.note = (entry.note + "; " if entry.note else "") + "using the precautionary plan"
+        if found is None:
+            why = entry.jump_reason or entry.note
+            # The planner's reason already says "no feasible jump over …": don't say it twice.
+            self._stop(
+                entry, why if why.startswith("no feasible jump") else f"no feasible jump: {why}"
+            )
+            return
+        sol, face_x = found
+        self._arm_jump(entry.index + 1, sol, face_x)
+        current = self.sim.controller.current
+        mode = self.params.refine_in_flight
+        after = None if self._landing_index is None else entry.index - self._landing_index
+        if mode == RefineMode.ALWAYS or (
+            mode == RefineMode.AFTER_LANDING
+            and after is not None
+            and after <= self.params.refine_strides_after_landing
+        ):
+            if current is not None and not current.hind_liftoff_s:
+                self._refine_stride = current
+        self._precaution = None
+        entry.n_star = 1
+        entry.note = (entry.note + "; " if entry.note else "") + "jump armed for the next stride"
+        self._event(f"jump armed ({kind}) for stride {entry.index + 1}")
+
+    def _arm_jump(self, stride_index: int, sol: JumpSolution, face_x: float) -> None:
+        """Hand a jump plan to the controller as the override of the next stride."""
+        traj = sol.trajectory
+        apex = float(np.max(traj.state(np.linspace(0, float(traj.duration_s), 400))[:, 1]))
+        self._armed_jump = JumpRecord(stride_index, sol, face_x, apex)
+        # The model's hind foot is on the ground at t2 wherever the shoulder is: reach
+        # that deep (plus a margin, an early foot waits for t2), not the curve's 0.40 m.
+        t2 = float(traj.phase_times[1])
+        hind_shoulder_z = float(traj.shoulders(np.array([t2]))[0, 3])
+        self.sim.override_next_stride(
+            StrideOverride.from_scalings(
+                sol.scalings,
+                sol.flight_time_s,
+                shapes=self.jump_shapes,
+                swing_front=sol.swing_front,
+                swing_hind=sol.swing_hind,
+                hind_reach_m=hind_shoulder_z + self.params.hind_reach_margin_m,
+            )
+        )
+
+    def _refine_jump(self) -> None:
+        """Re-plan the armed jump at the hind lift-off, from the ballistic touchdown state.
+
+        The touchdown plan predicted the jump stride's start from the model's orbit; from
+        here the flight is ballistic, so the start is known to about a centimetre (see
+        ``AutonomyParams.refine_in_flight``). The new plan replaces the armed one only if
+        it is solved within the flight time left (the simulation waits for the solver, so
+        its compute time on the loop's clock is compared with it); otherwise the
+        touchdown plan flies.
+        """
+        jump, p, sim = self._armed_jump, self.params, self.sim
+        swing_end = sim.controller.swing_end_s("front")
+        if jump is None or swing_end is None or not self.log:
+            return
+        entry = self.log[-1]
+        watch = self.clock.start()
+        state, t_left = predict_front_touchdown(
+            sim.state(),
+            swing_end - sim.time_s,
+            self.robot,
+            p.touchdown_shoulder_height_m,
+            p.swing_end_lead_s,
+            p.flight_bias,
+        )
+        est = self._estimate()  # the scans since the touchdown refine the face and height
+        face_x = jump.face_x_m if est is None else est.face_x_m
+        height = jump.solution.obstacle.height_m if est is None else est.height_m
+        distance = face_x - state.x_m
+        entry.refined_distance_m = distance
+        entry.refine_shift_m = distance - jump.solution.obstacle.distance_m
+        entry.refine_pitch_shift_rad = state.pitch_rad - jump.solution.state.pitch_rad
+        # Land in the bound's pitch and rate (the touchdown plan's start, predicted on the
+        # orbit), not in this off-orbit start's.
+        bound = jump.solution.state
+        budget = t_left * p.plan_budget_fraction
+        entry.refine_budget_s = budget
+        # No start begins unless it can end in time.
+        clock = self.clock
+        reserve = clock.capped_start_s(p.refine_max_iterations)
+        starts_until = max(budget - watch.elapsed_s - reserve, 0.0)
+        try:
+            sol = self.planner.refine(
+                state,
+                jump_obstacle(distance, height),
+                shapes=self.jump_shapes,
+                landing_target=(bound.pitch_rad, bound.pitch_rate_radps),
+                max_iterations=p.refine_max_iterations,
+                time_budget_s=starts_until,
+                clock=clock,
+            )
+        except ValueError as err:  # e.g. a state the planner rejects: keep the touchdown plan
+            entry.refine_status = f"failed: {err}"
+            return
+        watch.charge_s(sol.compute_time_s)
+        elapsed = watch.elapsed_s
+        entry.refine_solve_s = elapsed
+        entry.refine_wall_s = watch.measured_s
+        if not sol.success:
+            entry.refine_status = "failed"
+            self._event(f"in-flight re-plan failed ({sol.reason}); the touchdown plan flies")
+        elif elapsed > budget:
+            entry.refine_status = "late"
+            self._event(f"in-flight re-plan late ({elapsed * 1e3:.0f} ms): touchdown plan kept")
+        else:
+            entry.refine_status = "applied"
+            self._arm_jump(jump.stride_index, sol, face_x)
+            self._event(f"re-planned in flight: {distance:.3f} m ({entry.refine_shift_m:+.2f})")
+
+    def _arm_landing(self, entry: StrideLog) -> None:
+        """The jump stride has begun: prepare the landing stride that follows it."""
+        jump = self._armed_jump
+        if jump is not None:
+            jump.stride_index = entry.index
+            planned = jump.solution.obstacle.distance_m
+            entry.start_distance_error_m = jump.face_x_m - entry.x_m - planned
+            entry.start_speed_error_mps = entry.speed_mps - jump.solution.state.vx_mps
+            self.jumps.append(jump)
+            override = landing_override(
+                jump.solution,
+                self.robot,
+                self.gait,
+                self.params.nominal_speed_mps,
+                self.params.landing_front_share,
+            )
+            self.sim.override_next_stride(override)
+            entry.note = (
+                f"jump stride; landing armed (α_z^f = {override.alpha_z_front:.0f} N, "
+                f"α_z^h = {override.alpha_z_hind:.0f} N, α_x by feedback)"
+            )
+        self._armed_jump = None
+        self.sim.set_speed(self.params.nominal_speed_mps)  # from the landing stride on
+        self.sim.controller.set_speed_weight(None)  # landing and recovery: the bound's own
+
+    def _stop(self, entry: StrideLog, reason: str) -> None:
+        self.mode = next_mode(self.mode, Event.NO_JUMP)
+        self.sim.controller.set_speed_weight(None)
+        self.stop_reason = reason
+        entry.note = reason
+        self._event(f"stopped: {reason}")

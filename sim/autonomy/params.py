@@ -1,0 +1,186 @@
+"""Parameters of the autonomy loop (:class:`AutonomyParams`) and its in-flight re-plan modes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from planner.params import Choice, check_range, check_vector
+from planner.pipeline import (
+    MAX_JUMP_DISTANCE_M,
+    MIN_JUMP_DISTANCE_M,
+    ROBOT_FALLBACK_DISTANCE_M,
+    ROBOT_FALLBACK_SPEED_MPS,
+)
+from planner.tuned import ROBOT_REFINE_MAX_ITERATIONS, ROBOT_TOUCHDOWN_BIAS
+
+# Share of the landing stride's vertical impulse pushed by the front stance, tuned in MuJoCo
+# (docs/tuning.md): the front pair lands first and takes the impact.
+LANDING_FRONT_SHARE = 0.55
+
+
+class RefineMode(Choice):
+    """When an armed jump is re-planned in flight (``AutonomyParams.refine_in_flight``)."""
+
+    NEVER = "never"
+    AFTER_LANDING = "after_landing"  # in the strides after a landing stride
+    ALWAYS = "always"
+
+
+REFINE_MODES = tuple(m.value for m in RefineMode)
+
+
+@dataclass(frozen=True)
+class AutonomyParams:
+    """Parameters of the high-level loop.
+
+    Attributes:
+        nominal_speed_mps: Running speed away from obstacles (Sec. VI: 2.4 m/s).
+        scan_period_s: Lidar period (Hokuyo UTM-30LX: 25 ms per scan).
+        recover_strides: Strides at nominal speed after landing before the
+            loop accepts a new obstacle.
+        min_detections: Consistent detections needed before the estimate is used.
+        plan_budget_fraction: Share of the stride period a plan may take and
+            still be applied at the next stride.
+        min_jump_distance_m: Shortest jump-stride distance (CoM to the near face)
+            at which an emergency jump is still attempted; closer is "seen too late".
+        recovery_speed_step_mps: Largest speed-command step per stride on the way back
+            to the nominal speed after a landing.
+        max_jump_distance_m: Farthest jump-stride distance at which a jump is tried
+            when the approach cannot reach the goal box (too close to brake into it).
+        fallback_goal_distance_m: Wider goal box (d lower, upper) the approach aims for
+            when the goal box is out of reach; None: no fallback.
+        fallback_goal_speed_mps: Speed box (v lower, upper) of the fallback.
+        hind_reach_margin_m: How much deeper than the planned hind shoulder height at t2
+            the hind foot reaches in the jump stride.
+        touchdown_bias: Prior of the (z, θ, ż, θ̇) offset of the measured touchdown state
+            from the model's periodic orbit, added to the jump plan's start state.
+        bias_window_strides: Strides of the exponential mean that refines the bias from
+            steady running strides; 0 keeps the prior.
+        landing_front_share: Share of the landing stride's vertical impulse pushed by the
+            front stance (the hind stance gives the rest).
+        approach_speed_weight: Weight of the lift-off speed error in the bound's stance
+            plans while approaching (``BoundingParams.weight_speed`` otherwise); None keeps
+            the bound's own throughout.
+        decide_mid_stride: When a touchdown finds no confirmed track and the track is
+            confirmed later in that stride, take the stride's decision then (for the
+            next stride, as at a touchdown) instead of a stride later.
+        min_mid_stride_budget_s: Least stride time left for a mid-stride decision; later
+            the next touchdown decides.
+        refine_in_flight: When to re-plan an armed jump at the hind lift-off before the
+            jump stride, from the touchdown state predicted ballistically from the
+            measured state then (:func:`predict_front_touchdown`), keeping it only if it
+            is solved in the flight time left: "never", "after_landing" (when the stride
+            before the jump is one of the ``refine_strides_after_landing`` after a landing
+            stride, whose touchdowns are off the orbit the touchdown plan predicts from)
+            or "always" (a :class:`RefineMode`; its strings are ``REFINE_MODES``).
+        refine_strides_after_landing: How many strides after a landing stride count as
+            off the orbit for ``refine_in_flight="after_landing"``.
+        touchdown_shoulder_height_m: Front shoulder height at which the front feet
+            touch down (the swing curve's 0.40 m reach plus the foot).
+        swing_end_lead_s: How long before the front swing curve's end a touchdown can
+            come at the earliest.
+        flight_bias: Mean offset (x, z, θ, ẋ, ż, θ̇) of the measured touchdown state
+            from the ballistic prediction, added to it.
+        refine_max_iterations: SQP iteration cap of the in-flight re-plan
+            (:meth:`planner.jump.JumpPlanner.refine`).
+    """
+
+    nominal_speed_mps: float = 2.4  # Sec. VI
+    scan_period_s: float = 0.025  # Hokuyo UTM-30LX-EW: 40 Hz
+    recover_strides: int = 2  # estimate
+    min_detections: int = 3  # estimate: ~75 ms of scans
+    plan_budget_fraction: float = 0.9  # estimate: finish before the next touchdown
+    min_jump_distance_m: float = MIN_JUMP_DISTANCE_M  # estimate: the foot stands in the window
+    recovery_speed_step_mps: float = 0.6  # tuned in MuJoCo; ~βv of Table I at 2 m/s
+    max_jump_distance_m: float = MAX_JUMP_DISTANCE_M  # measured: the reach at 3 m/s ≈ 1.05 m
+    # Where the jump's reach holds at 2.6–3.0 m/s up to 37 cm (docs/tuning.md, "Goal box");
+    # the jump NLP decides whether the actual obstacle is feasible.
+    fallback_goal_distance_m: tuple[float, float] | None = ROBOT_FALLBACK_DISTANCE_M
+    fallback_goal_speed_mps: tuple[float, float] = ROBOT_FALLBACK_SPEED_MPS
+    hind_reach_margin_m: float = 0.02  # estimate: the foot lands a little before t2
+    # The simulated bound touches down higher and pitching down slower than the model's
+    # orbit (legs with mass, the foot PD): see planner.tuned.ROBOT_TOUCHDOWN_BIAS.
+    touchdown_bias: tuple[float, float, float, float] = ROBOT_TOUCHDOWN_BIAS
+    bias_window_strides: int = 8  # estimate: ~8 strides average out the scatter; 0: fixed
+    landing_front_share: float = LANDING_FRONT_SHARE
+    # Ours (the paper decides at touchdowns only): a track confirmed after a touchdown was
+    # otherwise planned a stride late, where no approach may reach the goal box.
+    decide_mid_stride: bool = True
+    # The bound's stance-plan weight on the lift-off speed while approaching (its own
+    # weight_speed, 10, is kept for running, landing and recovering, where the speed must come
+    # back within three strides): at 10 a speed step took the front pair's vertical push
+    # down and the next touchdown came low, under the jump stride's plan (docs/tuning.md).
+    approach_speed_weight: float | None = 1.0
+    min_mid_stride_budget_s: float = 0.1  # estimate: a jump plan's p95 with margin
+    # Ours (the paper plans at the touchdown only): after a landing the recovery strides are
+    # off the orbit the touchdown plan predicts from, while from hind lift-off the flight is
+    # ballistic. Not "always": its capped re-plans land less well than the touchdown plans
+    # the margins were tuned with (docs/tuning.md, "In-flight re-plan").
+    refine_in_flight: RefineMode = RefineMode.AFTER_LANDING
+    # The strides after a landing stride stay off the orbit until the 4th; 6, not 4: an
+    # approach begun in the recovery jumps from strides it disturbed (docs/tuning.md).
+    refine_strides_after_landing: int = 6
+    touchdown_shoulder_height_m: float = 0.41  # measured: 0.416 ± 0.012 m at the touchdowns
+    swing_end_lead_s: float = 0.01  # fitted on the same strides (docs/tuning.md)
+    refine_max_iterations: int = ROBOT_REFINE_MAX_ITERATIONS  # see planner.tuned
+    # Measured means (docs/tuning.md): the touchdown step's impact is in ẋ; the swinging
+    # legs' reaction in θ̇ (the torso's rate, not the whole robot's).
+    flight_bias: tuple[float, float, float, float, float, float] = (
+        0.004,
+        0.0,
+        0.026,
+        -0.039,
+        0.026,
+        0.194,
+    )
+
+    def __post_init__(self) -> None:
+        check_range("nominal_speed_mps", self.nominal_speed_mps, 0.5, 4.0)
+        check_range("scan_period_s", self.scan_period_s, 1e-3, 1.0)
+        check_range("recover_strides", self.recover_strides, 0, 20)
+        check_range("min_detections", self.min_detections, 1, 100)
+        check_range("plan_budget_fraction", self.plan_budget_fraction, 0.0, 1.0, low_open=True)
+        check_range("min_jump_distance_m", self.min_jump_distance_m, 0.0, 5.0)
+        check_range("max_jump_distance_m", self.max_jump_distance_m, 0.0, 5.0)
+        check_range("hind_reach_margin_m", self.hind_reach_margin_m, -0.1, 0.1)
+        check_range("bias_window_strides", self.bias_window_strides, 0, 1000)
+        bias = check_vector("touchdown_bias", self.touchdown_bias, 4)
+        limits = (("z", 0.1), ("pitch", 0.3), ("vz", 1.0), ("pitch rate", 3.0))
+        for (name, limit), value in zip(limits, bias, strict=True):
+            check_range(f"touchdown_bias ({name})", value, -limit, limit)
+        object.__setattr__(self, "touchdown_bias", tuple(float(v) for v in bias))
+        check_range("landing_front_share", self.landing_front_share, 0.0, 1.0)
+        if not isinstance(self.decide_mid_stride, bool):
+            raise ValueError(f"decide_mid_stride must be a bool, got {self.decide_mid_stride!r}")
+        check_range("min_mid_stride_budget_s", self.min_mid_stride_budget_s, 0.0, 1.0)
+        check_range("refine_strides_after_landing", self.refine_strides_after_landing, 1, 100)
+        refine = RefineMode.parse("refine_in_flight", self.refine_in_flight)
+        object.__setattr__(self, "refine_in_flight", refine)
+        check_range("touchdown_shoulder_height_m", self.touchdown_shoulder_height_m, 0.05, 1.0)
+        check_range("swing_end_lead_s", self.swing_end_lead_s, -0.1, 0.1)
+        if not isinstance(self.refine_max_iterations, int) or not (
+            1 <= self.refine_max_iterations <= 100
+        ):
+            raise ValueError(
+                "refine_max_iterations must be an integer in [1, 100], "
+                f"got {self.refine_max_iterations!r}"
+            )
+        fb = check_vector("flight_bias", self.flight_bias, 6)
+        limits = (("x", 0.2), ("z", 0.1), ("pitch", 0.3), ("vx", 1.0), ("vz", 1.0), ("rate", 3.0))
+        for (name, limit), value in zip(limits, fb, strict=True):
+            check_range(f"flight_bias ({name})", value, -limit, limit)
+        object.__setattr__(self, "flight_bias", tuple(float(v) for v in fb))
+        if self.approach_speed_weight is not None:
+            check_range(
+                "approach_speed_weight", self.approach_speed_weight, 0.0, 1000.0, low_open=True
+            )
+        check_range(
+            "recovery_speed_step_mps", self.recovery_speed_step_mps, 0.0, 6.0, low_open=True
+        )
+        for name in ("fallback_goal_distance_m", "fallback_goal_speed_mps"):
+            value = getattr(self, name)
+            if value is None and name == "fallback_goal_distance_m":
+                continue
+            lo, hi = check_vector(name, value, 2)
+            check_range(f"{name}[0]", lo, 0.0, 6.0)
+            check_range(f"{name}[1]", hi, lo, 6.0)
