@@ -158,7 +158,7 @@ class RobotParams:
         gravity_mps2: Gravitational acceleration.
     """
 
-    mass_kg: float = 33.0  # Sec. VI / DESIGN.md: Cheetah 2 is ~33 kg
+    mass_kg: float = 33.0  # Sec. VI, docs/design.md "The robot": Cheetah 2 is ~33 kg
     pitch_inertia_kgm2: float = 2.9  # estimate, see assets/cheetah2/README.md
     shoulder_spacing_m: float = 0.6  # estimate, see assets/cheetah2/README.md
     thigh_length_m: float = 0.25  # estimate: 40 cm is 80 % of leg length (Sec. VII)
@@ -272,8 +272,8 @@ class GaitParams:
             curve is completed (Fig. 6: 90 %).
     """
 
-    stance_duration_s: float = 0.1  # DESIGN.md, from [16] at 2.4 m/s
-    aerial_duration_s: float = 0.065  # DESIGN.md, from [16]: T* = 2(0.1 + 0.065) = 0.33 s
+    stance_duration_s: float = 0.1  # docs/design.md "The robot", from [16] at 2.4 m/s
+    aerial_duration_s: float = 0.065  # from [16] (docs/design.md): T* = 2(0.1 + 0.065) = 0.33 s
     shape_rise: tuple[float, ...] = SHAPE_RISE  # Sec. V-C
     shape_fall: tuple[float, ...] = SHAPE_FALL  # Sec. V-C
     swing_front: SwingCurve = field(default_factory=SwingCurve)  # estimate, Fig. 6
@@ -583,7 +583,7 @@ class JumpParams:
     """Constraints, swing curves and solver settings of the jump NLP (Sec. V-C, Table II).
 
     Table II was lost from our copy of the paper; the constraint set is the
-    reconstruction of ``DESIGN.md`` ("Jump trajectory"), numbered as there.
+    reconstruction of docs/design.md ("The jump"), numbered as there.
 
     Attributes:
         max_pitch_rad: Θ of (22), |θ(t)| ≤ Θ over the whole stride.
@@ -676,8 +676,8 @@ class JumpParams:
     max_clearance_bonus_m: float = 0.2  # estimate
     leg_window_m: float = 0.10  # estimate: h_obs at full height over the slab (pad + 3/σ)
     leg_pad_m: float = 0.02  # sim: thigh capsule radius (shank 1.2 cm, foot 2 cm)
-    front_knee_backward: bool = True  # must match sim.model.ModelParams.front_knee_forward
-    hind_knee_backward: bool = True  # must match sim.model.ModelParams.hind_knee_forward
+    front_knee_backward: bool = True  # must match sim.model.ModelParams.front_knee_backward
+    hind_knee_backward: bool = True  # must match sim.model.ModelParams.hind_knee_backward
     hind_leg_past_at_landing: bool = True  # hind knee past the obstacle at t4
 
     def __post_init__(self) -> None:
