@@ -47,13 +47,14 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 BASELINE_REV = "e5cd617"  # main before the vectorised verification (feet, Bernstein basis)
-MODULES = ("bezier", "model", "jump")  # the planner modules the speed work changed
+# The planner modules the jump is made of (an older revision has no kinematics: skipped).
+MODULES = ("bezier", "kinematics", "model", "jump")
 
 
 def load_baseline(rev: str = BASELINE_REV):
     """The ``planner.jump`` module as of git revision ``rev``, as ``baseline_planner.jump``.
 
-    ``bezier``, ``model`` and ``jump`` (a module before the split, a package after it)
+    ``bezier``, ``kinematics``, ``model`` and ``jump`` (modules, or packages after a split)
     come from ``rev``, their imports of one another rewritten to the baseline package;
     ``params`` and ``clock`` are today's.
     """
