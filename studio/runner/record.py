@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from planner.jump import JumpSolution
+from planner.perception import Detection
 from sim import constants as C
 from sim.autonomy import Autonomy, JumpRecord
 from sim.episode import EpisodeResult
@@ -48,15 +50,14 @@ class PlannedJump:
     Attributes:
         stride_index: Stride the jump drives.
         x_offset_m: World x of the CoM at the jump stride's touchdown (sim world).
-        solution: The planner's JumpSolution, or the sampled one of a loaded run
-            (anything with a ``trajectory`` that has ``duration_s``, ``state``,
-            ``feet`` and ``forces``).
+        solution: The planner's solution, or the sampled one of a loaded run (both
+            have a ``trajectory`` with ``duration_s``, ``state``, ``feet`` and ``forces``).
         executed: The jump stride has begun.
     """
 
     stride_index: int
     x_offset_m: float
-    solution: Any
+    solution: JumpSolution | _LoadedSolution
     executed: bool
 
 
@@ -100,7 +101,7 @@ class Frame:
     stride: int
     touchdown: bool
     scan: LiveScan | None = None
-    detection: Any = None
+    detection: Detection | None = None
     jump: PlannedJump | None = None
     course: tuple[tuple[float, float, float], ...] | None = None
 

@@ -6,7 +6,7 @@ and, from its ``on_step`` hook, records a :class:`~studio.runner.record.Frame`
 every few control periods (and at every front touchdown). It paces the
 simulation to a playback rate (0.1×–4× real time, or as fast as possible),
 pauses, steps one stride, and stops on reset. Nothing here touches viser: the
-GUI reads :attr:`LiveRunner.frames` and :meth:`LiveRunner.latest` whenever it
+GUI reads :attr:`LiveRunner.record` and :meth:`LiveRunner.latest` whenever it
 likes, so a slow browser can never slow the simulation, and the simulation
 never waits for a GUI callback.
 

@@ -145,7 +145,7 @@ def test_the_plan_time_drives_the_pose_and_the_force_chart_marker(app):
 
 
 def test_the_status_never_says_ready_while_planning(app):
-    from studio.panels.run import banner_html
+    from studio.panels.run_summary import banner_html
 
     panel = app.live.panel
     assert "READY" not in banner_html(None, panel.runner, None, planning=True)
