@@ -413,6 +413,22 @@ def plan_running_jump(
     bias = preset_values.touchdown_bias if touchdown_bias is None else touchdown_bias
     if isinstance(fallback, str):
         fallback = _preset_fallback(preset_values, approach)
+    so_far = _approach_stage(distance_m, speed_mps, approach, fallback, search)
+    if so_far.jump_distance_m is None:  # stopped before the jump stride
+        return so_far
+    if on_approach is not None:
+        on_approach(so_far)
+    return _plan_jump(so_far, bias, jump, planner, height_m, depth_m, shapes, orbit, clock)
+
+
+def _approach_stage(
+    distance_m: float,
+    speed_mps: float,
+    approach: ApproachParams,
+    fallback: ApproachParams | None,
+    search: str | None,
+) -> RunningJumpPlan:
+    """The chain up to the jump stride: its kind, the approach and the stride's (d, v)."""
     kind = jump_kind(distance_m, approach.goal_distance_m)
     if kind == JumpKind.TOO_CLOSE:
         why = f"the obstacle is {distance_m:.2f} m ahead: closer than any jump starts"
@@ -443,9 +459,7 @@ def plan_running_jump(
         v_jump,
         warnings=(warning,) if warning else (),
     )
-    if on_approach is not None:
-        on_approach(so_far)
-    return _plan_jump(so_far, bias, jump, planner, height_m, depth_m, shapes, orbit, clock)
+    return so_far
 
 
 def _preset_fallback(values: Defaults, approach: ApproachParams) -> ApproachParams | None:

@@ -176,25 +176,7 @@ class Autonomy(JumpStages):
             ValueError: If a group has the wrong type, or the planner does not match
                 the loop's robot and gait or ``jump``.
         """
-        checks = (
-            ("approach", approach, ApproachParams),
-            ("perception", perception, PerceptionParams),
-            ("jump", jump, JumpParams),
-            ("jump_planner", jump_planner, JumpPlanner),
-            ("params", params, AutonomyParams),
-        )
-        for name, value, kind in checks:
-            if value is not None and not isinstance(value, kind):
-                raise ValueError(f"{name} must be {kind.__name__}, got {value!r}")
-        if jump_shapes is not KEEP and not (
-            jump_shapes is None or isinstance(jump_shapes, ForceShapes)
-        ):
-            raise ValueError(f"jump_shapes must be a ForceShapes or None, got {jump_shapes!r}")
-        if jump_planner is not None:
-            if (jump_planner.robot, jump_planner.gait) != (self.robot, self.gait):
-                raise ValueError("jump_planner must be built for the loop's robot and gait")
-            if jump is not None and jump != jump_planner.params:
-                raise ValueError("jump must be the parameters jump_planner was built with")
+        self._check_update(approach, perception, jump, jump_planner, jump_shapes, params)
         changed: list[str] = []
         approach = self.approach_params if approach is None else approach
         params = self.params if params is None else params
@@ -228,6 +210,36 @@ class Autonomy(JumpStages):
         self.approach_params, self.params = approach, params
         self._fallback_approach = _fallback_approach(approach, params)
         return tuple(changed)
+
+    def _check_update(
+        self,
+        approach: ApproachParams | None,
+        perception: PerceptionParams | None,
+        jump: JumpParams | None,
+        jump_planner: JumpPlanner | None,
+        jump_shapes: ForceShapes | _Keep | None,
+        params: AutonomyParams | None,
+    ) -> None:
+        """Raise ValueError if :meth:`update_params` is given a group it cannot take."""
+        checks = (
+            ("approach", approach, ApproachParams),
+            ("perception", perception, PerceptionParams),
+            ("jump", jump, JumpParams),
+            ("jump_planner", jump_planner, JumpPlanner),
+            ("params", params, AutonomyParams),
+        )
+        for name, value, kind in checks:
+            if value is not None and not isinstance(value, kind):
+                raise ValueError(f"{name} must be {kind.__name__}, got {value!r}")
+        if jump_shapes is not KEEP and not (
+            jump_shapes is None or isinstance(jump_shapes, ForceShapes)
+        ):
+            raise ValueError(f"jump_shapes must be a ForceShapes or None, got {jump_shapes!r}")
+        if jump_planner is not None:
+            if (jump_planner.robot, jump_planner.gait) != (self.robot, self.gait):
+                raise ValueError("jump_planner must be built for the loop's robot and gait")
+            if jump is not None and jump != jump_planner.params:
+                raise ValueError("jump must be the parameters jump_planner was built with")
 
     @property
     def armed_jump(self) -> JumpRecord | None:
