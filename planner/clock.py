@@ -98,7 +98,7 @@ class LatencyModel:
 # PIQP 0.7.0; the jump NLP in MX symbols, the warm-start table's projection as its first
 # start) by `python bench/calibrate_clock.py --n 60` (2026-12-17, load ~9 on 2 cores): a
 # least-squares fit of each call's CPU time on its work counts, over the loop's own planner
-# (make_jump_planner: ROBOT_JUMP, the nominal_landing objective) on
+# (planner.pipeline.build_jump_planner: ROBOT_JUMP, the nominal_landing objective) on
 # goal-box and after-landing cases and over plan_approach on the loop's starts.
 # docs/design.md lists the fit's residuals.
 CALIBRATED = LatencyModel(
