@@ -6,8 +6,9 @@ One call plans the approach and the jump for a box at a distance::
 
     plan = plan_running_jump(distance_m=3.0, height_m=0.30, speed_mps=2.4)
     print(plan.status, plan.reason)  # "planned", or which stage failed and why
-    print(plan.approach.n_steps, plan.jump.flight_time_s)  # strides to the jump; its flight
+    print(plan.approach.plan.n_steps, plan.jump.flight_time_s)  # strides to the jump; flight
     paper = plan_running_jump(3.0, 0.30, 2.4, preset="paper")  # Table I's parameters
+    print(paper.warnings)  # its plan ends outside the box this robot can jump from
 
 The same pieces make the autonomy loop's decision (``sim.autonomy.Autonomy``, one
 stride at a time, with its compute-time budget between them) and the studio's
