@@ -8,7 +8,7 @@ set of jump parameters builds its NLP once, ~1 s), next to the planning
 pipeline alone (``compute_plan``) timed in the same process as the baseline.
 The latency includes the 10 ms debounce. Prints median and 95th percentile.
 
-Run: ``python bench/studio_latency.py [--repeats 20] [--no-jump] [--only "robot v0,Bézier new"]``
+Run: ``python bench/studio_latency.py [--repeats 20] [--only "robot v0,Bézier new"]``
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ import socket
 import statistics
 import time
 
-from studio import planning
 from studio.app import StudioApp
 from studio.settings import (
     LidarSettings,
@@ -97,17 +96,10 @@ def p95(values: list[float]) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=20)
-    parser.add_argument(
-        "--no-jump", action="store_true", help="leave the jump NLP out (its share of the latency)"
-    )
     parser.add_argument("--only", default="", help="comma-separated edit names to time")
     args = parser.parse_args()
     only = {name.strip() for name in args.only.split(",") if name.strip()}
 
-    if args.no_jump:
-        # The pipeline without its jump stage: what the studio itself adds.
-        full = planning.availability
-        planning.availability = lambda: {**full(), "jump": False}
     app = StudioApp(port=free_port())
     try:
         app.wait_idle(120)
