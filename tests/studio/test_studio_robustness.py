@@ -5,15 +5,9 @@ import dataclasses
 import pytest
 from studio_testing import free_port
 
-from studio.panels.robustness import (
-    RobustnessPanel,
-    SweepRequest,
-    SweepResult,
-    changed_panels,
-    map_figure,
-    sweep_settings,
-)
+from studio.panels.robustness import RobustnessPanel
 from studio.settings import StudioSettings
+from studio.sweep import SweepRequest, SweepResult, changed_panels, map_figure, sweep_settings
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ import time
 import pytest
 from studio_testing import ARTIFACTS, CHROMIUM_ARGS, free_port, relaxed_defaults
 
-from studio.panels.robustness import SweepRequest
+from studio.sweep import SweepRequest
 
 pytestmark = pytest.mark.browser
 
