@@ -21,6 +21,7 @@ from planner.jump import (
     build_jump_nlp,
     predict_touchdown_state,
 )
+from planner.kinematics import knee_offset, leg_fk, leg_ik
 from planner.landing import LandingProfile, impact_angular_momentum, plan_landing
 from planner.model import (
     BodyState,
@@ -31,6 +32,7 @@ from planner.model import (
     build_stride,
     nominal_touchdown_state,
     periodic_bound,
+    stance_shape_value,
 )
 from planner.params import (
     ApproachParams,
@@ -88,6 +90,9 @@ __all__ = [
     "build_stride",
     "detect_obstacle",
     "impact_angular_momentum",
+    "knee_offset",
+    "leg_fk",
+    "leg_ik",
     "nominal_touchdown_state",
     "paper_defaults",
     "periodic_bound",
@@ -98,5 +103,6 @@ __all__ = [
     "predict_touchdown_state",
     "robot_defaults",
     "sensor_in_world",
+    "stance_shape_value",
     "synthetic_scan",
 ]

@@ -345,12 +345,24 @@ def run_episode(
     monitor.update()  # follow a course changed in the last step
     if tuple(sim.obstacles) != tuple(scenario.obstacles):
         scenario = replace(scenario, obstacles=tuple(sim.obstacles))  # judged as it ended
-    return _result(scenario, sim, loop, monitor, time.perf_counter() - wall0)
+    return judge_episode(scenario, sim, loop, monitor, time.perf_counter() - wall0)
 
 
-def _result(
+def judge_episode(
     scenario: Scenario, sim: Simulator, loop: Autonomy, monitor: ClearanceMonitor, wall: float
 ) -> EpisodeResult:
+    """The outcome of a run: each obstacle's contacts, clearance and jump, and the verdict.
+
+    Args:
+        scenario: The course as it ended (the boxes the simulator has now).
+        sim: The simulator after the run.
+        loop: The loop that ran it (its log, jumps and stop reason).
+        monitor: The clearances measured during the run (its ``min_distance`` per box).
+        wall: Wall time of the run, s (reported, never judged).
+
+    Returns:
+        The :class:`EpisodeResult`.
+    """
     x_end = sim.state().x_m
     contacts = sim.obstacle_contacts()
     outcomes: list[ObstacleOutcome] = []
@@ -418,3 +430,6 @@ def _result(
             e.approach_wall_s for e in loop.log if e.approach_wall_s is not None
         ],
     )
+
+
+_result = judge_episode  # the former name: remove when studio/runner/thread.py stops using it

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import importlib
 import math
 import threading
 import time
@@ -57,21 +56,6 @@ from planner.pipeline import (
 from planner.tuned import ROBOT_TOUCHDOWN_BIAS
 from sim.bounding import known_periodic_orbit, periodic_orbit
 from studio.settings import LidarSettings, ShapeParams, StudioSettings
-
-# remove when studio/app.py, studio/scene.py stop using it (the planner is always there)
-NOT_AVAILABLE = "not available yet"
-
-
-# remove when studio/app.py, studio/scene.py stop using it
-def planner_api(module: str, name: str) -> Any:
-    """A public name of a planner module (a plain import now)."""
-    return getattr(importlib.import_module(f"planner.{module}"), name)
-
-
-# remove when studio/app.py, studio/scene.py stop using it
-def availability() -> dict[str, bool]:
-    """Every planner part is installed."""
-    return {"approach": True, "perception": True, "jump": True}
 
 
 @dataclass(frozen=True)
