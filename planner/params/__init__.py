@@ -7,25 +7,14 @@ range. Sources: "Sec. X" / "Table I" refer to the paper (Park, Wensing, Kim,
 Quadrupeds", RSS 2015); "estimate" values are ours, explained in
 ``assets/cheetah2/README.md``.
 
-Modules: :mod:`planner.params.base` (validation helpers, robot, gait, approach,
-perception) and :mod:`planner.params.jump` (the jump NLP's); every name is
+Modules by concept: :mod:`~planner.params.checks` (the validation helpers),
+:mod:`~planner.params.robot` (robot and gait), :mod:`~planner.params.approach`,
+:mod:`~planner.params.perception` and :mod:`~planner.params.jump`; every name is
 importable from :mod:`planner.params`.
 """
 
-from planner.params.base import (
-    GRAVITY_MPS2,
-    SHAPE_FALL,
-    SHAPE_RISE,
-    ApproachParams,
-    GaitParams,
-    PerceptionParams,
-    RobotParams,
-    SwingCurve,
-    check_finite,
-    check_positive,
-    check_range,
-    check_vector,
-)
+from planner.params.approach import ApproachParams
+from planner.params.checks import check_finite, check_positive, check_range, check_vector
 from planner.params.jump import (
     JUMP_OBJECTIVES,
     JUMP_QP_SOLVERS,
@@ -37,6 +26,15 @@ from planner.params.jump import (
     JumpParams,
     JumpQPSolver,
     JumpSolver,
+)
+from planner.params.perception import PerceptionParams
+from planner.params.robot import (
+    GRAVITY_MPS2,
+    SHAPE_FALL,
+    SHAPE_RISE,
+    GaitParams,
+    RobotParams,
+    SwingCurve,
 )
 
 __all__ = [

@@ -9,14 +9,8 @@ import math
 from dataclasses import dataclass, replace
 from enum import StrEnum
 
-from planner.params.base import (
-    GaitParams,
-    RobotParams,
-    SwingCurve,
-    check_positive,
-    check_range,
-    check_vector,
-)
+from planner.params.checks import check_positive, check_range, check_vector
+from planner.params.robot import GaitParams, RobotParams, SwingCurve
 
 
 class Choice(StrEnum):
