@@ -377,6 +377,34 @@ def table(
 ) -> str:
     """Success rate per height bin and speed, clearance and solve-time statistics."""
     lines = [_clock_line(rows)]
+    lines += _success_lines(rows, height_bins_m)
+    outcomes: dict[str, int] = {}
+    for r in rows:
+        key = r.get("outcome", "error")
+        outcomes[key] = outcomes.get(key, 0) + 1
+    lines.append("Outcomes: " + ", ".join(f"{k} {n}" for k, n in sorted(outcomes.items())))
+    clear = [r["min_clearance_m"] for r in rows if r.get("min_clearance_m") is not None]
+    if clear:
+        lines.append(
+            f"Clearance margin [cm]: min {min(clear) * 100:.1f}, p5 {_pct(clear, 5) * 100:.1f}, "
+            f"median {_pct(clear, 50) * 100:.1f}"
+        )
+    apex = [abs(r["apex_error_m"]) for r in rows if r.get("apex_error_m") is not None]
+    if apex:
+        lines.append(
+            f"|apex error| (simulated − predicted) [cm]: median {_pct(apex, 50) * 100:.1f}, "
+            f"p95 {_pct(apex, 95) * 100:.1f}"
+        )
+    lines += _timing_lines(rows)
+    errors = [r for r in rows if "error" in r]
+    for r in errors[:5]:
+        lines.append(f"ERROR {r['scenario']}: {r['error']}")
+    return "\n".join(lines)
+
+
+def _success_lines(rows: list[dict], height_bins_m: Sequence[float]) -> list[str]:
+    """The success-rate table: cleared / episodes per height bin and speed, and overall."""
+    lines: list[str] = []
     speeds = sorted({r["scenario"]["speed_mps"] for r in rows})
     edges = list(height_bins_m)
     hdr = f"{'height [cm]':>14} " + " ".join(f"{f'{v:.1f} m/s':>14}" for v in speeds)
@@ -408,23 +436,12 @@ def table(
         )
     total_ok = sum(bool(r.get("cleared")) for r in rows)
     lines.append(f"{'all':>14} {total_ok}/{len(rows)} ({100 * total_ok / len(rows):.1f}%)")
-    outcomes: dict[str, int] = {}
-    for r in rows:
-        key = r.get("outcome", "error")
-        outcomes[key] = outcomes.get(key, 0) + 1
-    lines.append("Outcomes: " + ", ".join(f"{k} {n}" for k, n in sorted(outcomes.items())))
-    clear = [r["min_clearance_m"] for r in rows if r.get("min_clearance_m") is not None]
-    if clear:
-        lines.append(
-            f"Clearance margin [cm]: min {min(clear) * 100:.1f}, p5 {_pct(clear, 5) * 100:.1f}, "
-            f"median {_pct(clear, 50) * 100:.1f}"
-        )
-    apex = [abs(r["apex_error_m"]) for r in rows if r.get("apex_error_m") is not None]
-    if apex:
-        lines.append(
-            f"|apex error| (simulated − predicted) [cm]: median {_pct(apex, 50) * 100:.1f}, "
-            f"p95 {_pct(apex, 95) * 100:.1f}"
-        )
+    return lines
+
+
+def _timing_lines(rows: list[dict]) -> list[str]:
+    """Solve-time statistics (on the compute clock and measured) and the in-flight re-plans."""
+    lines: list[str] = []
     for key, label in (("solve", "compute clock"), ("wall", "measured wall")):
         jt = [t for r in rows for t in r.get(f"jump_{key}_times_s", [])]
         at = [t for r in rows for t in r.get(f"approach_{key}_times_s", [])]
@@ -456,10 +473,7 @@ def table(
                 f"In-flight jump re-plan [ms], measured wall: median {_pct(rw, 50) * 1e3:.1f}, "
                 f"p95 {_pct(rw, 95) * 1e3:.1f}"
             )
-    errors = [r for r in rows if "error" in r]
-    for r in errors[:5]:
-        lines.append(f"ERROR {r['scenario']}: {r['error']}")
-    return "\n".join(lines)
+    return lines
 
 
 def _clock_line(rows: list[dict]) -> str:
