@@ -432,6 +432,28 @@ def collect(
     return done, completed
 
 
+def _check_sweep_flags(
+    episodes: int,
+    noise: float,
+    dropout: float,
+    seed: int,
+    n_speeds: int,
+    gap: float,
+    workers: int,
+) -> None:
+    """Raise ValueError for a sweep flag out of its range (the usage error's message)."""
+    check_range("episodes", episodes, 1, 100000)
+    if isinstance(episodes, bool) or int(episodes) != episodes:
+        raise ValueError(f"episodes must be an integer, got {episodes!r}")
+    check_range("noise", noise, 0.0, 0.2)
+    check_range("dropout", dropout, 0.0, 0.9)
+    check_seed(seed, episodes * max(1, n_speeds))
+    if gap != 0.0:
+        check_range("gap", gap, 0.5, 50.0)
+    if isinstance(workers, bool) or not 0 <= workers <= MAX_WORKERS:
+        raise ValueError(f"workers must be in [0, {MAX_WORKERS}] (0: one per core), got {workers}")
+
+
 def evaluate(
     episodes: int = 100,
     height_min: float = 0.275,
@@ -486,18 +508,7 @@ def evaluate(
             sweep, written when it ends (also when interrupted).
     """
     try:
-        check_range("episodes", episodes, 1, 100000)
-        if isinstance(episodes, bool) or int(episodes) != episodes:
-            raise ValueError(f"episodes must be an integer, got {episodes!r}")
-        check_range("noise", noise, 0.0, 0.2)
-        check_range("dropout", dropout, 0.0, 0.9)
-        check_seed(seed, episodes * max(1, len(speeds)))
-        if gap != 0.0:
-            check_range("gap", gap, 0.5, 50.0)
-        if isinstance(workers, bool) or not 0 <= workers <= MAX_WORKERS:
-            raise ValueError(
-                f"workers must be in [0, {MAX_WORKERS}] (0: one per core), got {workers}"
-            )
+        _check_sweep_flags(episodes, noise, dropout, seed, len(speeds), gap, workers)
         _check_clock(timing, compute_scale)
         check_backend(backend, address or None)
         sweep = Sweep(
