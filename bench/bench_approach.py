@@ -132,7 +132,7 @@ def bench_old_new_per_qp(old, params, count, rng):
 
 def print_old_new(args) -> None:
     """The old/new tables."""
-    from sim.autonomy import ROBOT_APPROACH
+    from planner.tuned import ROBOT_APPROACH
 
     old = load_baseline(args.baseline)
     rng = np.random.default_rng(args.seed)

@@ -1,6 +1,6 @@
 """The loop's jump planner, old and new side by side: full solves and in-flight re-plans.
 
-Times what the loop runs (``sim.autonomy.make_jump_planner``: ``ROBOT_JUMP``, the
+Times what the loop runs (``planner.pipeline.build_jump_planner``: ``ROBOT_JUMP``, the
 nominal-landing objective, the solution's verification included) in one process, on the
 same cases, with the thread's CPU time (other processes on the machine do not inflate
 it), for two implementations:
@@ -103,12 +103,13 @@ def load_baseline(rev: str = BASELINE_REV):
 
 
 def loop_planner(jump_module):
-    """``make_jump_planner()`` with ``jump_module``'s ``JumpPlanner`` (built and warmed up)."""
-    from sim.autonomy import ROBOT_JUMP, AutonomyParams
+    """``build_jump_planner()`` with ``jump_module``'s ``JumpPlanner`` (built and warmed up)."""
+    from planner.tuned import ROBOT_JUMP
+    from sim.autonomy import AutonomyParams
 
     model = sys.modules[jump_module.__name__.rsplit(".", 1)[0] + ".model"]
     planner = jump_module.JumpPlanner(params=ROBOT_JUMP)
-    if hasattr(planner, "use_warm_table"):  # as make_jump_planner does
+    if hasattr(planner, "use_warm_table"):  # as build_jump_planner does
         planner.use_warm_table(AutonomyParams().touchdown_bias)
     start = model.nominal_touchdown_state(2.4)
     planner.solve(start, model.Obstacle(0.8, 0.3))

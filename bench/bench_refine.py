@@ -20,7 +20,8 @@ import numpy as np
 
 from planner.jump import JumpPlanner
 from planner.model import Obstacle, nominal_touchdown_state
-from sim.autonomy import ROBOT_JUMP, AutonomyParams
+from planner.tuned import ROBOT_JUMP
+from sim.autonomy import AutonomyParams
 
 SHIFTS = {  # (Δd m, Δθ rad, Δv m/s) of the re-plan's start
     "approach stride": (-0.02, -0.02, 0.0),
@@ -36,7 +37,7 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     planner = JumpPlanner(params=ROBOT_JUMP)
-    planner.use_warm_table(AutonomyParams().touchdown_bias)  # as make_jump_planner does
+    planner.use_warm_table(AutonomyParams().touchdown_bias)  # as build_jump_planner does
     start = nominal_touchdown_state(2.4)
     rows = {k: {"refine": [], "solve": []} for k in SHIFTS}
     n_base = 0

@@ -170,9 +170,12 @@ def main() -> None:
     parser.add_argument("--tree", default="", help="import sim/planner from this checkout")
     args = parser.parse_args()
 
-    from sim.autonomy import make_jump_planner
+    try:
+        from planner.pipeline import build_jump_planner
+    except ImportError:  # a --tree from before planner/pipeline.py
+        from sim.autonomy import make_jump_planner as build_jump_planner
 
-    planner = make_jump_planner()  # built before timing, as a sweep worker does
+    planner = build_jump_planner()  # built before timing, as a sweep worker does
     sim = Simulator()
     print(f"sim from {sys.modules['sim.simulator'].__file__}")
     dt = sim.model.opt.timestep

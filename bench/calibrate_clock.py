@@ -3,7 +3,7 @@
 Times what the loop runs, with the thread's CPU time (so that other processes on
 the machine do not inflate it):
 
-- the loop's jump planner (``make_jump_planner``: ``ROBOT_JUMP``, the nominal-landing
+- the loop's jump planner (``build_jump_planner``: ``ROBOT_JUMP``, the nominal-landing
   objective, verification included) on goal-box starts (0.76-0.86 m, 2.40-2.65 m/s,
   27-40.5 cm, the loop's touchdown bias), on starts past the goal box (0.9-1.1 m, where
   several starts fail), and ``refine`` from after-landing starts (9 cm farther,
@@ -33,7 +33,9 @@ import numpy as np
 from planner.approach import plan_approach
 from planner.clock import CALIBRATED, WORK, LatencyModel, ModelledClock
 from planner.model import Obstacle, nominal_touchdown_state
-from sim.autonomy import ROBOT_APPROACH, AutonomyParams, make_jump_planner
+from planner.pipeline import build_jump_planner
+from planner.tuned import ROBOT_APPROACH
+from sim.autonomy import AutonomyParams
 
 
 class _Timed:
@@ -93,7 +95,7 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
 
     print("building the loop's jump planner ...", flush=True)
-    planner = make_jump_planner()
+    planner = build_jump_planner()
     calls: list[tuple[float, int]] = []
     planner._solver = _Timed(planner._solver, calls)
     ipopt_calls: list[tuple[float, int]] = []  # the IPOPT fallback's, inside whole calls

@@ -35,7 +35,8 @@ from planner.params import (
     RobotParams,
     check_range,
 )
-from sim.autonomy import ROBOT_APPROACH, ROBOT_JUMP, Autonomy, AutonomyParams, Mode, StrideLog
+from planner.tuned import ROBOT_APPROACH, ROBOT_JUMP
+from sim.autonomy import Autonomy, AutonomyParams, Mode, StrideLog
 from sim.lidar import LidarParams
 from sim.simulator import Simulator
 
@@ -430,6 +431,3 @@ def judge_episode(
             e.approach_wall_s for e in loop.log if e.approach_wall_s is not None
         ],
     )
-
-
-_result = judge_episode  # the former name: remove when studio/runner/thread.py stops using it

@@ -20,7 +20,7 @@ import numpy as np
 
 from assets import asset_path
 from planner import kinematics
-from planner.kinematics import leg_fk, leg_ik  # noqa: F401  (moved to planner.kinematics)
+from planner.kinematics import leg_ik
 from planner.params import RobotParams, check_positive, check_range
 from sim import constants as C
 

@@ -202,9 +202,6 @@ def orbit_touchdown_state(speed_mps: float, shapes: ShapeParams) -> BodyState:
     )
 
 
-jump_start_state = orbit_touchdown_state  # the former name (the bias is the pipeline's now)
-
-
 def _find_later(shapes: ShapeParams, speeds: tuple[float, ...]) -> None:
     """Find the bounds at these speeds in a background thread (once per key)."""
     with _ORBITS_LOCK:

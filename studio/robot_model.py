@@ -17,9 +17,10 @@ import numpy as np
 import trimesh
 import viser
 
+from planner.kinematics import leg_ik
 from planner.params import RobotParams
 from sim import constants as C
-from sim.model import leg_ik, load_model
+from sim.model import load_model
 from studio.robot_pose import RobotPose
 
 GREY = (170, 170, 170)

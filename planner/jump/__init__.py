@@ -24,7 +24,6 @@ The package follows TOWR's split:
 """
 
 from planner.jump.build import BUILD_PROGRESS
-from planner.jump.build import solver_options as _solver_options  # moved to planner.jump.build
 from planner.jump.constraints import (
     AERIAL_1,
     AERIAL_2,
@@ -71,7 +70,6 @@ from planner.jump.variables import (
     unpack_parameters,
 )
 from planner.jump.verify import box_clearance, clearance_at_times
-from planner.kinematics import knee_offset, leg_points  # moved to planner.kinematics
 from planner.model import (  # re-exported as before the split (tests and benches use them)
     FRONT,
     HIND,
@@ -122,7 +120,6 @@ __all__ = [
     "StanceScalings",
     "StrideTrajectory",
     "TouchdownPrediction",
-    "_solver_options",
     "box_clearance",
     "build_jump_nlp",
     "build_stride",
@@ -143,8 +140,6 @@ __all__ = [
     "constraint_body_clearance",
     "constraint_legs_clearance",
     "constraint_names",
-    "knee_offset",
-    "leg_points",
     "logistic",
     "nominal_touchdown_state",
     "pack_parameters",

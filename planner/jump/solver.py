@@ -20,9 +20,7 @@ import casadi as ca
 import numpy as np
 
 from planner.clock import MODELLED, ComputeClock
-from planner.jump.build import (  # moved to planner.jump.build
-    BUILD_PROGRESS,  # noqa: F401
-    TABLE_START_ITERATIONS,  # noqa: F401
+from planner.jump.build import (
     built_nlp,
     progress,
     solver_options,
@@ -30,9 +28,7 @@ from planner.jump.build import (  # moved to planner.jump.build
 from planner.jump.diagnosis import describe_violations, row_labels, tallest_clearable_m
 from planner.jump.prediction import _cached_touchdown
 from planner.jump.solution import JumpSolution
-from planner.jump.starts import (  # moved to planner.jump.starts
-    COLD_GUESSES,  # noqa: F401
-    POLISH_VIOLATION,  # noqa: F401
+from planner.jump.starts import (
     MultiStart,
     _Start,
     _Tally,

@@ -38,18 +38,11 @@ paper's N* is the MPC's horizon plus one).
 Modules: :mod:`~sim.autonomy.loop` (:class:`Autonomy`), :mod:`~sim.autonomy.jumps`
 (its jump stages), :mod:`~sim.autonomy.params`, :mod:`~sim.autonomy.records`,
 :mod:`~sim.autonomy.flight` (the landing override, the touchdown prediction) and
-:mod:`~sim.autonomy.transitions`.
+:mod:`~sim.autonomy.transitions`. The robot's tuned planner presets are
+:mod:`planner.tuned`'s; the loop's jump planner is
+:func:`planner.pipeline.build_jump_planner`.
 """
 
-from planner.pipeline import build_jump_planner as make_jump_planner  # moved to planner.pipeline
-from planner.tuned import (  # moved to planner.tuned
-    ROBOT_APPROACH,
-    ROBOT_GOAL_DISTANCE_M,
-    ROBOT_GOAL_SPEED_MPS,
-    ROBOT_JUMP,
-    ROBOT_Q_FINAL,
-    ROBOT_SPEED_CHANGE_TRAVEL,
-)
 from sim.autonomy.flight import LANDING_SHAPE, landing_override, predict_front_touchdown
 from sim.autonomy.loop import KEEP, Autonomy
 from sim.autonomy.params import LANDING_FRONT_SHARE, REFINE_MODES, AutonomyParams, RefineMode
@@ -61,12 +54,6 @@ __all__ = [
     "LANDING_FRONT_SHARE",
     "LANDING_SHAPE",
     "REFINE_MODES",
-    "ROBOT_APPROACH",
-    "ROBOT_GOAL_DISTANCE_M",
-    "ROBOT_GOAL_SPEED_MPS",
-    "ROBOT_JUMP",
-    "ROBOT_Q_FINAL",
-    "ROBOT_SPEED_CHANGE_TRAVEL",
     "TRANSITIONS",
     "Autonomy",
     "AutonomyParams",
@@ -77,7 +64,6 @@ __all__ = [
     "StrideLog",
     "Transition",
     "landing_override",
-    "make_jump_planner",
     "next_mode",
     "predict_front_touchdown",
 ]

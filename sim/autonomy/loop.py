@@ -14,13 +14,13 @@ from planner.params import ApproachParams, GaitParams, JumpParams, PerceptionPar
 from planner.perception import ObstacleEstimate, ObstacleEstimator, detect_obstacle
 from planner.pipeline import (
     JumpKind,
+    build_jump_planner,
     fallback_params,
     jump_kind,
     jump_start_state,
     jump_stride,
     plan_approach_with_fallback,
 )
-from planner.pipeline import build_jump_planner as make_jump_planner
 from planner.tuned import ROBOT_APPROACH, ROBOT_JUMP
 from sim.autonomy.jumps import JumpStages
 from sim.autonomy.params import AutonomyParams
@@ -92,7 +92,7 @@ class Autonomy(JumpStages):
         self.jump_params = jump
         self.perception = perception
         self.params = params
-        self.planner = jump_planner or make_jump_planner(robot, gait, jump)
+        self.planner = jump_planner or build_jump_planner(robot, gait, jump)
         # Each run starts cold: a warm start from another run's last jump made outcomes
         # depend on which runs came before (the feasibility NLP has many solutions).
         self.planner.reset()
@@ -189,7 +189,7 @@ class Autonomy(JumpStages):
                 self.estimator = ObstacleEstimator(perception)
             self.perception = perception
         if jump_planner is None and jump is not None and jump != self.jump_params:
-            jump_planner = make_jump_planner(self.robot, self.gait, jump)
+            jump_planner = build_jump_planner(self.robot, self.gait, jump)
         if jump_planner is not None and jump_planner is not self.planner:
             changed.append("jump")
             jump_planner.reset()  # cold, as at construction

@@ -28,9 +28,10 @@ from pathlib import Path
 
 from planner.jump import JumpPlanner
 from planner.params import GaitParams, JumpParams, RobotParams, check_range
-from sim.autonomy import Autonomy, AutonomyParams, make_jump_planner
+from planner.pipeline import build_jump_planner
+from sim.autonomy import Autonomy, AutonomyParams
 from sim.episode import EpisodeResult, Scenario, run_episode
-from sim.episode import _result as judge
+from sim.episode import judge_episode as judge
 from studio.datafiles import DataFolder
 from studio.planning import perception_params
 from studio.runner.changes import BUILD_TRIES, MOVE_FARTHER_M, LiveChanges
@@ -240,7 +241,7 @@ class LiveRunner:
                 return None
         # Built and warmed up as the loop expects (the in-flight re-plan's capped SQP too,
         # whose first build would otherwise make the first re-plan late).
-        planner = make_jump_planner(self.robot, self.gait, params)
+        planner = build_jump_planner(self.robot, self.gait, params)
         with self._lock:
             self._planners.setdefault(params, planner)
             self._building.discard(params)

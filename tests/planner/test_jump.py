@@ -22,10 +22,10 @@ from planner.jump import (
     JumpPlanner,
     SampleGrid,
     build_jump_nlp,
-    knee_offset,
     predict_touchdown_state,
     segment_in_slab,
 )
+from planner.kinematics import knee_offset
 from planner.model import (
     BodyState,
     ForceShapes,

@@ -19,7 +19,9 @@ from planner.jump.diagnosis import row_labels, sample_time_s
 from planner.jump.table import WarmStartTable, find_table
 from planner.model import BodyState, ForceShapes, Obstacle, nominal_touchdown_state
 from planner.params import JUMP_OBJECTIVES, GaitParams, JumpParams
-from sim.autonomy import ROBOT_JUMP, AutonomyParams, make_jump_planner
+from planner.pipeline import build_jump_planner
+from planner.tuned import ROBOT_JUMP
+from sim.autonomy import AutonomyParams
 
 
 def test_the_public_names_stay():
@@ -79,7 +81,7 @@ def test_planners_of_the_same_parameters_share_one_build():
 
 
 def test_the_loop_planner_has_its_table():
-    planner_ = make_jump_planner()
+    planner_ = build_jump_planner()
     assert planner_.warm_table is not None
     assert find_table(planner_.table_key(AutonomyParams().touchdown_bias)) is not None
     assert find_table(planner_.table_key((0.0, 0.0, 0.0, 0.0))) is None  # another offset
@@ -98,7 +100,7 @@ def test_the_table_interpolates_its_nodes_and_skips_missing_corners():
 
 
 def test_an_infeasible_jump_says_what_blocks_it():
-    planner_ = make_jump_planner()
+    planner_ = build_jump_planner()
     start = nominal_touchdown_state(2.5)
     sol = planner_.solve(start, Obstacle(0.8, 0.55))
     assert not sol.success
@@ -113,7 +115,7 @@ def test_an_infeasible_jump_says_what_blocks_it():
 
 
 def test_the_solution_is_built_with_keywords_and_verifies_on_reading():
-    planner_ = make_jump_planner()
+    planner_ = build_jump_planner()
     sol = planner_.solve(nominal_touchdown_state(2.5), Obstacle(0.8, 0.3))
     assert sol.success
     assert "clearance_by_part_m" not in sol.__dict__  # not verified in the solve

@@ -7,7 +7,7 @@
   per-piece foot positions.
 - The post-solve violation read from the solver's own g against a fresh evaluation.
 - On a fixed grid of goal-box and past-box starts, the loop's planner
-  (``make_jump_planner``: ``ROBOT_JUMP``) solves every case the old planner solved, and
+  (``build_jump_planner``: ``ROBOT_JUMP``) solves every case the old planner solved, and
   ``refine`` from the after-landing start of each solved case too; each solution is
   re-simulated and re-checked independently (:func:`check_loop_plan`).
   The old outcomes were recorded with ``bench/bench_jump.py``'s ``load_baseline()``
@@ -36,7 +36,9 @@ from planner.model import (
     nominal_touchdown_state,
 )
 from planner.params import GaitParams, RobotParams
-from sim.autonomy import ROBOT_JUMP, AutonomyParams, make_jump_planner
+from planner.pipeline import build_jump_planner
+from planner.tuned import ROBOT_JUMP
+from sim.autonomy import AutonomyParams
 
 GAIT = ROBOT_JUMP.jump_gait(GaitParams())
 
@@ -182,7 +184,7 @@ def check_loop_plan(state: BodyState, obstacle: Obstacle, sol) -> None:
 
 @pytest.fixture(scope="module")
 def loop_planner():
-    return make_jump_planner()
+    return build_jump_planner()
 
 
 def _biased_start(speed: float) -> BodyState:

@@ -12,13 +12,14 @@ import numpy as np
 import pytest
 
 from planner.model import Obstacle
-from sim.autonomy import AutonomyParams, Mode, make_jump_planner
+from planner.pipeline import build_jump_planner
+from sim.autonomy import AutonomyParams, Mode
 from sim.episode import Scenario, run_episode
 
 
 @pytest.fixture(scope="module")
 def planner():
-    return make_jump_planner()  # built and warmed up once for the module
+    return build_jump_planner()  # built and warmed up once for the module
 
 
 def _speeds_recover(outcome, target=2.4, tol=0.2, strides=3):

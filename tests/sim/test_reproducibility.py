@@ -16,7 +16,7 @@ import time
 import pytest
 
 from planner.model import Obstacle
-from sim.autonomy import make_jump_planner
+from planner.pipeline import build_jump_planner
 from sim.episode import Scenario, run_episode
 from sim.evaluate import Sweep, run_sweep, table
 
@@ -27,7 +27,7 @@ COURSE = Scenario([Obstacle(4.0, 0.30), Obstacle(8.05, 0.30)], seed=2)
 
 @pytest.fixture(scope="module")
 def planner():
-    return make_jump_planner()
+    return build_jump_planner()
 
 
 def fingerprint(result):

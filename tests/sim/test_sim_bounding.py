@@ -13,7 +13,8 @@ from planner.model import (
     shoulder_position,
 )
 from planner.params import GaitParams, RobotParams, SwingCurve
-from sim.autonomy import ROBOT_APPROACH, AutonomyParams
+from planner.tuned import ROBOT_APPROACH
+from sim.autonomy import AutonomyParams
 from sim.bounding import BoundingParams, StrideOverride, gait_for_speed, nominal_stride
 from sim.simulator import Simulator
 

@@ -24,7 +24,8 @@ import pytest
 from planner.model import BodyState, Obstacle, build_stride, nominal_touchdown_state
 from planner.model import periodic_bound as fresh_periodic_bound
 from planner.params import GaitParams, RobotParams
-from sim.autonomy import Autonomy, AutonomyParams, Mode, make_jump_planner
+from planner.pipeline import build_jump_planner
+from sim.autonomy import Autonomy, AutonomyParams, Mode
 from sim.bounding import FRONT, HIND
 from sim.episode import (
     CLEAR_PAST_M,
@@ -191,7 +192,7 @@ def reference_episode(scenario: Scenario, planner, trace: list) -> Autonomy:
 
 
 def test_episode_loop_equals_the_reference_loop_on_a_jump():
-    planner = make_jump_planner()
+    planner = build_jump_planner()
     scenario = Scenario((Obstacle(3.5, 0.3),), speed_mps=2.4, seed=2)
     ref_trace: list = []
     ref = reference_episode(scenario, planner, ref_trace)

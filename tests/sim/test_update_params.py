@@ -13,15 +13,9 @@ import pytest
 
 from planner.model import ForceShapes, Obstacle
 from planner.params import GaitParams, PerceptionParams
-from sim.autonomy import (
-    KEEP,
-    ROBOT_APPROACH,
-    ROBOT_JUMP,
-    Autonomy,
-    AutonomyParams,
-    Mode,
-    make_jump_planner,
-)
+from planner.pipeline import build_jump_planner
+from planner.tuned import ROBOT_APPROACH, ROBOT_JUMP
+from sim.autonomy import KEEP, Autonomy, AutonomyParams, Mode
 from sim.simulator import Simulator
 
 SEED = 3
@@ -29,13 +23,13 @@ SEED = 3
 
 @pytest.fixture(scope="module")
 def planner():
-    return make_jump_planner()
+    return build_jump_planner()
 
 
 @pytest.fixture(scope="module")
 def other_planner():
     """A second planner: other jump parameters (a wider body margin)."""
-    return make_jump_planner(params=replace(ROBOT_JUMP, body_safety_margin_m=0.05))
+    return build_jump_planner(params=replace(ROBOT_JUMP, body_safety_margin_m=0.05))
 
 
 BOX = (Obstacle(4.0, 0.30),)

@@ -19,7 +19,7 @@ def test_a_failed_build_is_reported_and_not_left_building(monkeypatch):
         calls.release()
         raise RuntimeError("CasADi ran out of memory")
 
-    monkeypatch.setattr(runner_module, "make_jump_planner", broken)
+    monkeypatch.setattr(runner_module, "build_jump_planner", broken)
     runner = LiveRunner(StudioSettings, on_event=events.append)
     params = StudioSettings().jump
     for attempt in range(1, BUILD_TRIES + 1):
@@ -39,7 +39,7 @@ def test_a_failed_build_is_reported_and_not_left_building(monkeypatch):
 
 def test_a_blocking_build_raises_to_its_caller(monkeypatch):
     monkeypatch.setattr(
-        runner_module, "make_jump_planner", lambda *a, **k: (_ for _ in ()).throw(ValueError("x"))
+        runner_module, "build_jump_planner", lambda *a, **k: (_ for _ in ()).throw(ValueError("x"))
     )
     with pytest.raises(ValueError, match="x"):
         LiveRunner(StudioSettings).jump_planner(StudioSettings().jump)

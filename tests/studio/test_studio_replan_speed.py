@@ -56,25 +56,25 @@ def test_windowed_box_clearance_is_the_whole_grid(jumps):
         box_clearance(jumps[0][0].trajectory, 0.8, Obstacle(0.8, 0.3), n=1)
 
 
-def test_interpolated_jump_start_is_the_orbit():
+def test_interpolated_orbit_touchdown_is_the_orbit():
     shapes = ShapeParams()
     rng = np.random.default_rng(3)
     for speed in np.r_[rng.uniform(1.0, 3.9, 6), 1.525, 3.325, 2.4, 2.45]:
         planning.warm_bounds(shapes, speed - 0.05, speed + 0.05)  # the grid neighbours
-        got = planning.jump_start_state(float(speed), shapes)
+        got = planning.orbit_touchdown_state(float(speed), shapes)
         exact = nominal_touchdown_state(float(speed))
         assert got.vx_mps == speed and got.x_m == 0.0
-        # Within the scatter of the orbit solve itself (see jump_start_state).
+        # Within the scatter of the orbit solve itself (see orbit_touchdown_state).
         for name, tol in (("z_m", 1e-5), ("pitch_rad", 5e-5), ("vz_mps", 1e-9)):
             assert getattr(got, name) == pytest.approx(getattr(exact, name), abs=tol)
         assert got.pitch_rate_radps == pytest.approx(exact.pitch_rate_radps, abs=2e-3)
     # New shapes: the orbit at the speed itself, while the grid is found in the background.
     rise = (0.0, 0.75, 1.0, 1.0)
     fuller = ShapeParams(*(((rise, rise[::-1]),) * 4))
-    got = planning.jump_start_state(2.437, fuller)
+    got = planning.orbit_touchdown_state(2.437, fuller)
     assert got == planning._cached_bound(2.437, fuller).state
     with pytest.raises(ValueError, match="speed"):
-        planning.jump_start_state(-1.0, shapes)
+        planning.orbit_touchdown_state(-1.0, shapes)
 
 
 def test_unchanged_scan_is_reused_and_not_redrawn():
