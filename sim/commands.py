@@ -22,12 +22,12 @@ from typing import Literal, NoReturn
 from planner.clock import clock_label
 from planner.params import check_range
 from sim.autonomy import StrideLog
+from sim.course_flags import run_course, sweep_course_options
 from sim.episode import EpisodeResult, ObstacleOutcome, Scenario, run_episode
 from sim.evaluate import (
     Sweep,
     SweepProgress,
     check_backend,
-    course,
     iter_rows,
     table,
     write_results,
@@ -241,14 +241,14 @@ def _check_clock(timing: str, compute_scale: float) -> None:
 
 
 def run(
-    height: float = 0.33,
-    distance: float = 5.0,
+    height: float | Sequence[float] = 0.33,
+    distance: float | Sequence[float] = 5.0,
     speed: float = 2.4,
-    depth: float = 0.05,
+    depth: float | Sequence[float] = 0.05,
     noise: float = 0.01,
     dropout: float = 0.0,
     seed: int = 0,
-    gap: float = 0.0,
+    gap: float | Sequence[float] = 0.0,
     timing: Literal["modelled", "wall"] = "modelled",
     compute_scale: float = 1.0,
     json: bool = False,
@@ -262,16 +262,20 @@ def run(
     or did not finish; 2 usage error (a flag out of range).
 
     Args:
-        height: Obstacle height in m, (0, 1].
-        distance: Distance from the robot's initial CoM to the obstacle's near face, m
-            [0.5, 50].
+        height: Obstacle height in m, (0, 1]; one value per box for a course (one: all
+            the same).
+        distance: Distance from the robot's initial CoM to the first obstacle's near
+            face, m [0.5, 50]; or one per box (each box's near face, [0.5, 100]) instead
+            of --gap.
         speed: Running speed in m/s [1, 4].
-        depth: Obstacle depth along the track, m (0, 2].
+        depth: Obstacle depth along the track, m (0, 2]; one for all boxes or one per box.
         noise: Lidar range noise σ, m [0, 0.2].
         dropout: Lidar drop-out probability per beam [0, 0.9].
         seed: Random seed [0, 2³¹ − 1].
-        gap: Gap from the obstacle's far face to a second obstacle of the same size, m
-            (0: one obstacle; else [0.5, 50]).
+        gap: Gap from an obstacle's far face to the next one's near face, m [0.5, 50]
+            (0: one obstacle): one value (one more box of the same size, or all the gaps
+            of a course of several --height values) or one per gap (a course of one
+            more box than gaps).
         timing: The compute clock of the loop's decisions: modelled (the same episode on
             any machine) or wall (this machine's wall time; results may differ from run
             to run).
@@ -288,31 +292,31 @@ def run(
 
 
 def run_scenario(
-    height: float = 0.33,
-    distance: float = 5.0,
+    height: float | Sequence[float] = 0.33,
+    distance: float | Sequence[float] = 5.0,
     speed: float = 2.4,
-    depth: float = 0.05,
+    depth: float | Sequence[float] = 0.05,
     noise: float = 0.01,
     dropout: float = 0.0,
     seed: int = 0,
-    gap: float = 0.0,
+    gap: float | Sequence[float] = 0.0,
     timing: str = "modelled",
     compute_scale: float = 1.0,
 ) -> Scenario:
-    """The scenario of ``run``'s flags, each checked (a usage error exits with status 2)."""
+    """The scenario of ``run``'s flags, each checked (a usage error exits with status 2).
+
+    ``height``, ``distance``, ``depth`` and ``gap`` take one value or one per box
+    (:func:`sim.course_flags.run_course`).
+    """
     try:
-        check_range("height", height, 0.0, 1.0, low_open=True)
-        check_range("distance", distance, 0.5, 50.0)
+        boxes = run_course(height, distance, depth, gap)
         check_range("speed", speed, 1.0, 4.0)
-        check_range("depth", depth, 0.0, 2.0, low_open=True)
         check_range("noise", noise, 0.0, 0.2)
         check_range("dropout", dropout, 0.0, 0.9)
         check_seed(seed)
-        if gap != 0.0:
-            check_range("gap", gap, 0.5, 50.0)
         _check_clock(timing, compute_scale)
         scenario = Scenario(
-            course(distance, height, depth, gap),
+            boxes,
             speed_mps=speed,
             lidar_noise_m=noise,
             lidar_dropout=dropout,
@@ -472,20 +476,36 @@ def evaluate(
     backend: Literal["local", "ray"] = "local",
     address: str = "",
     report: str = "",
+    boxes_min: int = 1,
+    boxes_max: int = 1,
+    gap_min: float = 3.0,
+    gap_max: float = 8.0,
+    depth_min: float = 0.05,
+    depth_max: float = 0.05,
+    speed_min: float = 0.0,
+    speed_max: float = 0.0,
 ) -> None:
     """Monte Carlo sweep of episodes; prints success rates, clearance and solve times.
+
+    Each episode is a course of boxes: one by default (its height and start distance
+    uniform in their ranges); --boxes-min/--boxes-max draw courses of several boxes,
+    each its own height (in the height range) and depth (in the depth range), a gap in
+    the gap range from the previous box's far face. The table adds, for courses, the
+    success per box reached and per box index (first box, second box, ...), and the
+    courses cleared whole.
 
     Exit status: 0 the sweep completed (whatever its outcomes); 1 it was
     interrupted (the episodes finished are kept in --out); 2 usage error (a
     flag out of range, or an --out that cannot be written).
 
     Args:
-        episodes: Episodes per speed [1, 100000].
+        episodes: Episodes per speed of --speeds (with --speed-min/--speed-max: in all)
+            [1, 100000].
         height_min: Lowest obstacle height, m (uniform sampling) [0.01, 1.5].
         height_max: Highest obstacle height, m [height_min, 1.5].
         distance_min: Nearest start distance, m [0.5, 50].
         distance_max: Farthest start distance, m [distance_min, 50].
-        speeds: Running speeds, m/s, each [1, 4].
+        speeds: Running speeds, m/s, each [1, 4] (or a range: --speed-min/--speed-max).
         noise: Lidar range noise σ, m [0, 0.2].
         dropout: Lidar drop-out probability [0, 0.9].
         seed: Seed of the sweep (episode k gets seed + k) [0, 2³¹ − 1 − episodes].
@@ -506,9 +526,24 @@ def evaluate(
         report: Write a self-contained HTML report of the sweep to this file (plots,
             every failed episode with the command that replays it); checked before the
             sweep, written when it ends (also when interrupted).
+        boxes_min: Fewest boxes per course [1, 10].
+        boxes_max: Most boxes per course (uniform from boxes_min) [boxes_min, 10].
+        gap_min: Courses of several boxes: shortest gap from a box's far face to the
+            next one's near face, m [0.5, 50].
+        gap_max: Longest gap, m [gap_min, 50].
+        depth_min: Shallowest box (along the track), m [0.01, 2].
+        depth_max: Deepest box, m [depth_min, 2] (each box uniform in between).
+        speed_min: Slowest running speed, m/s [1, 4]: with speed_max, each episode's speed
+            is uniform in [speed_min, speed_max] (--episodes in all) instead of the list
+            --speeds (0 and 0: the list).
+        speed_max: Fastest running speed, m/s [speed_min, 4].
     """
     try:
         _check_sweep_flags(episodes, noise, dropout, seed, len(speeds), gap, workers)
+        course_options = sweep_course_options(
+            boxes_min, boxes_max, gap_min, gap_max, depth_min, depth_max, speed_min,
+            speed_max, speeds, gap,
+        )  # fmt: skip
         _check_clock(timing, compute_scale)
         check_backend(backend, address or None)
         sweep = Sweep(
@@ -520,6 +555,7 @@ def evaluate(
             lidar_dropout=dropout,
             seed=seed,
             second_gap_m=gap,
+            **course_options,
         )
         scenarios = [_timing(s, timing, compute_scale) for s in sweep.scenarios()]
         results = ResultsFile(out) if out else None

@@ -169,6 +169,8 @@ class EpisodeResult:
         scenario: The scenario.
         jump_wall_times_s: Wall times of the same jump solves, as measured here.
         approach_wall_times_s: Wall times of the same approach decisions.
+        end_x_m: The robot's CoM x when the run ended, from its initial CoM (the
+            obstacles' distances are from there too); None when not judged.
     """
 
     cleared: bool
@@ -187,6 +189,7 @@ class EpisodeResult:
     scenario: Scenario
     jump_wall_times_s: list[float] = field(default_factory=list)
     approach_wall_times_s: list[float] = field(default_factory=list)
+    end_x_m: float | None = None
 
     @property
     def timing(self) -> str:
@@ -430,4 +433,5 @@ def judge_episode(
         approach_wall_times_s=[
             e.approach_wall_s for e in loop.log if e.approach_wall_s is not None
         ],
+        end_x_m=x_end - sim.obstacle_x0,
     )

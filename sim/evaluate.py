@@ -33,38 +33,62 @@ from rich.progress import (
 )
 
 from planner.clock import make_clock
-from planner.model import Obstacle
 from planner.params import check_range
 from planner.pipeline import JUMP_PLANNERS
+from sim.courses import (
+    COURSE_STREAM,
+    MAX_BOXES,
+    MAX_NEAR_FACE_M,
+    box_outcomes,
+    chain,
+    course,
+    draw,
+    draw_count,
+    scenario_boxes,
+)
 from sim.episode import EpisodeResult, Scenario, run_episode
+from sim.success import condition_lines, success_lines
 
 BACKENDS = ("local", "ray")
+DEFAULT_SPEEDS_MPS = (2.4,)
 
 
 @dataclass(frozen=True)
 class Sweep:
     """What to sample.
 
+    The first box of each episode (height, start distance) comes from the main random
+    stream, as it always did; what the course options add (more boxes, gaps, their
+    heights and depths, a speed per episode) from a second one (:mod:`sim.courses`), and
+    only when an option asks for it: the default sweep draws exactly what it drew before
+    them.
+
     Attributes:
-        episodes: Episodes per speed.
-        height_range_m: Obstacle heights, uniform in this range.
+        episodes: Episodes per speed (with ``speed_range_mps``: in all).
+        height_range_m: Obstacle heights, uniform in this range (each box its own).
         distance_range_m: Start distances (initial CoM to near face), uniform.
         speeds_mps: Running speeds; ``episodes`` episodes each.
         lidar_noise_m: Range noise σ.
         lidar_dropout: Drop-out probability.
-        depth_m: Obstacle depth.
+        depth_m: Obstacle depth (when ``depth_range_m`` is None).
         seed: Seed of the sampling (episode k gets seed + k).
         second_gap_m: Courses of two: a second obstacle of the same size this far
             beyond the first's far face (0: one obstacle).
         timing: The loop's compute clock, "modelled" (reproducible: the same sweep gives
             the same table on any machine, with any number of workers) or "wall".
         compute_scale: Multiplies the modelled clock's costs (see :mod:`planner.clock`).
+        boxes_range: Boxes per course, an integer uniform in this range (both included).
+        gap_range_m: Courses of several boxes: each gap (a far face to the next near
+            face), uniform in this range.
+        depth_range_m: Each box's depth, uniform in this range (None: ``depth_m``).
+        speed_range_mps: Each episode's speed, uniform in this range, instead of the list
+            ``speeds_mps`` (which must then be left at its default).
     """
 
     episodes: int = 100
     height_range_m: tuple[float, float] = (0.275, 0.40)  # Sec. VI: 27.5–40 cm
     distance_range_m: tuple[float, float] = (3.0, 7.0)
-    speeds_mps: tuple[float, ...] = (2.4,)
+    speeds_mps: tuple[float, ...] = DEFAULT_SPEEDS_MPS
     lidar_noise_m: float = 0.01
     lidar_dropout: float = 0.0
     depth_m: float = 0.05
@@ -72,6 +96,10 @@ class Sweep:
     second_gap_m: float = 0.0
     timing: str = "modelled"
     compute_scale: float = 1.0
+    boxes_range: tuple[int, int] = (1, 1)
+    gap_range_m: tuple[float, float] = (3.0, 8.0)
+    depth_range_m: tuple[float, float] | None = None
+    speed_range_mps: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         check_range("episodes", self.episodes, 1, 100000)
@@ -87,20 +115,63 @@ class Sweep:
         for v in self.speeds_mps:
             check_range("speeds_mps", v, 1.0, 4.0)
         make_clock(self.timing, self.compute_scale)  # raises on a bad name or scale
+        self._check_course_options()
+
+    def _check_course_options(self) -> None:
+        lo, hi = self.boxes_range
+        for name, n in (("boxes_range[0]", lo), ("boxes_range[1]", hi)):
+            if isinstance(n, bool) or not isinstance(n, int | np.integer):
+                raise ValueError(f"{name} must be an integer, got {n!r}")
+        check_range("boxes_range[0]", lo, 1, MAX_BOXES)
+        check_range("boxes_range[1]", hi, lo, MAX_BOXES)
+        lo, hi = self.gap_range_m
+        check_range("gap_range_m[0]", lo, 0.5, 50.0)
+        check_range("gap_range_m[1]", hi, lo, 50.0)
+        check_range("depth_m", self.depth_m, 0.01, 2.0)
+        if self.depth_range_m is not None:
+            lo, hi = self.depth_range_m
+            check_range("depth_range_m[0]", lo, 0.01, 2.0)
+            check_range("depth_range_m[1]", hi, lo, 2.0)
+        if self.speed_range_mps is not None:
+            lo, hi = self.speed_range_mps
+            check_range("speed_range_mps[0]", lo, 1.0, 4.0)
+            check_range("speed_range_mps[1]", hi, lo, 4.0)
+            if tuple(self.speeds_mps) != DEFAULT_SPEEDS_MPS:
+                raise ValueError(
+                    f"speed_range_mps {self.speed_range_mps} and speeds_mps "
+                    f"{tuple(self.speeds_mps)} exclude each other: give one of them"
+                )
+        if self.second_gap_m > 0.0 and self.boxes_range != (1, 1):
+            raise ValueError(
+                f"second_gap_m {self.second_gap_m:g} (two boxes of the same size) and "
+                f"boxes_range {self.boxes_range} exclude each other: use gap_range_m"
+            )
+        n = max(self.boxes_range[1], 2 if self.second_gap_m > 0.0 else 1)
+        depth = self.depth_m if self.depth_range_m is None else self.depth_range_m[1]
+        gap = self.second_gap_m or self.gap_range_m[1]
+        far = self.distance_range_m[1] + (n - 1) * (depth + gap)
+        if far > MAX_NEAR_FACE_M:
+            raise ValueError(
+                f"a course of {n} boxes may put its last box {far:g} m ahead, beyond "
+                f"{MAX_NEAR_FACE_M:g} m: fewer boxes, shorter gaps or shallower boxes"
+            )
 
     def scenarios(self) -> list[Scenario]:
         """The sampled scenarios, deterministic in ``seed``."""
         rng = np.random.default_rng(self.seed)
+        extra = np.random.default_rng([self.seed, COURSE_STREAM])  # the course options' draws
+        speeds = self.speeds_mps if self.speed_range_mps is None else (None,)
         out = []
         k = 0
-        for speed in self.speeds_mps:
+        for speed in speeds:
             for _ in range(self.episodes):
                 h = float(rng.uniform(*self.height_range_m))
                 d = float(rng.uniform(*self.distance_range_m))
+                v = draw(extra, *self.speed_range_mps) if speed is None else float(speed)
                 out.append(
                     Scenario(
-                        obstacles=course(d, h, self.depth_m, self.second_gap_m),
-                        speed_mps=float(speed),
+                        obstacles=self._course(extra, d, h),
+                        speed_mps=v,
                         lidar_noise_m=self.lidar_noise_m,
                         lidar_dropout=self.lidar_dropout,
                         seed=self.seed + k,
@@ -111,15 +182,18 @@ class Sweep:
                 k += 1
         return out
 
-
-def course(
-    distance_m: float, height_m: float, depth_m: float, gap_m: float = 0.0
-) -> list[Obstacle]:
-    """One obstacle, or two of the same size with ``gap_m`` from the first's far face."""
-    first = Obstacle(distance_m, height_m, depth_m)
-    if gap_m <= 0.0:
-        return [first]
-    return [first, Obstacle(first.far_face_m + gap_m, height_m, depth_m)]
+    def _course(self, rng: np.random.Generator, distance_m: float, height_m: float) -> list:
+        """An episode's boxes: the first from the main stream's draws, the rest from ``rng``."""
+        depths = self.depth_range_m or (self.depth_m, self.depth_m)
+        depth = draw(rng, *depths)
+        if self.boxes_range == (1, 1):
+            return course(distance_m, height_m, depth, self.second_gap_m)
+        heights, widths, gaps = [height_m], [depth], []
+        for _ in range(draw_count(rng, *self.boxes_range) - 1):
+            gaps.append(draw(rng, *self.gap_range_m))
+            heights.append(draw(rng, *self.height_range_m))
+            widths.append(draw(rng, *depths))
+        return chain(distance_m, heights, widths, gaps)
 
 
 def _worker_episode(scenario: Scenario) -> dict:
@@ -149,6 +223,8 @@ def _scenario_row(s: Scenario) -> dict:
         "depth_m": ob.depth_m if ob else None,
         "lidar_dropout": s.lidar_dropout,
         "gap_m": gap,
+        # Every box of the course (the replay command rebuilds them all).
+        "boxes": scenario_boxes(s),
     }
 
 
@@ -160,6 +236,7 @@ def summarise(result: EpisodeResult) -> dict:
         "outcome": result.outcome,
         "reason": result.reason,
         "cleared": result.cleared,
+        "box_outcomes": box_outcomes(result),  # one per box, in course order
         # The closest call of the course (one obstacle: its clearance).
         "min_clearance_m": min(
             (o.min_clearance_m for o in result.obstacles if math.isfinite(o.min_clearance_m)),
@@ -377,7 +454,8 @@ def table(
 ) -> str:
     """Success rate per height bin and speed, clearance and solve-time statistics."""
     lines = [_clock_line(rows)]
-    lines += _success_lines(rows, height_bins_m)
+    lines += success_lines(rows, height_bins_m)
+    lines += condition_lines(rows, height_bins_m)
     outcomes: dict[str, int] = {}
     for r in rows:
         key = r.get("outcome", "error")
@@ -400,43 +478,6 @@ def table(
     for r in errors[:5]:
         lines.append(f"ERROR {r['scenario']}: {r['error']}")
     return "\n".join(lines)
-
-
-def _success_lines(rows: list[dict], height_bins_m: Sequence[float]) -> list[str]:
-    """The success-rate table: cleared / episodes per height bin and speed, and overall."""
-    lines: list[str] = []
-    speeds = sorted({r["scenario"]["speed_mps"] for r in rows})
-    edges = list(height_bins_m)
-    hdr = f"{'height [cm]':>14} " + " ".join(f"{f'{v:.1f} m/s':>14}" for v in speeds)
-    lines += ["Success rate (cleared / episodes)", hdr]
-    bins = [(edges[i], edges[i + 1]) for i in range(len(edges) - 1)]
-    hs = [r["scenario"]["height_m"] for r in rows]
-    lo_all, hi_all = min(hs), max(hs)
-    if lo_all < edges[0]:
-        bins.insert(0, (lo_all, edges[0]))
-    if hi_all > edges[-1]:
-        bins.append((edges[-1], hi_all + 1e-9))
-    for lo, hi in bins:
-        cells = []
-        for v in speeds:
-            sel = [
-                r
-                for r in rows
-                if (r["scenario"]["speed_mps"] == v and lo <= r["scenario"]["height_m"] < hi)
-                or (
-                    r["scenario"]["speed_mps"] == v
-                    and hi == bins[-1][1]
-                    and r["scenario"]["height_m"] == hi
-                )
-            ]
-            ok = sum(bool(r.get("cleared")) for r in sel)
-            cells.append(f"{ok}/{len(sel)} ({100 * ok / len(sel):.0f}%)" if sel else "-")
-        lines.append(
-            f"{f'{lo * 100:.1f}-{hi * 100:.1f}':>14} " + " ".join(f"{c:>14}" for c in cells)
-        )
-    total_ok = sum(bool(r.get("cleared")) for r in rows)
-    lines.append(f"{'all':>14} {total_ok}/{len(rows)} ({100 * total_ok / len(rows):.1f}%)")
-    return lines
 
 
 def _timing_lines(rows: list[dict]) -> list[str]:

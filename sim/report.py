@@ -2,7 +2,8 @@
 
 One self-contained page (plotly.js is embedded, so it opens offline): the
 summary table, success maps over obstacle height × start distance and over
-height × speed, the clearance histogram, the solve-time distributions, the
+height × speed, for courses the success per box index (first box, second box,
+...), the clearance histogram, the solve-time distributions, the
 outcomes by cause, and every failed episode with the ``cheetah-jump run``
 command that replays it. The binning helpers (:func:`success_grid`,
 :func:`edges`) are shared with the studio's Robustness tab. See
@@ -21,9 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.courses import box_index_counts, chain, is_course_sweep, row_boxes
 from sim.evaluate import table
 
 SUFFIXES = (".html", ".htm")
+MAX_SPEED_COLUMNS = 6  # more speeds than this (a range of them) are binned
 OUTCOME_COLORS = {
     "cleared": "#1a7f37",
     "collided": "#cf222e",
@@ -142,15 +145,20 @@ def map_height_speed(rows: Sequence[dict], bins: int = 6) -> object:
 
     speeds = sorted({r["scenario"]["speed_mps"] for r in rows})
     h_e = edges([r["scenario"]["height_m"] for r in rows], bins)
-    # One column per speed of the sweep: edges halfway between them.
-    mids = [(a + b) / 2 for a, b in itertools.pairwise(speeds)]
-    v_e = np.array([speeds[0] - 0.5, *mids, speeds[-1] + 0.5])
+    if len(speeds) <= MAX_SPEED_COLUMNS:
+        # One column per speed of the sweep: edges halfway between them.
+        mids = [(a + b) / 2 for a, b in itertools.pairwise(speeds)]
+        v_e = np.array([speeds[0] - 0.5, *mids, speeds[-1] + 0.5])
+        labels = [f"{v:g} m/s" for v in speeds]
+    else:  # a range of speeds (--speed-min/--speed-max): bins
+        v_e = edges(speeds, bins)
+        labels = [f"{a:.2f}-{b:.2f} m/s" for a, b in itertools.pairwise(v_e)]
     cleared, total = success_grid(rows, "speed_mps", v_e, "height_m", h_e)
     fig = go.Figure(
         heatmap(
             cleared,
             total,
-            [f"{v:g} m/s" for v in speeds],
+            labels,
             _centres(h_e, 100.0),
             "height %{y} cm · %{x}",
         )
@@ -228,6 +236,39 @@ def solve_times(rows: Sequence[dict]) -> object:
     return fig
 
 
+def per_box_index(rows: Sequence[dict]) -> object:
+    """Per box index of the courses: the share reached, cleared, and cleared of those reached."""
+    import plotly.graph_objects as go
+
+    counts = box_index_counts(rows)
+    boxes = [f"box {k}" for k in range(1, len(counts) + 1)]
+    fig = go.Figure()
+    for name, part, whole, color in (
+        ("reached", 1, 0, "#6e7781"),
+        ("cleared", 2, 0, "#1a7f37"),
+        ("cleared | reached", 2, 1, "#0969da"),
+    ):
+        k = [c[part] for c in counts]
+        n = [c[whole] for c in counts]
+        fig.add_trace(
+            go.Bar(
+                x=boxes,
+                y=[a / b if b else None for a, b in zip(k, n, strict=True)],
+                name=name,
+                marker_color=color,
+                text=[f"{a}/{b}" for a, b in zip(k, n, strict=True)],
+                textposition="auto",
+                hovertemplate="%{x}: %{text} " + name + "<extra></extra>",
+            )
+        )
+    fig.update_layout(
+        barmode="group",
+        title="Success per box of the course (courses with that many boxes)",
+        yaxis={"title": "share", "tickformat": ".0%", "range": [0, 1.05]},
+    )
+    return fig
+
+
 def cause(row: dict) -> str:
     """The row's outcome with its reason stripped of numbers (one bar per kind of failure)."""
     name = outcome(row)
@@ -271,23 +312,19 @@ def replay_command(row: dict) -> str:
     """The ``cheetah-jump run`` command that runs the row's episode again, bit for bit.
 
     Floats are written in their shortest exact form (``repr``), so the command
-    builds the very same scenario (docs/design.md, "Reproducibility rules").
+    builds the very same scenario (docs/design.md, "Reproducibility rules"). A
+    course of several boxes is written as its heights and depths (one value when
+    they are all the same) and its gaps, or as every box's distance when the
+    rounded gaps would not put the boxes back to the last bit.
     """
     s = row["scenario"]
-    parts = [
-        "cheetah-jump run",
-        f"--height {s['height_m']!r}",
-        f"--distance {s['distance_m']!r}",
-        f"--speed {s['speed_mps']!r}",
-    ]
-    if s.get("depth_m") is not None:
-        parts.append(f"--depth {s['depth_m']!r}")
+    parts = ["cheetah-jump run", *_course_flags(s), f"--speed {s['speed_mps']!r}"]
     parts.append(f"--noise {s['lidar_noise_m']!r}")
     if s.get("lidar_dropout"):
         parts.append(f"--dropout {s['lidar_dropout']!r}")
     parts.append(f"--seed {s['seed']}")
-    if s.get("gap_m"):
-        parts.append(f"--gap {s['gap_m']!r}")
+    if s.get("gap_m") and not s.get("boxes"):
+        parts.append(f"--gap {s['gap_m']!r}")  # a row written before courses
     if s.get("timing", "modelled") != "modelled":
         parts.append(f"--timing {s['timing']}")
     if s.get("compute_scale", 1.0) != 1.0:
@@ -295,22 +332,63 @@ def replay_command(row: dict) -> str:
     return " ".join(parts)
 
 
+def _values(flag: str, values: Sequence[float], one: bool = True) -> str:
+    """``--flag v1 v2 ...``, or ``--flag v`` when ``one`` and every value is the same."""
+    if one and len(set(values)) == 1:
+        values = values[:1]
+    return f"{flag} " + " ".join(repr(v) for v in values)
+
+
+def _course_flags(s: dict) -> list[str]:
+    """``run``'s flags for the row's boxes (height, distance, depth, gap)."""
+    boxes = s.get("boxes")
+    if not boxes:  # a row written before courses: its first box (and gap_m)
+        out = [f"--height {s['height_m']!r}", f"--distance {s['distance_m']!r}"]
+        return out + ([f"--depth {s['depth_m']!r}"] if s.get("depth_m") is not None else [])
+    hs, ws = [b["height_m"] for b in boxes], [b["depth_m"] for b in boxes]
+    ds, gaps = [b["distance_m"] for b in boxes], [b["gap_m"] for b in boxes[1:]]
+    out = [_values("--height", hs)]
+    placed = [o.distance_m for o in chain(ds[0], hs, ws, gaps)] if gaps else ds
+    if placed == ds:
+        out.append(f"--distance {ds[0]!r}")
+    else:  # the gaps were rounded: every box's own distance
+        out.append(_values("--distance", ds, one=False))
+        gaps = []
+    out.append(_values("--depth", ws))
+    if gaps:
+        # One gap stands for all only in a course of two (else it would say how many).
+        out.append(_values("--gap", gaps, one=len(boxes) == 2))
+    return out
+
+
+def _course_cell(row: dict) -> str:
+    """Each box of the row's course: its height and what happened there."""
+    return "; ".join(
+        f"{100 * b['height_m']:.1f} cm {b['outcome']}" if b["height_m"] is not None
+        else b["outcome"]
+        for b in row_boxes(row)
+    )  # fmt: skip
+
+
 def _failures_table(rows: Sequence[dict]) -> str:
     failed = [r for r in rows if not r.get("cleared")]
     if not failed:
         return "<p id='failures'>No failed episode.</p>"
+    courses = is_course_sweep(rows)
     head = (
         "<tr><th>seed</th><th>height [cm]</th><th>start [m]</th><th>speed [m/s]</th>"
-        "<th>outcome</th><th>clearance [cm]</th><th>reason</th><th>replay it</th></tr>"
+        + ("<th>boxes</th>" if courses else "")
+        + "<th>outcome</th><th>clearance [cm]</th><th>reason</th><th>replay it</th></tr>"
     )
     body = []
     for r in failed:
         s = r["scenario"]
         c = r.get("min_clearance_m")
+        boxes = f"<td>{html.escape(_course_cell(r))}</td>" if courses else ""
         body.append(
             "<tr class='failure'>"
             f"<td>{s['seed']}</td><td>{100 * s['height_m']:.1f}</td>"
-            f"<td>{s['distance_m']:.2f}</td><td>{s['speed_mps']:g}</td>"
+            f"<td>{s['distance_m']:.2f}</td><td>{s['speed_mps']:g}</td>{boxes}"
             f"<td style='color:{OUTCOME_COLORS.get(outcome(r), '#000')}'>"
             f"{html.escape(outcome(r))}</td>"
             f"<td>{'–' if c is None else f'{100 * c:.1f}'}</td>"
@@ -371,9 +449,10 @@ def report_html(rows: Sequence[dict], title: str = "Sweep report", total: int | 
         return fig.to_html(full_html=False, include_plotlyjs=False)  # type: ignore[attr-defined]
 
     maps = div(map_height_distance(rows)) + div(map_height_speed(rows))
-    plots = "".join(
-        div(f) for f in (clearance_histogram(rows), solve_times(rows), outcomes_by_cause(rows))
-    )
+    figures = [clearance_histogram(rows), solve_times(rows), outcomes_by_cause(rows)]
+    if is_course_sweep(rows):
+        figures.insert(0, per_box_index(rows))
+    plots = "".join(div(f) for f in figures)
     return PAGE.format(
         title=html.escape(title),
         plotly_js=get_plotlyjs(),

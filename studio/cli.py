@@ -148,14 +148,14 @@ def studio(host: str = "127.0.0.1", port: int = 8080, data_dir: str = "cheetah-j
 
 
 def run(
-    height: float = 0.33,
-    distance: float = 5.0,
+    height: tuple[float, ...] = (0.33,),
+    distance: tuple[float, ...] = (5.0,),
     speed: float = 2.4,
-    depth: float = 0.05,
+    depth: tuple[float, ...] = (0.05,),
     noise: float = 0.01,
     dropout: float = 0.0,
     seed: int = 0,
-    gap: float = 0.0,
+    gap: tuple[float, ...] = (0.0,),
     timing: Literal["modelled", "wall"] = "modelled",
     compute_scale: float = 1.0,
     json: bool = False,
@@ -165,22 +165,29 @@ def run(
 
     The robot bounds at the given speed, is told nothing about the obstacle,
     detects it with its lidar, adjusts its approach, jumps and lands. The
-    table ends with one sentence on what happened.
+    table ends with one sentence on what happened. For a course of several
+    boxes, give one height per box and the gaps between them (e.g. --height 0.30
+    0.35 0.32 --gap 4 6.5: the first box at --distance, each next one a gap
+    beyond the previous one's far face).
 
     Exit status: 0 the course was cleared; 1 the robot collided, fell, stopped
     or did not finish; 2 usage error (a flag out of range).
 
     Args:
-        height: Obstacle height in m, (0, 1].
-        distance: Distance from the robot's initial CoM to the obstacle's near face, m
-            [0.5, 50].
+        height: Obstacle height in m, (0, 1]; one value per box for a course (one: all
+            the same).
+        distance: Distance from the robot's initial CoM to the first obstacle's near
+            face, m [0.5, 50]; or one per box (each box's near face, [0.5, 100]) instead
+            of --gap.
         speed: Running speed in m/s [1, 4].
-        depth: Obstacle depth along the track, m (0, 2].
+        depth: Obstacle depth along the track, m (0, 2]; one for all boxes or one per box.
         noise: Lidar range noise σ, m [0, 0.2].
         dropout: Lidar drop-out probability per beam [0, 0.9].
         seed: Random seed [0, 2³¹ − 1].
-        gap: Gap from the obstacle's far face to a second obstacle of the same size, m
-            (0: one obstacle; else [0.5, 50]).
+        gap: Gap from an obstacle's far face to the next one's near face, m [0.5, 50]
+            (0: one obstacle): one value (one more box of the same size, or all the gaps
+            of a course of several --height values) or one per gap (a course of one
+            more box than gaps).
         timing: The compute clock of the loop's decisions: modelled (the same episode on
             any machine) or wall (this machine's wall time; results may differ from run
             to run).
