@@ -103,6 +103,19 @@ def _row(k: int) -> dict:
         ({"speeds": (9.0,)}, "speeds"),
         ({"height_min": 0.5, "height_max": 0.3}, "height"),
         ({"noise": True}, "noise"),
+        ({"boxes_min": 0}, "boxes_min must be in [1, 10], got 0"),
+        ({"boxes_min": 3, "boxes_max": 2}, "boxes_max must be in [3, 10], got 2"),
+        ({"boxes_max": 2.5}, "boxes_max must be an integer"),
+        ({"boxes_max": 3, "gap_min": 0.2}, "gap_min must be in [0.5, 50"),
+        ({"boxes_max": 3, "gap_min": 5.0, "gap_max": 4.0}, "gap_max must be in [5"),
+        ({"gap_min": 4.0, "gap_max": 4.0}, "need courses of several boxes"),
+        ({"gap": 4.0, "boxes_max": 3}, "--gap 4 (courses of two boxes of the same size) and"),
+        ({"depth_min": 0.0}, "depth_min must be in [0.01, 2"),
+        ({"depth_max": 2.5}, "depth_max must be in [0.05, 2"),
+        ({"speed_min": 0.5, "speed_max": 3.0}, "speed_min must be in [1"),
+        ({"speed_min": 2.0}, "speed_max must be in [2"),
+        ({"speed_min": 2.0, "speed_max": 3.0, "speeds": (2.4, 3.0)}, "--speeds 2.4 3 and"),
+        ({"boxes_max": 10, "gap_max": 50.0}, "beyond 100 m"),
     ],
 )
 def test_evaluate_refuses_bad_flags_before_the_sweep(monkeypatch, capsys, flags, needle):
@@ -148,6 +161,82 @@ def test_a_completed_sweep_exits_zero_whatever_its_outcomes(monkeypatch, tmp_pat
     monkeypatch.setattr(commands, "sweep_rows", lambda s, w: iter(rows))
     commands.evaluate(episodes=4, out=str(out), timing="wall")  # returns: exit status 0
     assert len(out.read_text().splitlines()) == 1 + 4
+
+
+def _scenarios(monkeypatch, **flags):
+    """The scenarios ``evaluate`` would run with these flags."""
+    seen = []
+    monkeypatch.setattr(commands, "sweep_rows", lambda s, w: seen.extend(s) or iter(()))
+    commands.evaluate(**flags)
+    return seen
+
+
+def test_the_course_flags_at_their_defaults_draw_the_default_sweep(monkeypatch):
+    base = _scenarios(monkeypatch, episodes=12, seed=3)
+    same = _scenarios(monkeypatch, episodes=12, seed=3, boxes_min=1, boxes_max=1,
+                      depth_min=0.05, depth_max=0.05, gap_min=3.0, gap_max=8.0)  # fmt: skip
+    assert same == base and all(len(s.obstacles) == 1 for s in base)
+    # --gap: two boxes of the same size, the first where the single-box sweep has it.
+    two = _scenarios(monkeypatch, episodes=12, seed=3, gap=4.0)
+    for s, b in zip(two, base, strict=True):
+        first, second = s.obstacles
+        assert first == b.obstacles[0] and second.height_m == first.height_m
+        assert second.distance_m == first.far_face_m + 4.0
+    # Courses of 2-4 boxes and a range of speeds keep the first boxes, and draw the rest.
+    courses = _scenarios(monkeypatch, episodes=12, seed=3, boxes_min=2, boxes_max=4,
+                         gap_min=3.0, gap_max=8.0, speed_min=1.8, speed_max=3.2)  # fmt: skip
+    assert [s.obstacles[0] for s in courses] == [s.obstacles[0] for s in base]
+    assert {len(s.obstacles) for s in courses} <= {2, 3, 4}
+    assert all(1.8 <= s.speed_mps <= 3.2 for s in courses)
+    assert len({s.speed_mps for s in courses}) == 12  # one speed per episode
+
+
+@pytest.mark.parametrize(
+    ("flags", "boxes"),
+    [
+        ({}, [(5.0, 0.33, 0.05)]),
+        ({"height": (0.3,), "gap": (4.0,)}, [(5.0, 0.3, 0.05), (9.05, 0.3, 0.05)]),
+        ({"height": (0.3, 0.35, 0.4), "gap": (4.0,), "depth": (0.1,)},
+         [(5.0, 0.3, 0.1), (9.1, 0.35, 0.1), (13.2, 0.4, 0.1)]),
+        ({"height": (0.3,), "gap": (4.0, 6.0)},
+         [(5.0, 0.3, 0.05), (9.05, 0.3, 0.05), (15.1, 0.3, 0.05)]),
+        ({"height": (0.3, 0.4), "distance": (4.0, 9.5), "depth": (0.05, 0.2)},
+         [(4.0, 0.3, 0.05), (9.5, 0.4, 0.2)]),
+    ],
+)  # fmt: skip
+def test_run_takes_one_value_per_box(monkeypatch, flags, boxes):
+    seen = []
+    monkeypatch.setattr(
+        commands, "run_episode", lambda s: seen.append(s) or _Result(outcome="cleared")
+    )
+    commands.run(**flags, json=True)
+    got = [(o.distance_m, o.height_m, o.depth_m) for o in seen[0].obstacles]
+    assert len(got) == len(boxes)
+    assert [v for b in got for v in b] == pytest.approx([v for b in boxes for v in b])
+
+
+@pytest.mark.parametrize(
+    ("flags", "needle"),
+    [
+        ({"height": (0.3, 0.35)}, "a course of 2 boxes needs --gap"),
+        ({"height": (0.3, 0.35), "gap": (4.0,), "depth": (0.1, 0.2, 0.3)},
+         "height has 2 values for a course of 3 boxes"),
+        ({"height": (0.3, 0.35, 0.4), "gap": (4.0, 5.0, 6.0)},
+         "height has 3 values for a course of 4 boxes"),
+        ({"height": (0.3,), "gap": (4.0, 0.2)}, "gap must be in [0.5, 50"),
+        ({"height": (0.3, 1.2), "gap": (4.0,)}, "height must be in (0, 1]"),
+        ({"distance": (4.0, 9.0), "gap": (4.0,)}, "exclude each other"),
+        ({"distance": (4.0, 4.2), "height": (0.3,)}, "at least 0.5 m apart"),
+        ({"height": ()}, "height needs at least one value"),
+        ({"height": (0.3,), "gap": (1.0,) * 10}, "boxes of the course must be in [1, 10]"),
+    ],
+)  # fmt: skip
+def test_run_refuses_a_course_that_does_not_fit(monkeypatch, capsys, flags, needle):
+    monkeypatch.setattr(commands, "run_episode", _no_work)
+    with pytest.raises(SystemExit) as info:
+        commands.run(**flags)
+    assert info.value.code == commands.EXIT_USAGE
+    assert needle in capsys.readouterr().err
 
 
 def test_results_are_rewritten_as_rows_come(tmp_path):
@@ -349,3 +438,28 @@ def test_run_save_writes_a_run_the_studio_loads(tmp_path):
     assert "Stopped" in proc.stdout and str(target) in proc.stdout
     rec = load_run(target)
     assert rec.frames and rec.summary["outcome"] == "infeasible"
+
+
+def test_a_small_sweep_of_two_box_courses_runs_and_its_replay_runs_the_same_course(tmp_path):
+    out, page = tmp_path / "r.json", tmp_path / "r.html"
+    flags = "--boxes-min 2 --boxes-max 2 --episodes 2 --workers 2 --seed 3".split()
+    proc = _cli("evaluate", *flags, "--out", str(out), "--report", str(page))
+    assert proc.returncode == 0, proc.stderr[-800:]
+    rows = json.loads(out.read_text())
+    assert len(rows) == 2
+    for r in rows:
+        boxes, outcomes = r["scenario"]["boxes"], r["box_outcomes"]
+        assert len(boxes) == len(outcomes) == 2 and 3.0 <= boxes[1]["gap_m"] <= 8.0
+        assert r["cleared"] == (outcomes == ["cleared", "cleared"])
+    assert "Per box of the course" in proc.stdout and "Courses cleared whole: " in proc.stdout
+    assert "Success per box of the course" in page.read_text()
+    from sim.report import replay_command
+
+    argv = replay_command(rows[0]).split()[1:]
+    replay = _cli(*argv, "--json")
+    assert replay.returncode == (0 if rows[0]["cleared"] else 1), replay.stderr[-800:]
+    again = json.loads(replay.stdout)
+    placed = [{k: o["obstacle"][k] for k in ("distance_m", "height_m", "depth_m")}
+              for o in again["obstacles"]]  # fmt: skip
+    assert placed == [{k: b[k] for k in placed[0]} for b in rows[0]["scenario"]["boxes"]]
+    assert again["outcome"] == rows[0]["outcome"] and again["reason"] == rows[0]["reason"]

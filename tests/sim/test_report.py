@@ -8,7 +8,14 @@ import pytest
 
 from sim import commands
 from sim.evaluate import Sweep, _scenario_row
-from sim.report import ReportFile, edges, replay_command, report_html, success_grid
+from sim.report import (
+    ReportFile,
+    edges,
+    per_box_index,
+    replay_command,
+    report_html,
+    success_grid,
+)
 
 
 def row(seed, height, distance, outcome="cleared", speed=2.4, clearance=0.05):
@@ -62,11 +69,22 @@ def test_the_report_is_self_contained_and_lists_every_failure():
     assert "all 3/5 (60.0%)" in " ".join(page.split())
 
 
-def test_the_replay_command_builds_the_very_same_scenario(monkeypatch):
+@pytest.mark.parametrize(
+    "sweep",
+    [
+        Sweep(episodes=3, seed=7, second_gap_m=4.3, lidar_dropout=0.05),
+        Sweep(episodes=2, seed=8),
+        # Courses of random gaps, heights, depths and speeds; of equal boxes and gaps.
+        Sweep(episodes=6, seed=9, boxes_range=(2, 4), depth_range_m=(0.05, 0.4),
+              speed_range_mps=(1.8, 3.2), lidar_dropout=0.05),
+        Sweep(episodes=2, seed=10, boxes_range=(3, 3), gap_range_m=(5.0, 5.0),
+              height_range_m=(0.3, 0.3)),
+    ],
+)  # fmt: skip
+def test_the_replay_command_builds_the_very_same_scenario(monkeypatch, sweep):
     """Parsed by the real command line, it gives the sweep's scenario to the last bit."""
     from studio import cli
 
-    sweep = Sweep(episodes=3, seed=7, second_gap_m=4.3, lidar_dropout=0.05)
     seen = []
 
     class Done(Exception):
@@ -110,6 +128,36 @@ def test_a_bad_report_path_is_refused_before_the_sweep(monkeypatch, tmp_path, ca
     assert needle in capsys.readouterr().err
     with pytest.raises(ValueError, match="html"):
         ReportFile(str(tmp_path / "x.csv"))
+
+
+def _course_row(seed, outcomes, height=0.3):
+    r = row(seed, height, 4.0, "cleared" if set(outcomes) == {"cleared"} else "fell")
+    r["scenario"]["boxes"] = [
+        {"distance_m": 4.0 + 5.0 * i, "height_m": height + 0.01 * i, "depth_m": 0.05,
+         "gap_m": None if i == 0 else 4.95}
+        for i in range(len(outcomes))
+    ]  # fmt: skip
+    r["box_outcomes"] = outcomes
+    return r
+
+
+def test_the_report_of_courses_shows_each_box_index():
+    rows = [
+        _course_row(0, ["cleared", "cleared"]),
+        _course_row(1, ["cleared", "fell", "not reached"]),
+        _course_row(2, ["collided", "cleared"]),
+    ]
+    page = report_html(rows)
+    assert page.count('class="plotly-graph-div"') == 6  # the per-box chart added
+    assert "Success per box of the course" in page
+    failures = re.findall(r"<tr class='failure'>(.*?)</tr>", page)
+    assert "30.0 cm cleared; 31.0 cm fell; 32.0 cm not reached" in failures[0]
+    # The bars: boxes 1 and 2 reached 3/3, cleared 2/3; box 3 not reached (0/1).
+    bars = {t.name: (list(t.text), list(t.y)) for t in per_box_index(rows).data}
+    assert bars["reached"] == (["3/3", "3/3", "0/1"], [1.0, 1.0, 0.0])
+    assert bars["cleared"] == (["2/3", "2/3", "0/1"], [2 / 3, 2 / 3, 0.0])
+    assert bars["cleared | reached"] == (["2/3", "2/3", "0/0"], [2 / 3, 2 / 3, None])
+    assert "Per box" not in report_html(ROWS)  # single boxes: no per-box block
 
 
 def test_rows_name_what_the_replay_needs():
