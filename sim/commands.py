@@ -510,7 +510,8 @@ def evaluate(
         dropout: Lidar drop-out probability [0, 0.9].
         seed: Seed of the sweep (episode k gets seed + k) [0, 2³¹ − 1 − episodes].
         gap: Courses of two: a second obstacle of the same size this far beyond the
-            first's far face, m (0: one obstacle; else [0.5, 50]).
+            first's far face, m (0: one obstacle; else [0.5, 50]); not with
+            --boxes-min/--boxes-max (their gaps: --gap-min/--gap-max).
         workers: Parallel processes (0: one per core) [0, 256].
         timing: The compute clock of the loop's decisions: modelled (the same sweep on
             any machine) or wall (results may differ from run to run).

@@ -44,6 +44,7 @@ from sim.courses import (
     course,
     draw,
     draw_count,
+    row_boxes,
     scenario_boxes,
 )
 from sim.episode import EpisodeResult, Scenario, run_episode
@@ -550,6 +551,13 @@ def write_results(rows: list[dict], path: str) -> None:
                 "apex_error_m",
                 "max_jump_solve_s",
                 "reason",
+                # The course, one value per box (";" between them), in course order.
+                "boxes",
+                "box_distances_m",
+                "box_heights_m",
+                "box_depths_m",
+                "box_gaps_m",
+                "box_outcomes",
             ]
         )
         for r in rows:
@@ -567,5 +575,16 @@ def write_results(rows: list[dict], path: str) -> None:
                     r.get("apex_error_m"),
                     max(jt) if jt else None,
                     r.get("reason", r.get("error", "")),
+                    *_csv_boxes(r),
                 ]
             )
+
+
+def _csv_boxes(row: dict) -> list:
+    """The row's boxes for the CSV: their count, then each field's values joined by ";"."""
+    boxes = row_boxes(row)
+    joined = [
+        ";".join("" if b[key] is None else str(b[key]) for b in boxes)
+        for key in ("distance_m", "height_m", "depth_m", "gap_m", "outcome")
+    ]
+    return [len(boxes), *joined]

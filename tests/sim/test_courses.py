@@ -140,6 +140,7 @@ def _row(outcomes, speed=2.4, heights=None):
     ok = all(o == "cleared" for o in outcomes)
     return {
         "scenario": {"height_m": heights[0], "distance_m": 4.0, "speed_mps": speed, "seed": 0,
+                     "lidar_noise_m": 0.01,
                      "depth_m": 0.05, "gap_m": 4.95 if len(outcomes) > 1 else 0.0,
                      "boxes": boxes},
         "outcome": "cleared" if ok else "fell", "cleared": ok, "box_outcomes": outcomes,
@@ -216,3 +217,19 @@ def test_depths_that_vary_and_a_range_of_speeds_add_their_bins():
     assert header.count("m/s") == 7 and "1.80-1.99 m/s" in header
     depth = text.split("by depth")[1].splitlines()[2:7]  # the bins, without the header
     assert sum(int(c.split("/")[0]) for line in depth for c in line.split()[1:] if "/" in c) == 8
+
+
+def test_the_csv_names_each_box_and_its_outcome(tmp_path):
+    import csv
+
+    from sim.evaluate import write_results
+
+    write_results(ROWS, str(tmp_path / "r.csv"))
+    with open(tmp_path / "r.csv", newline="") as fh:
+        got = list(csv.DictReader(fh))
+    for r, g in zip(ROWS, got, strict=True):
+        boxes = r["scenario"]["boxes"]
+        assert int(g["boxes"]) == len(boxes)
+        assert g["box_outcomes"].split(";") == r["box_outcomes"]
+        assert [float(h) for h in g["box_heights_m"].split(";")] == [b["height_m"] for b in boxes]
+        assert g["box_gaps_m"].split(";")[0] == "" and g["speed_mps"] == "2.4"
