@@ -206,7 +206,8 @@ class RobustnessPanel:
 
     def wait(self, timeout_s: float = 600.0) -> bool:
         """Block until the sweep ends (tests and scripts; never from a GUI callback)."""
-        t = self._thread
+        with self._lock:  # start() assigns and starts the thread under it: never half-made
+            t = self._thread
         if t is not None:
             t.join(timeout_s)
         return not self.running

@@ -205,7 +205,8 @@ class LiveRunner:
 
     def wait(self, timeout_s: float = 120.0) -> bool:
         """Block until the run ends (for tests and scripts, never from a GUI callback)."""
-        thread = self._thread
+        with self._cond:  # start() assigns and starts the thread under it: never half-made
+            thread = self._thread
         if thread is not None:
             thread.join(timeout_s)
         return not self.running

@@ -254,3 +254,34 @@ def test_bad_rates_and_threads():
     r.step_stride()  # with no run: starts one, paused at its first touchdown
     assert r.running
     assert r.stop(timeout_s=60) and r.record.stopped
+
+
+def test_wait_right_after_start_sees_a_started_thread(monkeypatch):
+    """``wait`` called as soon as a run's record exists (what the UI tests do).
+
+    ``start`` sets the record, then makes and starts the thread; ``wait`` once read
+    the thread between the two and ``join`` raised "cannot join thread before it is
+    started" (a CI failure beside two CPU hogs). A slowed ``Thread.start`` holds that
+    window open for 0.3 s: the lock ``start`` holds must keep ``wait`` out of it.
+    """
+    import threading
+
+    real_start = threading.Thread.start
+
+    def slow_start(self):
+        if self.name == "studio-sim":
+            time.sleep(0.3)
+        real_start(self)
+
+    monkeypatch.setattr(threading.Thread, "start", slow_start)
+    r = LiveRunner(lambda: course_settings())
+    r.set_rate(None)
+    starter = threading.Thread(target=r.start, name="starter")
+    starter.start()
+    deadline = time.monotonic() + 60
+    while r.record is None and time.monotonic() < deadline:
+        time.sleep(0.001)
+    assert r.record is not None
+    r.wait(0.01)  # raised RuntimeError while the thread was made but not started
+    starter.join(60)
+    assert r.stop(timeout_s=60)
