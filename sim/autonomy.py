@@ -70,6 +70,8 @@ from planner.tuned import (  # noqa: F401  moved to planner.tuned
     ROBOT_REFINE_MAX_ITERATIONS,
     ROBOT_SPEED_CHANGE_TRAVEL,
     ROBOT_TOUCHDOWN_BIAS,
+    robot_approach,
+    robot_goal_box,
 )
 from sim.bounding import StrideOverride
 from sim.simulator import Simulator, orbit_touchdown_state
@@ -113,6 +115,8 @@ class AutonomyParams:
             at which an emergency jump is still attempted; closer is "seen too late".
         recovery_speed_step_mps: Largest speed-command step per stride on the way back
             to the nominal speed after a landing.
+        landing_speed_rise_mps: Largest rise of the landing stride's speed command above
+            the speed the jump started at (no limit on braking to the nominal speed).
         max_jump_distance_m: Farthest jump-stride distance at which a jump is tried
             when the approach cannot reach the goal box (too close to brake into it).
         fallback_goal_distance_m: Wider goal box (d lower, upper) the approach aims for
@@ -160,6 +164,11 @@ class AutonomyParams:
     plan_budget_fraction: float = 0.9  # estimate: finish before the next touchdown
     min_jump_distance_m: float = 0.35  # estimate: the front foot stands in the window below
     recovery_speed_step_mps: float = 0.6  # tuned in MuJoCo; ~βv of Table I at 2 m/s
+    # The landing stance takes the landing's momentum; asked to speed up 0.7 m/s as well
+    # (a 3.2 m/s bound after a 2.5 m/s jump) its horizontal force pitched the next touchdown
+    # 0.37 rad nose-down, 10 cm high (docs/tuning.md, "Speed range"). Below the goal box's
+    # lowest speed this never binds: at 2.4 m/s the landing asks for the nominal speed.
+    landing_speed_rise_mps: float = 0.1
     max_jump_distance_m: float = 1.1  # measured: the NLP's reach at 3 m/s ends near 1.05 m
     # Where the jump's reach holds at 2.6–3.0 m/s up to 37 cm (docs/tuning.md, "Goal box");
     # the jump NLP decides whether the actual obstacle is feasible.
@@ -246,6 +255,7 @@ class AutonomyParams:
         check_range(
             "recovery_speed_step_mps", self.recovery_speed_step_mps, 0.0, 6.0, low_open=True
         )
+        check_range("landing_speed_rise_mps", self.landing_speed_rise_mps, 0.0, 6.0)
         for name in ("fallback_goal_distance_m", "fallback_goal_speed_mps"):
             value = getattr(self, name)
             if value is None and name == "fallback_goal_distance_m":
@@ -253,6 +263,27 @@ class AutonomyParams:
             lo, hi = check_vector(name, value, 2)
             check_range(f"{name}[0]", lo, 0.0, 6.0)
             check_range(f"{name}[1]", hi, lo, 6.0)
+
+    @classmethod
+    def for_speed(cls, nominal_speed_mps: float, **changes: Any) -> AutonomyParams:
+        """The loop's parameters at a nominal speed, its reach from the speed's goal box.
+
+        ``max_jump_distance_m`` and the fallback box come from
+        :func:`planner.tuned.robot_goal_box` (at 2.4 m/s: the defaults); ``changes``
+        override any field.
+
+        Raises:
+            ValueError: If the speed or a changed field is out of range.
+        """
+        box = robot_goal_box(nominal_speed_mps)
+        fields: dict[str, Any] = {
+            "nominal_speed_mps": float(nominal_speed_mps),
+            "max_jump_distance_m": box.max_jump_distance_m,
+            "fallback_goal_distance_m": box.fallback_distance_m,
+            "fallback_goal_speed_mps": box.fallback_speed_mps,
+        }
+        fields.update(changes)
+        return cls(**fields)
 
 
 @dataclass
@@ -501,10 +532,12 @@ class Autonomy:
         sim: The simulator to drive (reset by the caller).
         robot: Robot parameters (must be the simulator's).
         gait: Gait parameters (the simulator's).
-        approach: Approach MPC parameters.
+        approach: Approach MPC parameters; None: the robot's goal box at the nominal speed
+            (:func:`planner.tuned.robot_approach`).
         jump: Jump NLP parameters.
         perception: Lidar detection parameters.
-        params: Loop parameters.
+        params: Loop parameters (:meth:`AutonomyParams.for_speed` gives the robot's at a
+            nominal speed).
         jump_planner: A planner to reuse (built once; building takes ~1 s).
         jump_shapes: Stance force shapes the jump is planned and executed with
             (None: the gait's); may be reassigned between strides.
@@ -517,7 +550,7 @@ class Autonomy:
         sim: Simulator,
         robot: RobotParams = RobotParams(),
         gait: GaitParams = GaitParams(),
-        approach: ApproachParams = ROBOT_APPROACH,
+        approach: ApproachParams | None = None,
         jump: JumpParams = ROBOT_JUMP,
         perception: PerceptionParams = PerceptionParams(),
         params: AutonomyParams = AutonomyParams(),
@@ -531,6 +564,8 @@ class Autonomy:
         self.sim = sim
         self.jump_shapes = jump_shapes
         self.robot, self.gait = robot, gait
+        if approach is None:
+            approach = robot_approach(params.nominal_speed_mps)
         self.approach_params = approach
         self.jump_params = jump
         self.perception = perception
@@ -1141,11 +1176,12 @@ class Autonomy:
             entry.start_distance_error_m = jump.face_x_m - entry.x_m - planned
             entry.start_speed_error_mps = entry.speed_mps - jump.solution.state.vx_mps
             self.jumps.append(jump)
+            landing_speed = self._landing_speed(jump.solution.state.vx_mps)
             override = landing_override(
                 jump.solution,
                 self.robot,
                 self.gait,
-                self.params.nominal_speed_mps,
+                landing_speed,
                 self.params.landing_front_share,
             )
             self.sim.override_next_stride(override)
@@ -1154,8 +1190,15 @@ class Autonomy:
                 f"α_z^h = {override.alpha_z_hind:.0f} N, α_x by feedback)"
             )
         self._armed_jump = None
-        self.sim.set_speed(self.params.nominal_speed_mps)  # from the landing stride on
+        start = self.sim.state().vx_mps if jump is None else jump.solution.state.vx_mps
+        self.sim.set_speed(self._landing_speed(start))  # from the landing stride on
         self.sim.controller.speed_weight = None  # landing and recovery: the bound's own
+
+    def _landing_speed(self, jump_speed_mps: float) -> float:
+        """The landing stride's speed: the nominal one, at most a little above the jump's."""
+        return min(
+            self.params.nominal_speed_mps, jump_speed_mps + self.params.landing_speed_rise_mps
+        )
 
     def _stop(self, entry: StrideLog, reason: str) -> None:
         self.mode = Mode.STOPPED

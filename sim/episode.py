@@ -35,7 +35,7 @@ from planner.params import (
     RobotParams,
     check_range,
 )
-from sim.autonomy import ROBOT_APPROACH, ROBOT_JUMP, Autonomy, AutonomyParams, Mode, StrideLog
+from sim.autonomy import ROBOT_JUMP, Autonomy, AutonomyParams, Mode, StrideLog
 from sim.lidar import LidarParams
 from sim.simulator import Simulator
 
@@ -269,7 +269,7 @@ def run_episode(
     *,
     robot: RobotParams = RobotParams(),
     gait: GaitParams = GaitParams(),
-    approach: ApproachParams = ROBOT_APPROACH,
+    approach: ApproachParams | None = None,
     jump: JumpParams = ROBOT_JUMP,
     perception: PerceptionParams = PerceptionParams(),
     autonomy: AutonomyParams | None = None,
@@ -284,10 +284,12 @@ def run_episode(
             periods (the studio streams from here); exceptions it raises stop the episode.
         robot: Robot parameters.
         gait: Gait parameters.
-        approach: Approach MPC parameters.
+        approach: Approach MPC parameters; None: the robot's goal box at the loop's nominal
+            speed (:func:`planner.tuned.robot_approach`).
         jump: Jump NLP parameters.
         perception: Detection parameters.
-        autonomy: Loop parameters; nominal speed from the scenario when None.
+        autonomy: Loop parameters; when None, the robot's at the scenario's speed
+            (:meth:`AutonomyParams.for_speed`).
         jump_planner: A built planner to reuse across episodes (saves ~1 s each).
         step_every: Control periods between ``on_step`` calls.
 
@@ -305,7 +307,7 @@ def run_episode(
     )
     sim.reset(scenario.speed_mps, seed=scenario.seed)
     sim.place_obstacles(list(scenario.obstacles), relative_to_x_m=sim.state().x_m)
-    params = autonomy or AutonomyParams(nominal_speed_mps=scenario.speed_mps)
+    params = autonomy or AutonomyParams.for_speed(scenario.speed_mps)
     loop = Autonomy(
         sim, robot, gait, approach, jump, perception, params, jump_planner, clock=scenario.clock()
     )

@@ -37,7 +37,15 @@ class BoundingParams:
         impact_vertical_compensation: Share of m_pair·|v_foot| taken off the planned
             vertical impulse: stopping the foot by friction at touchdown needs a normal
             impulse of about that size, which the massless-leg model does not see.
-        weight_vertical: Weight of the lift-off vertical-velocity error in the stance plan.
+        weight_vertical: Weight of the lift-off vertical-velocity error in the stance plan,
+            at and below the first of ``weight_vertical_speeds_mps``, and in strides given a
+            speed weight of their own (:meth:`BoundingController.set_speed_weight`: the
+            approach, whose speed weight was tuned against this one).
+        weight_vertical_fast: The same weight at and above the second of
+            ``weight_vertical_speeds_mps`` (linear in the speed command in between; see
+            :meth:`vertical_weight`).
+        weight_vertical_speeds_mps: The speeds (low, high) between which the vertical
+            weight goes from ``weight_vertical`` to ``weight_vertical_fast``.
         weight_pitch_rate: Weight of the lift-off pitch-rate error in the stance plan.
         weight_speed: Weight of the lift-off speed error in the stance plan.
         speed_integral_gain: Share of each stride's mean-speed error added to the speed bias
@@ -65,7 +73,12 @@ class BoundingParams:
     impact_compensation: float = 0.8  # measured: a touchdown takes ~0.8 m_pair·v_foot
     placement_learning_gain: float = 0.5  # per touchdown, tuned
     impact_vertical_compensation: float = 0.2  # tuned: stride period ≈ T*
-    weight_vertical: float = 0.3  # (m/s)⁻²: lift-off ż error in the stance plan, tuned
+    weight_vertical: float = 0.3  # (m/s)⁻²: lift-off ż error in the stance plan, tuned ≤ 2.6
+    # Faster bounds need the vertical velocity held harder: at 3.2 m/s, 0.3 lost the bound
+    # after 16 of 56 flight-phase kicks of the pitch rate and vertical speed, 1.0 after none
+    # (docs/tuning.md, "Speed range"). Up to 2.6 m/s the bound keeps the weight it was tuned with.
+    weight_vertical_fast: float = 1.0
+    weight_vertical_speeds_mps: tuple[float, float] = (2.6, 2.8)
     weight_pitch_rate: float = 0.1  # (rad/s)⁻²: lift-off θ̇ error in the stance plan, tuned
     weight_speed: float = 10.0  # (m/s)⁻²: lift-off ẋ error in the stance plan, tuned
     speed_integral_gain: float = 0.15  # per stride, tuned
@@ -101,8 +114,35 @@ class BoundingParams:
         check_range("startup_ramp_mps", self.startup_ramp_mps, 0.01, 2.0)
         check_range("startup_hop_mps", self.startup_hop_mps, 0.0, 3.0)
         check_range("speed_bias_limit_mps", self.speed_bias_limit_mps, 0.0, 3.0)
-        for name in ("weight_vertical", "weight_pitch_rate", "weight_speed"):
+        for name in (
+            "weight_vertical",
+            "weight_vertical_fast",
+            "weight_pitch_rate",
+            "weight_speed",
+        ):
             check_range(name, getattr(self, name), 0.0, 1e3, low_open=True)
+        speeds = tuple(float(v) for v in self.weight_vertical_speeds_mps)
+        if len(speeds) != 2:
+            raise ValueError(
+                f"weight_vertical_speeds_mps must have 2 entries (low, high), got {speeds!r}"
+            )
+        check_range("weight_vertical_speeds_mps[0]", speeds[0], 0.0, 10.0)
+        check_range("weight_vertical_speeds_mps[1]", speeds[1], speeds[0], 10.0, low_open=True)
+        object.__setattr__(self, "weight_vertical_speeds_mps", speeds)
+
+    def vertical_weight(self, speed_mps: float) -> float:
+        """The stance plan's vertical-velocity weight at a speed command.
+
+        ``weight_vertical`` up to the first of ``weight_vertical_speeds_mps``,
+        ``weight_vertical_fast`` from the second, linear in between.
+        """
+        low, high = self.weight_vertical_speeds_mps
+        if speed_mps <= low:
+            return self.weight_vertical
+        if speed_mps >= high:
+            return self.weight_vertical_fast
+        share = (speed_mps - low) / (high - low)
+        return self.weight_vertical + share * (self.weight_vertical_fast - self.weight_vertical)
 
 
 @dataclass(frozen=True)

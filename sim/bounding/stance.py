@@ -220,7 +220,11 @@ def plan_stance(
     a0 = w + a2 * az0
     a1 += a3 * az0
     wx = p.weight_speed if targets.speed_weight is None else targets.speed_weight
-    wz, ww = p.weight_vertical, p.weight_pitch_rate
+    if targets.speed_weight is None:
+        wz = p.vertical_weight(targets.speed_command_mps)
+    else:  # the approach's speed weight was tuned against the low-speed vertical weight
+        wz = p.weight_vertical
+    ww = p.weight_pitch_rate
     ax, daz = 0.0, 0.0
     az_max = robot.max_leg_force_n / max(max(shp_z[0]), max(shp_z[1]), 1e-6)
     for _ in range(3):

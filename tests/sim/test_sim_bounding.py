@@ -1,6 +1,7 @@
 """The bounding controller in MuJoCo: steady 2.4 m/s, speed steps, determinism, model fidelity."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -81,10 +82,15 @@ def test_a_low_speed_weight_makes_a_speed_step_without_losing_height():
     With the approach's ``speed_weight`` = 1 the stance plans keep the vertical push: the
     touchdown after the step must be within 5 cm of the steady one (measured 3.0 cm, against
     10.4 cm at the default) and the speed still within 0.2 m/s of the command a stride later.
+    At the low-speed vertical weight throughout: at a 3.1 m/s command the bound's own plans
+    hold the vertical speed harder (``BoundingParams.vertical_weight``), which without a
+    speed weight of their own takes the drop down to 3.9 cm.
     """
     drops = {}
+    low_speed = BoundingParams()
+    low_speed = replace(low_speed, weight_vertical_fast=low_speed.weight_vertical)
     for weight in (None, AutonomyParams().approach_speed_weight):
-        sim = Simulator(seed=0)
+        sim = Simulator(controller_params=low_speed, seed=0)
         sim.set_speed(2.4)
         for _ in range(8):
             sim.run_until_touchdown()
@@ -106,13 +112,18 @@ def test_a_speed_change_stride_covers_what_the_robot_stride_model_predicts():
     Speed steps of ±0.5 m/s from 2.0, 2.4 and 2.8 m/s: the distance from the touchdown that
     starts the changing stride to the next one, against d = T*(v_i + κ Δv_i) with the
     measured Δv_i. The κ = 0 prediction must be within 8 cm on each (measured: ≤ 5.9) and at
-    most half the rms error of κ = ½ (measured: 3.1 against 8.6 cm).
+    most half the rms error of κ = ½ (measured: 3.1 against 8.6 cm). At the low-speed
+    vertical weight throughout, as in the approach's strides (which have a speed weight of
+    their own): the bound's own plans above 2.6 m/s hold the vertical speed harder, and
+    their speed steps from 2.8 m/s run 9 and 19 cm beyond this model.
     """
     t_star = ROBOT_APPROACH.step_period_s
     errors = {ROBOT_APPROACH.speed_change_travel: [], 0.5: []}
+    low_speed = BoundingParams()
+    low_speed = replace(low_speed, weight_vertical_fast=low_speed.weight_vertical)
     for v0 in (2.0, 2.4, 2.8):
         for dv in (-0.5, 0.5):
-            sim = Simulator(seed=0)
+            sim = Simulator(controller_params=low_speed, seed=0)
             sim.set_speed(v0)
             for _ in range(8):
                 sim.run_until_touchdown()
