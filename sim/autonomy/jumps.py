@@ -186,11 +186,12 @@ class JumpStages:
             entry.start_distance_error_m = jump.face_x_m - entry.x_m - planned
             entry.start_speed_error_mps = entry.speed_mps - jump.solution.state.vx_mps
             self.jumps.append(jump)
+            landing_speed = self._landing_speed(jump.solution.state.vx_mps)
             override = landing_override(
                 jump.solution,
                 self.robot,
                 self.gait,
-                self.params.nominal_speed_mps,
+                landing_speed,
                 self.params.landing_front_share,
             )
             self.sim.override_next_stride(override)
@@ -199,8 +200,15 @@ class JumpStages:
                 f"α_z^h = {override.alpha_z_hind:.0f} N, α_x by feedback)"
             )
         self._armed_jump = None
-        self.sim.set_speed(self.params.nominal_speed_mps)  # from the landing stride on
+        start = self.sim.state().vx_mps if jump is None else jump.solution.state.vx_mps
+        self.sim.set_speed(self._landing_speed(start))  # from the landing stride on
         self.sim.controller.set_speed_weight(None)  # landing and recovery: the bound's own
+
+    def _landing_speed(self, jump_speed_mps: float) -> float:
+        """The landing stride's speed: the nominal one, at most a little above the jump's."""
+        return min(
+            self.params.nominal_speed_mps, jump_speed_mps + self.params.landing_speed_rise_mps
+        )
 
     def _stop(self, entry: StrideLog, reason: str) -> None:
         self.mode = next_mode(self.mode, Event.NO_JUMP)

@@ -21,7 +21,7 @@ from planner.pipeline import (
     jump_stride,
     plan_approach_with_fallback,
 )
-from planner.tuned import ROBOT_APPROACH, ROBOT_JUMP
+from planner.tuned import ROBOT_JUMP, robot_approach
 from sim.autonomy.jumps import JumpStages
 from sim.autonomy.params import AutonomyParams
 from sim.autonomy.records import JumpRecord, StrideLog
@@ -58,10 +58,12 @@ class Autonomy(JumpStages):
         sim: The simulator to drive (reset by the caller).
         robot: Robot parameters (must be the simulator's).
         gait: Gait parameters (the simulator's).
-        approach: Approach MPC parameters.
+        approach: Approach MPC parameters; None: the robot's goal box at the nominal speed
+            (:func:`planner.tuned.robot_approach`).
         jump: Jump NLP parameters.
         perception: Lidar detection parameters.
-        params: Loop parameters.
+        params: Loop parameters (:meth:`AutonomyParams.for_speed` gives the robot's at a
+            nominal speed).
         jump_planner: A planner to reuse (built once; building takes ~1 s).
         jump_shapes: Stance force shapes the jump is planned and executed with
             (None: the gait's); may be reassigned between strides.
@@ -74,7 +76,7 @@ class Autonomy(JumpStages):
         sim: Simulator,
         robot: RobotParams = RobotParams(),
         gait: GaitParams = GaitParams(),
-        approach: ApproachParams = ROBOT_APPROACH,
+        approach: ApproachParams | None = None,
         jump: JumpParams = ROBOT_JUMP,
         perception: PerceptionParams = PerceptionParams(),
         params: AutonomyParams = DEFAULT_PARAMS,
@@ -88,6 +90,8 @@ class Autonomy(JumpStages):
         self.sim = sim
         self.jump_shapes = jump_shapes
         self.robot, self.gait = robot, gait
+        if approach is None:
+            approach = robot_approach(params.nominal_speed_mps)
         self.approach_params = approach
         self.jump_params = jump
         self.perception = perception

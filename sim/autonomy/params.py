@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from planner.params import Choice, check_range, check_vector
 from planner.pipeline import (
@@ -11,7 +12,7 @@ from planner.pipeline import (
     ROBOT_FALLBACK_DISTANCE_M,
     ROBOT_FALLBACK_SPEED_MPS,
 )
-from planner.tuned import ROBOT_REFINE_MAX_ITERATIONS, ROBOT_TOUCHDOWN_BIAS
+from planner.tuned import ROBOT_REFINE_MAX_ITERATIONS, ROBOT_TOUCHDOWN_BIAS, robot_goal_box
 
 # Share of the landing stride's vertical impulse pushed by the front stance, tuned in MuJoCo
 # (docs/tuning.md): the front pair lands first and takes the impact.
@@ -45,6 +46,8 @@ class AutonomyParams:
             at which an emergency jump is still attempted; closer is "seen too late".
         recovery_speed_step_mps: Largest speed-command step per stride on the way back
             to the nominal speed after a landing.
+        landing_speed_rise_mps: Largest rise of the landing stride's speed command above
+            the speed the jump started at (no limit on braking to the nominal speed).
         max_jump_distance_m: Farthest jump-stride distance at which a jump is tried
             when the approach cannot reach the goal box (too close to brake into it).
         fallback_goal_distance_m: Wider goal box (d lower, upper) the approach aims for
@@ -92,6 +95,11 @@ class AutonomyParams:
     plan_budget_fraction: float = 0.9  # estimate: finish before the next touchdown
     min_jump_distance_m: float = MIN_JUMP_DISTANCE_M  # estimate: the foot stands in the window
     recovery_speed_step_mps: float = 0.6  # tuned in MuJoCo; ~βv of Table I at 2 m/s
+    # The landing stance takes the landing's momentum; asked to speed up 0.7 m/s as well
+    # (a 3.2 m/s bound after a 2.5 m/s jump) its horizontal force pitched the next touchdown
+    # 0.37 rad nose-down, 10 cm high (docs/tuning.md, "Speed range"). Below the goal box's
+    # lowest speed this never binds: at 2.4 m/s the landing asks for the nominal speed.
+    landing_speed_rise_mps: float = 0.1
     max_jump_distance_m: float = MAX_JUMP_DISTANCE_M  # measured: the reach at 3 m/s ≈ 1.05 m
     # Where the jump's reach holds at 2.6–3.0 m/s up to 37 cm (docs/tuning.md, "Goal box");
     # the jump NLP decides whether the actual obstacle is feasible.
@@ -177,6 +185,7 @@ class AutonomyParams:
         check_range(
             "recovery_speed_step_mps", self.recovery_speed_step_mps, 0.0, 6.0, low_open=True
         )
+        check_range("landing_speed_rise_mps", self.landing_speed_rise_mps, 0.0, 6.0)
         for name in ("fallback_goal_distance_m", "fallback_goal_speed_mps"):
             value = getattr(self, name)
             if value is None and name == "fallback_goal_distance_m":
@@ -184,3 +193,24 @@ class AutonomyParams:
             lo, hi = check_vector(name, value, 2)
             check_range(f"{name}[0]", lo, 0.0, 6.0)
             check_range(f"{name}[1]", hi, lo, 6.0)
+
+    @classmethod
+    def for_speed(cls, nominal_speed_mps: float, **changes: Any) -> AutonomyParams:
+        """The loop's parameters at a nominal speed, its reach from the speed's goal box.
+
+        ``max_jump_distance_m`` and the fallback box come from
+        :func:`planner.tuned.robot_goal_box` (at 2.4 m/s: the defaults); ``changes``
+        override any field.
+
+        Raises:
+            ValueError: If the speed or a changed field is out of range.
+        """
+        box = robot_goal_box(nominal_speed_mps)
+        fields: dict[str, Any] = {
+            "nominal_speed_mps": float(nominal_speed_mps),
+            "max_jump_distance_m": box.max_jump_distance_m,
+            "fallback_goal_distance_m": box.fallback_distance_m,
+            "fallback_goal_speed_mps": box.fallback_speed_mps,
+        }
+        fields.update(changes)
+        return cls(**fields)
