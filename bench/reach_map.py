@@ -1,7 +1,7 @@
 """The jump NLP's reach map: where the loop's jump is feasible, by speed and height.
 
 For each jump-stride speed v and box height h, the loop's jump planner
-(``sim.autonomy.make_jump_planner``) solves from the bound's touchdown state at v plus
+(``sim.autonomy.build_jump_planner``) solves from the bound's touchdown state at v plus
 the loop's touchdown-bias prior (what ``Autonomy`` plans from) for box distances on a
 2.5 cm grid, and prints the feasible distances and the modelled compute time. A row
 stops two cells after its feasible run ends (the infeasible cells beyond are slow and
@@ -22,7 +22,8 @@ import numpy as np
 from planner.clock import MODELLED
 from planner.model import Obstacle
 from planner.params import GaitParams, RobotParams
-from sim.autonomy import AutonomyParams, make_jump_planner
+from planner.pipeline import build_jump_planner
+from sim.autonomy import AutonomyParams
 from sim.simulator import orbit_touchdown_state
 
 
@@ -34,7 +35,7 @@ def main() -> None:
     parser.add_argument("--start", type=float, default=0.6)
     parser.add_argument("--stop", type=float, default=1.35)
     args = parser.parse_args()
-    planner = make_jump_planner()
+    planner = build_jump_planner()
     bias = AutonomyParams().touchdown_bias
     distances = np.round(np.arange(args.start, args.stop + 1e-9, 0.025), 3)
     for v in args.speeds:

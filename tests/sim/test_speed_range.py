@@ -10,8 +10,9 @@ from dataclasses import replace
 import pytest
 
 from planner.model import Obstacle
+from planner.pipeline import build_jump_planner
 from planner.tuned import ROBOT_APPROACH, ROBOT_GOAL_BOXES, robot_approach, robot_goal_box
-from sim.autonomy import AutonomyParams, make_jump_planner
+from sim.autonomy import AutonomyParams
 from sim.bounding import BoundingParams
 from sim.episode import Scenario, run_episode
 from sim.simulator import Simulator
@@ -19,7 +20,7 @@ from sim.simulator import Simulator
 
 @pytest.fixture(scope="module")
 def planner():
-    return make_jump_planner()  # built and warmed up once for the module
+    return build_jump_planner()  # built and warmed up once for the module
 
 
 # ----------------------------------------------------------------------------- schedules
