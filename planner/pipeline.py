@@ -230,7 +230,8 @@ def jump_start_state(
 def jump_obstacle(distance_m: float, height_m: float, depth_m: float | None = None) -> Obstacle:
     """The obstacle as the jump NLP sees it: from the jump stride's CoM, never behind it.
 
-    The lidar measures no depth: the loop plans for the 5 cm board of Sec. VI (None).
+    ``depth_m`` None is the 5 cm board of Sec. VI; the loop passes the depth it plans for
+    (the lidar's bound on it, ``sim.autonomy.AutonomyParams.depth_margin_m``).
     """
     distance, height = max(distance_m, 0.0), max(height_m, 1e-3)
     return Obstacle(distance, height) if depth_m is None else Obstacle(distance, height, depth_m)

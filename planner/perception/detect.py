@@ -26,7 +26,7 @@ import bisect
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -77,6 +77,8 @@ class Detection:
         face_segments: Indices into ``segments`` of the obstacle face.
         face_segment_m: (2, 2) refined face from its base on the ground line to its top.
         pitch_rad: The body pitch the scan was corrected with.
+        depth_bound_m: Upper bound of the obstacle's depth along the track from its
+            face (``inf`` when the scan bounds it not): see :func:`depth_bound`.
     """
 
     distance_m: float
@@ -92,6 +94,7 @@ class Detection:
     face_segments: tuple[int, ...]
     face_segment_m: np.ndarray
     pitch_rad: float
+    depth_bound_m: float = math.inf
 
     @property
     def top_seen(self) -> bool:
@@ -345,7 +348,53 @@ def _refine(scan: _Segmented, pitch: float, p: PerceptionParams) -> tuple[Detect
     if isinstance(face, str):
         return None, face
     x_top, z_top, flags = _face_top(scan, face, pitch, p)
-    return _detection(scan, ground, face, (x_top, z_top), flags, pitch, p)
+    found, why = _detection(scan, ground, face, (x_top, z_top), flags, pitch, p)
+    if found is None:
+        return None, why
+    bound = depth_bound(scan.ret, face.last, found.face_top_m, pitch, p.split_threshold_m)
+    return replace(found, depth_bound_m=bound), ""
+
+
+def depth_bound(
+    ret: Returns, last: int, face_top: tuple[float, float], pitch: float, tol_m: float
+) -> float:
+    """Upper bound of the box's depth: how far its top can reach from the face.
+
+    A sagittal lidar sees the top surface only from above it, and at a grazing
+    angle; it rarely sees the far edge. But the first beam above the face that
+    does not hit the top surface (the returns on it are skipped) bounds it: the
+    beam passed over the near edge going down, so it crossed the top's plane at
+    x_cross = z_top / tan(φ); had the top reached that far, the beam would have hit
+    it. So the far edge is before x_cross, and the depth at most x_cross − x_face.
+    The plane is taken at the highest face hit (at or below the true top), which
+    puts x_cross farther: the bound errs long. Dropped beams only loosen it (the
+    next valid one is used).
+
+    Args:
+        ret: The scan's pitch-corrected valid returns.
+        last: Raw index of the highest face hit.
+        face_top: (x, z) of the face top, lidar frame.
+        pitch: Body pitch of the scan.
+        tol_m: Band around the top's plane of the returns that are on it.
+
+    Returns:
+        The bound, m (``inf`` when no beam bounds it: the lidar is not above the top,
+        or every beam above the face hit the top, or a return came back from above it).
+    """
+    x, z = ret.raw[:, 0], ret.raw[:, 1]
+    x_face, z_plane = face_top[0], float(z[last])
+    j = last + 1
+    while j < x.size and abs(z[j] - z_plane) <= tol_m and x[j] >= x_face - tol_m:
+        j += 1  # on the top surface
+    if j >= x.size:
+        return math.inf
+    phi = float(ret.angles[ret.beam[j]]) + pitch
+    if phi >= -1e-6 or z_plane >= 0.0:
+        return math.inf  # a beam going up never meets the top's plane beyond the face
+    x_cross = z_plane / math.tan(phi)
+    if x[j] < x_cross - tol_m:
+        return math.inf  # it stopped short of the plane, above it: not a plain box
+    return max(x_cross - x_face, 0.0)
 
 
 def _fit_ground(scan: _Segmented, p: PerceptionParams) -> tuple[float, float] | str:

@@ -7,6 +7,7 @@ successive scans, Sec. VI).
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -29,6 +30,9 @@ class ObstacleEstimate:
         face_x_m: Face position in the odometry frame (the ``com_x_m`` of updates).
         count: Number of detections averaged.
         top_seen: False if any averaged detection had the top out of view.
+        depth_bound_m: The tightest of the averaged detections' depth bounds
+            (:func:`~planner.perception.detect.depth_bound`; ``inf``: none bounds it).
+            The nearest scans bound it best, and each bound errs long.
     """
 
     distance_m: float
@@ -38,6 +42,7 @@ class ObstacleEstimate:
     face_x_m: float
     count: int
     top_seen: bool
+    depth_bound_m: float = math.inf
 
 
 class ObstacleEstimator:
@@ -58,7 +63,8 @@ class ObstacleEstimator:
         self._faces: deque[float] = deque(maxlen=params.track_window)
         self._heights: deque[float] = deque(maxlen=params.track_window)
         self._top_seen: deque[bool] = deque(maxlen=params.track_window)
-        self._pending: list[tuple[float, float, bool]] = []
+        self._depths: deque[float] = deque(maxlen=params.track_window)
+        self._pending: list[tuple[float, float, bool, float]] = []
         self._com_x: float | None = None
 
     def reset(self) -> None:
@@ -66,6 +72,7 @@ class ObstacleEstimator:
         self._faces.clear()
         self._heights.clear()
         self._top_seen.clear()
+        self._depths.clear()
         self._pending.clear()
 
     def update(self, detection: Detection | None, com_x_m: float) -> ObstacleEstimate | None:
@@ -84,6 +91,7 @@ class ObstacleEstimator:
                 self._com_x + detection.com_distance_m,
                 detection.height_m,
                 detection.top_seen,
+                detection.depth_bound_m,
             )
             if not self._faces or self._agrees(sample, self._faces, self._heights):
                 self._append(sample)
@@ -103,13 +111,17 @@ class ObstacleEstimator:
                         del pend[0]
         return self.estimate
 
-    def _append(self, sample: tuple[float, float, bool]) -> None:
+    def _append(self, sample: tuple[float, float, bool, float]) -> None:
         self._faces.append(sample[0])
         self._heights.append(sample[1])
         self._top_seen.append(sample[2])
+        self._depths.append(sample[3])
 
     def _agrees(
-        self, sample: tuple[float, float, bool], faces: Iterable[float], heights: Iterable[float]
+        self,
+        sample: tuple[float, float, bool, float],
+        faces: Iterable[float],
+        heights: Iterable[float],
     ) -> bool:
         gate = self._params.track_gate_m
         return (
@@ -134,6 +146,7 @@ class ObstacleEstimator:
             face_x_m=face_x,
             count=int(faces.size),
             top_seen=all(self._top_seen),
+            depth_bound_m=min(self._depths),
         )
 
     @property

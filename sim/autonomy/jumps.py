@@ -33,7 +33,7 @@ class JumpStages:
         kind: str,
         watch: Stopwatch,
     ) -> tuple[JumpSolution, float] | None:
-        obstacle = jump_obstacle(distance, height)
+        obstacle = jump_obstacle(distance, height, self._plan_depth(est))
         sol = solve_jump(self.planner, state, obstacle, self.jump_shapes, self.clock)
         watch.charge_s(sol.compute_time_s)
         entry.jump_kind = kind
@@ -44,6 +44,20 @@ class JumpStages:
         entry.jump_wall_s = sol.solve_time_s
         entry.jump_distance_m = distance
         return (sol, est.face_x_m) if sol.success else None
+
+    def _plan_depth(self, est: ObstacleEstimate) -> float:
+        """The depth the jump plans for: the lidar's bound on it plus a margin, clamped.
+
+        A top the lidar does not bound (a box as tall as the lidar) is planned as the
+        paper's board (``min_plan_depth_m``): see ``AutonomyParams.depth_margin_m``.
+        """
+        p = self.params
+        bound = est.depth_bound_m + p.depth_margin_m
+        return (
+            min(max(bound, p.min_plan_depth_m), p.max_plan_depth_m)
+            if bound < np.inf
+            else (p.min_plan_depth_m)
+        )
 
     def _plan_final_jump(
         self,
@@ -135,6 +149,7 @@ class JumpStages:
         )
         est = self._estimate()  # the scans since the touchdown refine the face and height
         face_x = jump.face_x_m if est is None else est.face_x_m
+        depth = jump.solution.obstacle.depth_m if est is None else self._plan_depth(est)
         height = jump.solution.obstacle.height_m if est is None else est.height_m
         distance = face_x - state.x_m
         entry.refined_distance_m = distance
@@ -152,7 +167,7 @@ class JumpStages:
         try:
             sol = self.planner.refine(
                 state,
-                jump_obstacle(distance, height),
+                jump_obstacle(distance, height, depth),
                 shapes=self.jump_shapes,
                 landing_target=(bound.pitch_rad, bound.pitch_rate_radps),
                 max_iterations=p.refine_max_iterations,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -285,6 +286,18 @@ class Autonomy(JumpStages):
         self.estimator.update(detection, self.sim.state().x_m)
 
     # ------------------------------------------------------------------ decisions
+    def _approach_for(self, est: ObstacleEstimate) -> tuple[ApproachParams, ApproachParams | None]:
+        """The approach's goal box (and fallback) for the obstacle's depth.
+
+        A deep box is jumped from nearer: the flight must carry the hind leg past the far
+        face, and from the board's goal box it cannot (``AutonomyParams.deep_goal_distance_m``).
+        """
+        p = self.params
+        if p.deep_goal_distance_m is None or self._plan_depth(est) < p.deep_depth_m:
+            return self.approach_params, self._fallback_approach
+        deep = replace(self.approach_params, goal_distance_m=p.deep_goal_distance_m)
+        return deep, None
+
     def _estimate(self) -> ObstacleEstimate | None:
         est = self.estimator.estimate
         if est is None or est.count < self.params.min_detections:
@@ -396,9 +409,8 @@ class Autonomy(JumpStages):
         d_next = d_now - travel_m
         entry.predicted_travel_m = travel_m
         watch = self.clock.start()
-        kind = jump_kind(
-            d_next, self.approach_params.goal_distance_m, self.params.min_jump_distance_m
-        )
+        approach, fallback = self._approach_for(est)
+        kind = jump_kind(d_next, approach.goal_distance_m, self.params.min_jump_distance_m)
         if kind in (JumpKind.FINAL, JumpKind.EMERGENCY):  # emergency: jump now or never
             self._plan_final_jump(entry, est, d_next, v_next, watch, deadline, kind)
             return
@@ -406,9 +418,7 @@ class Autonomy(JumpStages):
             self._stop(entry, f"obstacle seen too late: {d_next:.2f} m left at the next stride")
             return
 
-        choice = plan_approach_with_fallback(
-            d_next, v_next, self.approach_params, self._fallback_approach
-        )
+        choice = plan_approach_with_fallback(d_next, v_next, approach, fallback)
         for tried in choice.tried:
             self._charge_approach(watch, tried)
         plan = choice.plan

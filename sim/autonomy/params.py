@@ -98,6 +98,19 @@ class AutonomyParams:
     fallback_goal_distance_m: tuple[float, float] | None = ROBOT_FALLBACK_DISTANCE_M
     fallback_goal_speed_mps: tuple[float, float] = ROBOT_FALLBACK_SPEED_MPS
     hind_reach_margin_m: float = 0.02  # estimate: the foot lands a little before t2
+    # Ours: the depth the jump plans for is the lidar's bound on it (the first beam over the
+    # face that misses the top, planner.perception.detect.depth_bound) plus this margin, at
+    # least the paper's 5 cm board; a top the lidar cannot see (a box as tall as the lidar)
+    # is planned as the board (docs/design.md, "Deep boxes").
+    depth_margin_m: float = 0.02  # estimate: 2 σ of the bound's error at 0.6-1 m
+    min_plan_depth_m: float = 0.05  # Sec. VI: the paper's board
+    max_plan_depth_m: float = 0.60  # estimate: beyond it no jump of this robot clears
+    # A box planned deeper than deep_depth_m is jumped from this nearer goal box: from the
+    # jump stride's touchdown at 2.4 m/s a 20-30 cm deep box is feasible only from 0.65-0.70 m
+    # (docs/tuning.md, "Deep boxes"); None: the board's box for every depth.
+    deep_depth_m: float = 0.12  # estimate
+    # Off (None): with the bound still loose at the decision it moved boards too (18/30).
+    deep_goal_distance_m: tuple[float, float] | None = None
     # The simulated bound touches down higher and pitching down slower than the model's
     # orbit (legs with mass, the foot PD): see planner.tuned.ROBOT_TOUCHDOWN_BIAS.
     touchdown_bias: tuple[float, float, float, float] = ROBOT_TOUCHDOWN_BIAS
@@ -143,6 +156,14 @@ class AutonomyParams:
         check_range("min_jump_distance_m", self.min_jump_distance_m, 0.0, 5.0)
         check_range("max_jump_distance_m", self.max_jump_distance_m, 0.0, 5.0)
         check_range("hind_reach_margin_m", self.hind_reach_margin_m, -0.1, 0.1)
+        check_range("depth_margin_m", self.depth_margin_m, 0.0, 0.5)
+        check_range("min_plan_depth_m", self.min_plan_depth_m, 0.0, 2.0, low_open=True)
+        check_range("max_plan_depth_m", self.max_plan_depth_m, self.min_plan_depth_m, 2.0)
+        check_range("deep_depth_m", self.deep_depth_m, 0.0, 2.0)
+        if self.deep_goal_distance_m is not None:
+            lo, hi = check_vector("deep_goal_distance_m", self.deep_goal_distance_m, 2)
+            check_range("deep_goal_distance_m[0]", lo, 0.0, 6.0)
+            check_range("deep_goal_distance_m[1]", hi, lo, 6.0)
         check_range("bias_window_strides", self.bias_window_strides, 0, 1000)
         bias = check_vector("touchdown_bias", self.touchdown_bias, 4)
         limits = (("z", 0.1), ("pitch", 0.3), ("vz", 1.0), ("pitch rate", 3.0))

@@ -25,6 +25,7 @@ from planner.jump import (
     predict_touchdown_state,
     segment_in_slab,
 )
+from planner.jump.verify import box_clearance
 from planner.kinematics import knee_offset
 from planner.model import (
     BodyState,
@@ -601,3 +602,35 @@ def test_landing_target_sets_where_nominal_landing_lands(start):
     assert abs(pitch_moved - target[0]) < abs(pitch_default - target[0]) - 0.01
     with pytest.raises(ValueError, match="landing_target"):
         landing.solve(start, obstacle, landing_target=(math.nan, 0.0))
+
+
+def _lowest_body_over_box(sol, near, far, n=4000):
+    """Lowest point of the torso's lower edge over [near, far] on a fine grid (our geometry)."""
+    t = np.linspace(0.0, float(sol.trajectory.duration_s), n)
+    x, z, th = sol.trajectory.state(t)[:, :3].T
+    lam = np.linspace(-0.5, 0.5, 201)[None, :] * ROBOT.body_length_m
+    down = -0.5 * ROBOT.body_height_m
+    px = x[:, None] + lam * np.cos(th)[:, None] - down * np.sin(th)[:, None]
+    pz = z[:, None] + lam * np.sin(th)[:, None] + down * np.cos(th)[:, None]
+    over = (px >= near) & (px <= far)
+    return float(np.min(np.where(over, pz, np.inf)))
+
+
+def test_a_deep_box_plan_clears_both_edges_and_the_top(planner, start):
+    # 25 cm along the track: the torso's lower corners over both edges and the top, the hind
+    # leg over the far edge; from 0.675 m, where the 20-30 cm deep boxes are feasible.
+    obstacle = Obstacle(0.675, 0.30, 0.25)
+    sol = planner.solve(start, obstacle, warm_start=False)
+    assert sol.success, sol.reason
+    check_independently(start, obstacle, sol)
+    near = start.x_m + obstacle.distance_m
+    low = _lowest_body_over_box(sol, near, near + obstacle.depth_m)
+    assert low >= obstacle.height_m + PARAMS.safety_margin_m - 5e-3
+    clear = box_clearance(sol.trajectory, near, obstacle)
+    assert min(clear.values()) > 0.0, clear
+    # The tucked hind leg flies on through the landing stance: at t4 its hip and foot are past
+    # the far edge (a plan for the 5 cm board leaves them over the top, where the thigh hits).
+    t4 = np.array([float(sol.trajectory.duration_s)])
+    hip_x, foot_x = sol.trajectory.shoulders(t4)[0, 2], sol.trajectory.feet(t4)[0, 2]
+    far = near + obstacle.depth_m + PARAMS.leg_pad_m
+    assert min(hip_x, foot_x) >= far - 1e-6, (hip_x, foot_x, far)

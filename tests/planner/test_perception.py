@@ -608,3 +608,25 @@ def test_a_leg_in_the_lowest_beams_does_not_hide_the_obstacle(leg_bottom):
     assert det is not None
     assert det.distance_m == pytest.approx(3.0, abs=0.01)
     assert det.height_m == pytest.approx(0.3, abs=0.01)
+
+
+@pytest.mark.parametrize("depth", [0.05, 0.2, 0.4])
+@pytest.mark.parametrize("distance", [0.6, 1.0, 2.0])
+def test_the_depth_bound_is_an_upper_bound_that_tightens_as_the_box_nears(depth, distance):
+    # Noise-free ray casting of a 30 cm box from a lidar 44 cm up: the first beam over the face
+    # that misses the top bounds the far edge; it is never short, and near the box it is tight.
+    r, a = synthetic_scan(0.0, 0.44, 0.0, [Obstacle(distance, 0.30, depth)])
+    det = detect_obstacle(r, a, 0.0)
+    assert det is not None
+    assert det.depth_bound_m >= depth - 1e-6
+    # Beyond the face, the beam just over the corner descends (0.44 − 0.30) / d per metre and
+    # passes at most d · 0.25° above it, and the plane is taken at the highest face hit, up to
+    # as much below the top: it meets that plane within twice that over the slope.
+    spacing = distance * math.radians(0.25)
+    assert det.depth_bound_m <= depth + 2.0 * spacing * distance / 0.14 + 0.01
+
+
+def test_a_top_above_the_lidar_is_not_bounded():
+    r, a = synthetic_scan(0.0, 0.44, 0.0, [Obstacle(1.0, 0.46, 0.05)])
+    det = detect_obstacle(r, a, 0.0)
+    assert det is not None and det.depth_bound_m == math.inf

@@ -397,3 +397,21 @@ def test_the_modes_follow_the_transition_table(paper_runs):
         next_mode(Mode.RUNNING, Event.JUMP_STRIDE)
     with pytest.raises(ValueError, match="'planned' in mode 'jumping'"):
         next_mode(Mode.JUMPING, Event.PLANNED)
+
+
+def test_a_46_cm_board_is_cleared(planner):
+    # 92 % of the 0.5 m leg: the lidar (at the CoM's height) sees no top, the board is assumed.
+    result = run_episode(Scenario([Obstacle(5.37, 0.46)], seed=201), jump_planner=planner)
+    assert result.cleared, result.reason
+    assert result.obstacles[0].min_clearance_m > 0.0
+
+
+def test_a_40_cm_deep_box_is_cleared(planner):
+    # The lidar bounds the depth (the first beam over the face that misses the top); the loop
+    # plans for it and jumps from the deep goal box (opt-in: AutonomyParams.deep_goal_distance_m).
+    # Planned as the board, the hind leg hits and the robot falls.
+    deep = AutonomyParams(deep_goal_distance_m=(0.655, 0.72))
+    scenario = Scenario([Obstacle(5.51, 0.283, 0.40)], seed=304)
+    result = run_episode(scenario, jump_planner=planner, autonomy=deep)
+    assert result.cleared, result.reason
+    assert result.obstacles[0].jumped and result.obstacles[0].min_clearance_m > 0.0
