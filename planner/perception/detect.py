@@ -78,7 +78,9 @@ class Detection:
         face_segment_m: (2, 2) refined face from its base on the ground line to its top.
         pitch_rad: The body pitch the scan was corrected with.
         depth_bound_m: Upper bound of the obstacle's depth along the track from its
-            face (``inf`` when the scan bounds it not): see :func:`depth_bound`.
+            face (``inf`` when the scan bounds it not): see :func:`depth_bounds`.
+        depth_seen_m: Lower bound of the same: the farthest return on the top surface
+            from the face (0 when no beam hit the top).
     """
 
     distance_m: float
@@ -95,6 +97,7 @@ class Detection:
     face_segment_m: np.ndarray
     pitch_rad: float
     depth_bound_m: float = math.inf
+    depth_seen_m: float = 0.0
 
     @property
     def top_seen(self) -> bool:
@@ -351,14 +354,16 @@ def _refine(scan: _Segmented, pitch: float, p: PerceptionParams) -> tuple[Detect
     found, why = _detection(scan, ground, face, (x_top, z_top), flags, pitch, p)
     if found is None:
         return None, why
-    bound = depth_bound(scan.ret, face.last, found.face_top_m, pitch, p.split_threshold_m)
-    return replace(found, depth_bound_m=bound), ""
+    seen, bound = depth_bounds(scan.ret, face.last, found.face_top_m, pitch, p.split_threshold_m)
+    return replace(found, depth_bound_m=bound, depth_seen_m=seen), ""
 
 
-def depth_bound(
+def depth_bounds(
     ret: Returns, last: int, face_top: tuple[float, float], pitch: float, tol_m: float
-) -> float:
-    """Upper bound of the box's depth: how far its top can reach from the face.
+) -> tuple[float, float]:
+    """Lower and upper bounds of the box's depth: how far its top reaches from the face.
+
+    The lower bound is the farthest of the returns on the top surface (0 without one).
 
     A sagittal lidar sees the top surface only from above it, and at a grazing
     angle; it rarely sees the far edge. But the first beam above the face that
@@ -378,23 +383,25 @@ def depth_bound(
         tol_m: Band around the top's plane of the returns that are on it.
 
     Returns:
-        The bound, m (``inf`` when no beam bounds it: the lidar is not above the top,
-        or every beam above the face hit the top, or a return came back from above it).
+        (lower, upper), m; the upper bound is ``inf`` when no beam bounds it (the lidar is
+        not above the top, or every beam above the face hit the top, or a return came
+        back from above it).
     """
     x, z = ret.raw[:, 0], ret.raw[:, 1]
     x_face, z_plane = face_top[0], float(z[last])
-    j = last + 1
+    j, seen = last + 1, 0.0
     while j < x.size and abs(z[j] - z_plane) <= tol_m and x[j] >= x_face - tol_m:
-        j += 1  # on the top surface
+        seen = max(seen, float(x[j]) - x_face)  # on the top surface
+        j += 1
     if j >= x.size:
-        return math.inf
+        return seen, math.inf
     phi = float(ret.angles[ret.beam[j]]) + pitch
     if phi >= -1e-6 or z_plane >= 0.0:
-        return math.inf  # a beam going up never meets the top's plane beyond the face
+        return seen, math.inf  # a beam going up never meets the top's plane beyond the face
     x_cross = z_plane / math.tan(phi)
     if x[j] < x_cross - tol_m:
-        return math.inf  # it stopped short of the plane, above it: not a plain box
-    return max(x_cross - x_face, 0.0)
+        return seen, math.inf  # it stopped short of the plane, above it: not a plain box
+    return seen, max(x_cross - x_face, seen)
 
 
 def _fit_ground(scan: _Segmented, p: PerceptionParams) -> tuple[float, float] | str:

@@ -31,8 +31,10 @@ class ObstacleEstimate:
         count: Number of detections averaged.
         top_seen: False if any averaged detection had the top out of view.
         depth_bound_m: The tightest of the averaged detections' depth bounds
-            (:func:`~planner.perception.detect.depth_bound`; ``inf``: none bounds it).
+            (:func:`~planner.perception.detect.depth_bounds`; ``inf``: none bounds it).
             The nearest scans bound it best, and each bound errs long.
+        depth_seen_m: The farthest top-surface return from the face over the averaged
+            detections (a lower bound of the depth; 0: none hit the top).
     """
 
     distance_m: float
@@ -43,6 +45,7 @@ class ObstacleEstimate:
     count: int
     top_seen: bool
     depth_bound_m: float = math.inf
+    depth_seen_m: float = 0.0
 
 
 class ObstacleEstimator:
@@ -63,8 +66,8 @@ class ObstacleEstimator:
         self._faces: deque[float] = deque(maxlen=params.track_window)
         self._heights: deque[float] = deque(maxlen=params.track_window)
         self._top_seen: deque[bool] = deque(maxlen=params.track_window)
-        self._depths: deque[float] = deque(maxlen=params.track_window)
-        self._pending: list[tuple[float, float, bool, float]] = []
+        self._depths: deque[tuple[float, float]] = deque(maxlen=params.track_window)
+        self._pending: list[tuple[float, float, bool, tuple[float, float]]] = []
         self._com_x: float | None = None
 
     def reset(self) -> None:
@@ -91,7 +94,7 @@ class ObstacleEstimator:
                 self._com_x + detection.com_distance_m,
                 detection.height_m,
                 detection.top_seen,
-                detection.depth_bound_m,
+                (detection.depth_seen_m, detection.depth_bound_m),
             )
             if not self._faces or self._agrees(sample, self._faces, self._heights):
                 self._append(sample)
@@ -111,7 +114,7 @@ class ObstacleEstimator:
                         del pend[0]
         return self.estimate
 
-    def _append(self, sample: tuple[float, float, bool, float]) -> None:
+    def _append(self, sample: tuple[float, float, bool, tuple[float, float]]) -> None:
         self._faces.append(sample[0])
         self._heights.append(sample[1])
         self._top_seen.append(sample[2])
@@ -119,7 +122,7 @@ class ObstacleEstimator:
 
     def _agrees(
         self,
-        sample: tuple[float, float, bool, float],
+        sample: tuple[float, float, bool, tuple[float, float]],
         faces: Iterable[float],
         heights: Iterable[float],
     ) -> bool:
@@ -146,7 +149,8 @@ class ObstacleEstimator:
             face_x_m=face_x,
             count=int(faces.size),
             top_seen=all(self._top_seen),
-            depth_bound_m=min(self._depths),
+            depth_bound_m=min(d[1] for d in self._depths),
+            depth_seen_m=max(d[0] for d in self._depths),
         )
 
     @property

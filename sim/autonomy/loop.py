@@ -291,11 +291,16 @@ class Autonomy(JumpStages):
 
         A deep box is jumped from nearer: the flight must carry the hind leg past the far
         face, and from the board's goal box it cannot (``AutonomyParams.deep_goal_distance_m``).
+        A box is deep when beams hit its top that far from the face (the lower bound: the
+        upper one is still loose for a board at the decision, and moved boards too).
         """
         p = self.params
-        if p.deep_goal_distance_m is None or self._plan_depth(est) < p.deep_depth_m:
+        if p.deep_goal_distance_m is None or est.depth_seen_m < p.deep_depth_m:
             return self.approach_params, self._fallback_approach
-        deep = replace(self.approach_params, goal_distance_m=p.deep_goal_distance_m)
+        speed = p.deep_goal_speed_mps or self.approach_params.goal_speed_mps
+        deep = replace(
+            self.approach_params, goal_distance_m=p.deep_goal_distance_m, goal_speed_mps=speed
+        )
         return deep, None
 
     def _estimate(self) -> ObstacleEstimate | None:

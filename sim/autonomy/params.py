@@ -99,18 +99,21 @@ class AutonomyParams:
     fallback_goal_speed_mps: tuple[float, float] = ROBOT_FALLBACK_SPEED_MPS
     hind_reach_margin_m: float = 0.02  # estimate: the foot lands a little before t2
     # Ours: the depth the jump plans for is the lidar's bound on it (the first beam over the
-    # face that misses the top, planner.perception.detect.depth_bound) plus this margin, at
+    # face that misses the top, planner.perception.detect.depth_bounds) plus this margin, at
     # least the paper's 5 cm board; a top the lidar cannot see (a box as tall as the lidar)
     # is planned as the board (docs/design.md, "Deep boxes").
     depth_margin_m: float = 0.02  # estimate: 2 σ of the bound's error at 0.6-1 m
     min_plan_depth_m: float = 0.05  # Sec. VI: the paper's board
     max_plan_depth_m: float = 0.60  # estimate: beyond it no jump of this robot clears
-    # A box planned deeper than deep_depth_m is jumped from this nearer goal box: from the
-    # jump stride's touchdown at 2.4 m/s a 20-30 cm deep box is feasible only from 0.65-0.70 m
-    # (docs/tuning.md, "Deep boxes"); None: the board's box for every depth.
-    deep_depth_m: float = 0.12  # estimate
-    # Off (None): with the bound still loose at the decision it moved boards too (18/30).
-    deep_goal_distance_m: tuple[float, float] | None = None
+    # A box whose top the lidar saw reach deep_depth_m from the face is jumped from this goal
+    # box, faster: at 2.4 m/s a 30 cm deep box is feasible only from 0.65-0.70 m up to 30 cm
+    # high and not at all at 38 cm, at 2.9 m/s from 0.80-0.85 m up to 38 cm x 40 cm (docs/
+    # tuning.md, "Deep boxes"); None: the board's box for every depth. The trigger is the seen
+    # (lower) bound: the upper one is still loose for a board at the decision (a trigger on it
+    # moved boards too: 18/30 on evaluate --seed 1).
+    deep_depth_m: float = 0.12  # estimate: above the board's 5 cm plus the top's 2-4 cm noise
+    deep_goal_distance_m: tuple[float, float] | None = (0.79, 0.86)
+    deep_goal_speed_mps: tuple[float, float] | None = (2.8, 3.0)  # None: the approach's own
     # The simulated bound touches down higher and pitching down slower than the model's
     # orbit (legs with mass, the foot PD): see planner.tuned.ROBOT_TOUCHDOWN_BIAS.
     touchdown_bias: tuple[float, float, float, float] = ROBOT_TOUCHDOWN_BIAS
@@ -164,6 +167,10 @@ class AutonomyParams:
             lo, hi = check_vector("deep_goal_distance_m", self.deep_goal_distance_m, 2)
             check_range("deep_goal_distance_m[0]", lo, 0.0, 6.0)
             check_range("deep_goal_distance_m[1]", hi, lo, 6.0)
+        if self.deep_goal_speed_mps is not None:
+            lo, hi = check_vector("deep_goal_speed_mps", self.deep_goal_speed_mps, 2)
+            check_range("deep_goal_speed_mps[0]", lo, 0.5, 4.0)
+            check_range("deep_goal_speed_mps[1]", hi, lo, 4.0)
         check_range("bias_window_strides", self.bias_window_strides, 0, 1000)
         bias = check_vector("touchdown_bias", self.touchdown_bias, 4)
         limits = (("z", 0.1), ("pitch", 0.3), ("vz", 1.0), ("pitch rate", 3.0))

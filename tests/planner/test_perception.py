@@ -624,9 +624,13 @@ def test_the_depth_bound_is_an_upper_bound_that_tightens_as_the_box_nears(depth,
     # as much below the top: it meets that plane within twice that over the slope.
     spacing = distance * math.radians(0.25)
     assert det.depth_bound_m <= depth + 2.0 * spacing * distance / 0.14 + 0.01
+    # The farthest top return is a lower bound; at 1 m or nearer some beam hits a deep top.
+    assert det.depth_seen_m <= depth + 1e-6
+    if distance <= 1.0 and depth >= 0.2:
+        assert det.depth_seen_m > 0.0
 
 
 def test_a_top_above_the_lidar_is_not_bounded():
     r, a = synthetic_scan(0.0, 0.44, 0.0, [Obstacle(1.0, 0.46, 0.05)])
     det = detect_obstacle(r, a, 0.0)
-    assert det is not None and det.depth_bound_m == math.inf
+    assert det is not None and det.depth_bound_m == math.inf and det.depth_seen_m == 0.0

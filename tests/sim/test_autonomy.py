@@ -408,10 +408,10 @@ def test_a_46_cm_board_is_cleared(planner):
 
 def test_a_40_cm_deep_box_is_cleared(planner):
     # The lidar bounds the depth (the first beam over the face that misses the top); the loop
-    # plans for it and jumps from the deep goal box (opt-in: AutonomyParams.deep_goal_distance_m).
-    # Planned as the board, the hind leg hits and the robot falls.
-    deep = AutonomyParams(deep_goal_distance_m=(0.655, 0.72))
+    # plans for it, and jumps from the deep goal box once beams hit the top 12 cm from the face
+    # (AutonomyParams.deep_goal_distance_m). Planned as the board, the hind leg hits and the
+    # robot falls.
     scenario = Scenario([Obstacle(5.51, 0.283, 0.40)], seed=304)
-    result = run_episode(scenario, jump_planner=planner, autonomy=deep)
+    result = run_episode(scenario, jump_planner=planner)
     assert result.cleared, result.reason
     assert result.obstacles[0].jumped and result.obstacles[0].min_clearance_m > 0.0
