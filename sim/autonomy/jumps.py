@@ -46,18 +46,19 @@ class JumpStages:
         return (sol, est.face_x_m) if sol.success else None
 
     def _plan_depth(self, est: ObstacleEstimate) -> float:
-        """The depth the jump plans for: the lidar's bound on it plus a margin, clamped.
+        """The depth the jump plans for: the board, or the lidar's bound on a deep box.
 
-        A top the lidar does not bound (a box as tall as the lidar) is planned as the
-        paper's board (``min_plan_depth_m``): see ``AutonomyParams.depth_margin_m``.
+        A box is deep once beams hit its top ``deep_depth_m`` from the face (the lower
+        bound); it is then planned for the upper bound plus ``depth_margin_m``, clamped.
+        Every other box is planned as the paper's board (``min_plan_depth_m``): at the
+        decision the upper bound is still loose for a board (a 42 cm board bounded at
+        60 cm had no feasible jump), and a top the lidar cannot see gives none.
         """
         p = self.params
+        if est.depth_seen_m < p.deep_depth_m or not np.isfinite(est.depth_bound_m):
+            return p.min_plan_depth_m
         bound = est.depth_bound_m + p.depth_margin_m
-        return (
-            min(max(bound, p.min_plan_depth_m), p.max_plan_depth_m)
-            if bound < np.inf
-            else (p.min_plan_depth_m)
-        )
+        return min(max(bound, p.min_plan_depth_m), p.max_plan_depth_m)
 
     def _plan_final_jump(
         self,

@@ -98,10 +98,9 @@ class AutonomyParams:
     fallback_goal_distance_m: tuple[float, float] | None = ROBOT_FALLBACK_DISTANCE_M
     fallback_goal_speed_mps: tuple[float, float] = ROBOT_FALLBACK_SPEED_MPS
     hind_reach_margin_m: float = 0.02  # estimate: the foot lands a little before t2
-    # Ours: the depth the jump plans for is the lidar's bound on it (the first beam over the
-    # face that misses the top, planner.perception.detect.depth_bounds) plus this margin, at
-    # least the paper's 5 cm board; a top the lidar cannot see (a box as tall as the lidar)
-    # is planned as the board (docs/design.md, "Deep boxes").
+    # Ours: a deep box (below) is planned for the lidar's upper bound on its depth (the first
+    # beam over the face that misses the top, planner.perception.detect.depth_bounds) plus
+    # this margin; every other box as the paper's 5 cm board (docs/design.md, "Deep boxes").
     depth_margin_m: float = 0.02  # estimate: 2 σ of the bound's error at 0.6-1 m
     min_plan_depth_m: float = 0.05  # Sec. VI: the paper's board
     max_plan_depth_m: float = 0.60  # estimate: beyond it no jump of this robot clears
