@@ -33,7 +33,7 @@ class JumpStages:
         kind: str,
         watch: Stopwatch,
     ) -> tuple[JumpSolution, float] | None:
-        obstacle = jump_obstacle(distance, height)
+        obstacle = jump_obstacle(distance, height, self._plan_depth(est))
         sol = solve_jump(self.planner, state, obstacle, self.jump_shapes, self.clock)
         watch.charge_s(sol.compute_time_s)
         entry.jump_kind = kind
@@ -44,6 +44,21 @@ class JumpStages:
         entry.jump_wall_s = sol.solve_time_s
         entry.jump_distance_m = distance
         return (sol, est.face_x_m) if sol.success else None
+
+    def _plan_depth(self, est: ObstacleEstimate) -> float:
+        """The depth the jump plans for: the board, or the lidar's bound on a deep box.
+
+        A box is deep once beams hit its top ``deep_depth_m`` from the face (the lower
+        bound); it is then planned for the upper bound plus ``depth_margin_m``, clamped.
+        Every other box is planned as the paper's board (``min_plan_depth_m``): at the
+        decision the upper bound is still loose for a board (a 42 cm board bounded at
+        60 cm had no feasible jump), and a top the lidar cannot see gives none.
+        """
+        p = self.params
+        if est.depth_seen_m < p.deep_depth_m or not np.isfinite(est.depth_bound_m):
+            return p.min_plan_depth_m
+        bound = est.depth_bound_m + p.depth_margin_m
+        return min(max(bound, p.min_plan_depth_m), p.max_plan_depth_m)
 
     def _plan_final_jump(
         self,
@@ -135,6 +150,7 @@ class JumpStages:
         )
         est = self._estimate()  # the scans since the touchdown refine the face and height
         face_x = jump.face_x_m if est is None else est.face_x_m
+        depth = jump.solution.obstacle.depth_m if est is None else self._plan_depth(est)
         height = jump.solution.obstacle.height_m if est is None else est.height_m
         distance = face_x - state.x_m
         entry.refined_distance_m = distance
@@ -152,7 +168,7 @@ class JumpStages:
         try:
             sol = self.planner.refine(
                 state,
-                jump_obstacle(distance, height),
+                jump_obstacle(distance, height, depth),
                 shapes=self.jump_shapes,
                 landing_target=(bound.pitch_rad, bound.pitch_rate_radps),
                 max_iterations=p.refine_max_iterations,
