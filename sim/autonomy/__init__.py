@@ -45,11 +45,18 @@ Modules: :mod:`~sim.autonomy.loop` (:class:`Autonomy`), :mod:`~sim.autonomy.jump
 
 from sim.autonomy.flight import LANDING_SHAPE, landing_override, predict_front_touchdown
 from sim.autonomy.loop import KEEP, Autonomy
-from sim.autonomy.params import LANDING_FRONT_SHARE, REFINE_MODES, AutonomyParams, RefineMode
+from sim.autonomy.params import (
+    DEEP_DEPTH_M,
+    LANDING_FRONT_SHARE,
+    REFINE_MODES,
+    AutonomyParams,
+    RefineMode,
+)
 from sim.autonomy.records import JumpRecord, StrideLog
 from sim.autonomy.transitions import TRANSITIONS, Event, Mode, Transition, next_mode
 
 __all__ = [
+    "DEEP_DEPTH_M",
     "KEEP",
     "LANDING_FRONT_SHARE",
     "LANDING_SHAPE",

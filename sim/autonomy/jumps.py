@@ -55,7 +55,11 @@ class JumpStages:
         60 cm had no feasible jump), and a top the lidar cannot see gives none.
         """
         p = self.params
-        if est.depth_seen_m < p.deep_depth_m or not np.isfinite(est.depth_bound_m):
+        if (
+            p.deep_depth_m is None
+            or est.depth_seen_m < p.deep_depth_m
+            or not np.isfinite(est.depth_bound_m)
+        ):
             return p.min_plan_depth_m
         bound = est.depth_bound_m + p.depth_margin_m
         return min(max(bound, p.min_plan_depth_m), p.max_plan_depth_m)

@@ -299,7 +299,8 @@ class Autonomy(JumpStages):
         upper one is still loose for a board at the decision, and moved boards too).
         """
         p = self.params
-        if p.deep_goal_distance_m is None or est.depth_seen_m < p.deep_depth_m:
+        deep = p.deep_depth_m is not None and est.depth_seen_m >= p.deep_depth_m
+        if p.deep_goal_distance_m is None or not deep:
             return self.approach_params, self._fallback_approach
         speed = p.deep_goal_speed_mps or self.approach_params.goal_speed_mps
         deep = replace(

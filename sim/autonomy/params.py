@@ -16,6 +16,7 @@ from planner.tuned import ROBOT_REFINE_MAX_ITERATIONS, ROBOT_TOUCHDOWN_BIAS, rob
 
 # Share of the landing stride's vertical impulse pushed by the front stance, tuned in MuJoCo
 # (docs/tuning.md): the front pair lands first and takes the impact.
+DEEP_DEPTH_M = 0.12  # AutonomyParams.deep_depth_m when on: the board's 5 cm plus 2-4 cm noise
 LANDING_FRONT_SHARE = 0.55
 
 
@@ -118,7 +119,10 @@ class AutonomyParams:
     # tuning.md, "Deep boxes"); None: the board's box for every depth. The trigger is the seen
     # (lower) bound: the upper one is still loose for a board at the decision (a trigger on it
     # moved boards too: 18/30 on evaluate --seed 1).
-    deep_depth_m: float = 0.12  # estimate: above the board's 5 cm plus the top's 2-4 cm noise
+    # Off by default (None: every box is the board): on two-box courses the seen bound
+    # passed 12 cm for a 5 cm board after the first landing (`cheetah-jump evaluate --seed 1
+    # --gap 4`: the second board planned deep and found infeasible); DEEP_DEPTH_M turns it on.
+    deep_depth_m: float | None = None
     deep_goal_distance_m: tuple[float, float] | None = (0.79, 0.86)
     deep_goal_speed_mps: tuple[float, float] | None = (2.8, 3.0)  # None: the approach's own
     # The simulated bound touches down higher and pitching down slower than the model's
@@ -169,7 +173,8 @@ class AutonomyParams:
         check_range("depth_margin_m", self.depth_margin_m, 0.0, 0.5)
         check_range("min_plan_depth_m", self.min_plan_depth_m, 0.0, 2.0, low_open=True)
         check_range("max_plan_depth_m", self.max_plan_depth_m, self.min_plan_depth_m, 2.0)
-        check_range("deep_depth_m", self.deep_depth_m, 0.0, 2.0)
+        if self.deep_depth_m is not None:
+            check_range("deep_depth_m", self.deep_depth_m, 0.0, 2.0)
         if self.deep_goal_distance_m is not None:
             lo, hi = check_vector("deep_goal_distance_m", self.deep_goal_distance_m, 2)
             check_range("deep_goal_distance_m[0]", lo, 0.0, 6.0)

@@ -13,7 +13,7 @@ import pytest
 
 from planner.model import Obstacle
 from planner.pipeline import build_jump_planner
-from sim.autonomy import AutonomyParams, Mode
+from sim.autonomy import DEEP_DEPTH_M, AutonomyParams, Mode
 from sim.episode import Scenario, run_episode
 
 
@@ -412,6 +412,7 @@ def test_a_40_cm_deep_box_is_cleared(planner):
     # (AutonomyParams.deep_goal_distance_m). Planned as the board, the hind leg hits and the
     # robot falls.
     scenario = Scenario([Obstacle(5.51, 0.283, 0.40)], seed=304)
-    result = run_episode(scenario, jump_planner=planner)
+    deep = AutonomyParams.for_speed(scenario.speed_mps, deep_depth_m=DEEP_DEPTH_M)
+    result = run_episode(scenario, jump_planner=planner, autonomy=deep)
     assert result.cleared, result.reason
     assert result.obstacles[0].jumped and result.obstacles[0].min_clearance_m > 0.0

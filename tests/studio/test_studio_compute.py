@@ -1,6 +1,7 @@
 """The studio's compute-clock choice reaches the runs and the presets."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -59,7 +60,16 @@ def test_the_preview_plans_what_the_run_plans():
     with JUMP_PLANNERS.lease(ROBOT_JUMP) as planner:
         loop = Autonomy(Simulator(seed=1), jump_planner=planner)
         for _ in range(loop.params.min_detections):
-            loop.estimator.update(SimpleNamespace(com_distance_m=d, height_m=h, top_seen=True), 0.0)
+            loop.estimator.update(
+                SimpleNamespace(
+                    com_distance_m=d,
+                    height_m=h,
+                    top_seen=True,
+                    depth_seen_m=0.0,
+                    depth_bound_m=math.inf,
+                ),
+                0.0,
+            )
         entry = StrideLog(index=0, time_s=0.0, mode="running", speed_mps=v, x_m=0.0)
         loop._decide(entry, BodyState(0.0, 0.45, 0.0, v, 0.0, 0.0), (v, 0.0), 0.3)
         assert entry.jump_kind == "precautionary" and entry.n_star == 2, entry
