@@ -25,15 +25,7 @@ import sys
 import tempfile
 import time
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
+from studio.chromium import CHROMIUM, CHROMIUM_ARGS
 
 
 def free_port() -> int:

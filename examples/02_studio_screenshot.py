@@ -23,15 +23,7 @@ from pathlib import Path
 from playwright.sync_api import sync_playwright
 
 from studio.app import StudioApp
-
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
+from studio.chromium import CHROMIUM_ARGS
 
 
 def shoot(page, out: str) -> None:

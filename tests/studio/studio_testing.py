@@ -3,15 +3,8 @@
 import socket
 from pathlib import Path
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
+from studio.chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: F401 (the tests take them from here)
+
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"
 
 
