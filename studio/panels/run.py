@@ -112,6 +112,7 @@ class RunPanel:
         self._charted: tuple[int, int] = (-1, -1)
         self._finished_shown: RunRecord | None = None
         self._lock = threading.Lock()
+        self._pending = False  # a refresh was asked for while the lock was held
         self._tab_built = False
 
     def build_tab(self, gui: viser.GuiApi) -> None:
@@ -452,30 +453,41 @@ class RunPanel:
             self.refresh()  # paused, or building the NLP: the banner still says so
 
     def refresh(self, force: bool = False) -> None:
-        """Update the banner and charts (throttled unless forced)."""
+        """Update the banner and charts (throttled unless forced).
+
+        A refresh asked for while another thread is refreshing is not lost: that thread
+        renders once more when it is done (a forced one carries a change, such as "a run
+        is already going", that the next frame might not bring).
+        """
         now = time.perf_counter()
         if not force and now - self._last_refresh < REFRESH_S:
             return
-        if not self._lock.acquire(blocking=False):
-            return  # another thread is refreshing: skip, the next frame will do
-        try:
-            self._last_refresh = now
-            rec = self.runner.record
-            frame = self.streamer.view.last_frame if rec is not None else None
-            content = banner_html(rec, self.runner, frame, self.planning(), self._stale)
-            if content != self._banner.content:
-                self._banner.content = content
-            if rec is not None:
-                self._update_charts(rec)
-                if frame is not None and self.runner.running:
-                    self.set_cursor(frame.time_s)
-                ended = not self.runner.running and self._finished_shown is not rec
-                if ended and rec.frames and not rec.stopped:
-                    self._finish(rec)
-                elif ended:
-                    self._finished_shown = rec
-        finally:
-            self._lock.release()
+        self._pending = True
+        while self._pending:
+            if not self._lock.acquire(blocking=False):
+                return  # the thread refreshing now sees _pending and renders again
+            try:
+                self._pending = False
+                self._last_refresh = now
+                self._render()
+            finally:
+                self._lock.release()
+
+    def _render(self) -> None:
+        rec = self.runner.record
+        frame = self.streamer.view.last_frame if rec is not None else None
+        content = banner_html(rec, self.runner, frame, self.planning(), self._stale)
+        if content != self._banner.content:
+            self._banner.content = content
+        if rec is not None:
+            self._update_charts(rec)
+            if frame is not None and self.runner.running:
+                self.set_cursor(frame.time_s)
+            ended = not self.runner.running and self._finished_shown is not rec
+            if ended and rec.frames and not rec.stopped:
+                self._finish(rec)
+            elif ended:
+                self._finished_shown = rec
 
     def _finish(self, rec: RunRecord) -> None:
         """A run ended (or was loaded): enable the replay at its last frame."""

@@ -9,6 +9,7 @@ re-plan late there and changes the episode.
 """
 
 import dataclasses
+import itertools
 import subprocess
 import sys
 import time
@@ -88,15 +89,21 @@ def test_on_a_machine_twenty_times_slower(planner, baseline, monkeypatch):
     """The wall clock runs 20× faster than real time: every plan looks 20× slower.
 
     On the wall clock that makes every jump plan late (a 60 ms solve reads as 1.2 s); on
-    the modelled clock nothing the loop decides may change.
+    the modelled clock nothing the loop decides may change. Each read of the patched clock
+    also steps it 10 s, so that every interval measured on it is at least 10 s however
+    fast or loaded this machine is: no real solve takes that long.
     """
     real = time.perf_counter
     t0 = real()
-    monkeypatch.setattr(time, "perf_counter", lambda: t0 + 20.0 * (real() - t0))
+    reads = itertools.count()
+    monkeypatch.setattr(
+        time, "perf_counter", lambda: t0 + 20.0 * (real() - t0) + 10.0 * next(reads)
+    )
     slow = run_episode(COURSE, jump_planner=planner)
     assert fingerprint(slow) == fingerprint(baseline)
-    # The wall times were measured on the slowed clock: the patch did reach the loop.
-    assert max(slow.jump_wall_times_s) > 10.0 * max(baseline.jump_wall_times_s)
+    # The wall times were measured on the patched clock: the patch did reach the loop.
+    assert slow.jump_wall_times_s and min(slow.jump_wall_times_s) >= 10.0
+    assert max(baseline.jump_wall_times_s) < 10.0
 
 
 def test_a_sweep_with_one_or_two_workers():

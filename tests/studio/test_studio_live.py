@@ -212,6 +212,10 @@ def test_two_clients_one_disconnects():
         app.live.panel.set_rate("2×")
         assert app.live.panel.run()
         assert not app.live.panel.run()  # refused while running
+        # Another thread may be drawing the banner right now: it draws again when done.
+        deadline = time.monotonic() + 30
+        while "already" not in app.live.panel.banner_text and time.monotonic() < deadline:
+            time.sleep(0.02)
         assert "already" in app.live.panel.banner_text
         deadline = time.monotonic() + 120
         while len(a.updates) < 10 and time.monotonic() < deadline:
@@ -285,3 +289,44 @@ def test_wait_right_after_start_sees_a_started_thread(monkeypatch):
     r.wait(0.01)  # raised RuntimeError while the thread was made but not started
     starter.join(60)
     assert r.stop(timeout_s=60)
+
+
+def test_a_refresh_asked_for_during_another_is_not_lost(monkeypatch):
+    """The banner shows a message set while another thread was drawing the banner.
+
+    The frame thread's refresh is held inside its drawing; meanwhile the GUI thread sets a
+    message and asks for a forced refresh. Skipping that one (the lock is busy) would
+    leave the banner without the message until some later frame, which a finished or
+    refused run never sends.
+    """
+    import threading
+
+    import studio.panels.run as run_panel
+    from studio.app import StudioApp
+
+    app = StudioApp(port=free_port(), debounce_s=0.005, settings=course_settings())
+    try:
+        panel = app.live.panel
+        panel.runner.set_rate(None)
+        assert panel.run() and panel.runner.wait(180)  # a run shown: its banner has a record
+        panel.refresh(force=True)
+        real, entered, go = run_panel.banner_html, threading.Event(), threading.Event()
+
+        def held(*args):
+            content = real(*args)  # drawn before the message is set
+            if threading.current_thread().name == "frame":
+                entered.set()
+                assert go.wait(30)
+            return content
+
+        monkeypatch.setattr(run_panel, "banner_html", held)
+        frame = threading.Thread(target=panel.refresh, kwargs={"force": True}, name="frame")
+        frame.start()
+        assert entered.wait(30)
+        panel.runner.message = "a run is already going: press Reset to stop it first"
+        panel.refresh(force=True)  # the lock is held by the frame thread
+        go.set()
+        frame.join(30)
+        assert "already going" in panel.banner_text
+    finally:
+        app.stop()
