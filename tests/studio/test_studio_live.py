@@ -311,22 +311,34 @@ def test_a_refresh_asked_for_during_another_is_not_lost(monkeypatch):
         assert panel.run() and panel.runner.wait(180)  # a run shown: its banner has a record
         panel.refresh(force=True)
         real, entered, go = run_panel.banner_html, threading.Event(), threading.Event()
+        main = threading.current_thread()
 
         def held(*args):
             content = real(*args)  # drawn before the message is set
-            if threading.current_thread().name == "frame":
-                entered.set()
-                assert go.wait(30)
+            if threading.current_thread() is not main and not entered.is_set():
+                entered.set()  # the first drawing off the GUI thread is held here
+                assert go.wait(60)
             return content
 
+        def frames():  # refreshes until one of them (or the studio's own) is held
+            while not entered.is_set():
+                panel.refresh(force=True)
+                time.sleep(0.01)
+
         monkeypatch.setattr(run_panel, "banner_html", held)
-        frame = threading.Thread(target=panel.refresh, kwargs={"force": True}, name="frame")
+        # Only this test's threads draw: the streamer's idle refreshes would redraw the
+        # banner later anyway and hide a lost refresh.
+        monkeypatch.setattr(panel.streamer, "on_idle", lambda: None)
+        monkeypatch.setattr(panel.streamer, "on_frame", lambda _frame: None)
+        frame = threading.Thread(target=frames, daemon=True)
         frame.start()
-        assert entered.wait(30)
+        assert entered.wait(60)
         panel.runner.message = "a run is already going: press Reset to stop it first"
-        panel.refresh(force=True)  # the lock is held by the frame thread
+        panel.refresh(force=True)  # the lock is held by the thread drawing
         go.set()
-        frame.join(30)
+        deadline = time.monotonic() + 10
+        while "already going" not in panel.banner_text and time.monotonic() < deadline:
+            time.sleep(0.02)
         assert "already going" in panel.banner_text
     finally:
         app.stop()
