@@ -81,9 +81,18 @@ class JumpStages:
         if found is not None and elapsed > deadline:
             entry.note = f"jump plan late ({elapsed * 1e3:.0f} ms > {deadline * 1e3:.0f} ms)"
             found = None
-        if found is None and self._precaution is not None:
+        off = None if self._precaution is None else self._precaution[0].obstacle.distance_m - d_next
+        dv = None if self._precaution is None else self._precaution[0].state.vx_mps - v_next
+        p = self.params
+        near = off is not None and abs(off) <= p.stale_plan_tolerance_m
+        if found is None and near and abs(dv) <= p.stale_plan_speed_tolerance_mps:
             found = self._precaution
             entry.note = (entry.note + "; " if entry.note else "") + "using the precautionary plan"
+        elif found is None and off is not None:
+            # Planned a stride ago for a start this far off: it would fly into the box.
+            entry.note = (entry.note + "; " if entry.note else "") + (
+                f"the precautionary plan is {off:+.2f} m, {dv:+.2f} m/s off this start: not used"
+            )
         if found is None:
             why = entry.jump_reason or entry.note
             # The planner's reason already says "no feasible jump over …": don't say it twice.
@@ -186,12 +195,23 @@ class JumpStages:
         elapsed = watch.elapsed_s
         entry.refine_solve_s = elapsed
         entry.refine_wall_s = watch.measured_s
-        if not sol.success:
-            entry.refine_status = "failed"
-            self._event(f"in-flight re-plan failed ({sol.reason}); the touchdown plan flies")
-        elif elapsed > budget:
-            entry.refine_status = "late"
-            self._event(f"in-flight re-plan late ({elapsed * 1e3:.0f} ms): touchdown plan kept")
+        if not sol.success or elapsed > budget:
+            entry.refine_status = "failed" if not sol.success else "late"
+            why = sol.reason if not sol.success else f"{elapsed * 1e3:.0f} ms"
+            dv = state.vx_mps - jump.solution.state.vx_mps
+            if abs(entry.refine_shift_m) > p.stale_plan_tolerance_m or (
+                abs(dv) > p.stale_plan_speed_tolerance_mps
+            ):
+                # The touchdown plan was made for a start this far off: it would fly into
+                # the box (after a landing the touchdown prediction misses by up to 0.5 m).
+                self._stop(
+                    entry,
+                    f"no feasible jump: the in-flight re-plan {entry.refine_status} ({why}) "
+                    f"and the touchdown plan is {entry.refine_shift_m:+.2f} m, {dv:+.2f} m/s "
+                    "off this start",
+                )
+                return
+            self._event(f"in-flight re-plan {entry.refine_status} ({why}): touchdown plan flies")
         else:
             entry.refine_status = "applied"
             self._arm_jump(jump.stride_index, sol, face_x)

@@ -14,6 +14,7 @@ from planner.model import BodyState, ForceShapes
 from planner.params import ApproachParams, GaitParams, JumpParams, PerceptionParams, RobotParams
 from planner.perception import ObstacleEstimate, ObstacleEstimator, detect_obstacle
 from planner.pipeline import (
+    ApproachChoice,
     JumpKind,
     build_jump_planner,
     fallback_params,
@@ -23,6 +24,7 @@ from planner.pipeline import (
     plan_approach_with_fallback,
 )
 from planner.tuned import ROBOT_JUMP, robot_approach
+from sim.autonomy.in_flight import InFlightDecisions
 from sim.autonomy.jumps import JumpStages
 from sim.autonomy.params import AutonomyParams
 from sim.autonomy.records import JumpRecord, StrideLog
@@ -49,7 +51,7 @@ def _fallback_approach(approach: ApproachParams, params: AutonomyParams) -> Appr
     )
 
 
-class Autonomy(JumpStages):
+class Autonomy(JumpStages, InFlightDecisions):
     """The high-level loop on one simulator.
 
     Its jump stages (planning, arming, the in-flight re-plan, the landing) are
@@ -113,11 +115,12 @@ class Autonomy(JumpStages):
         self._precaution: tuple[JumpSolution, float] | None = None  # (plan, face x)
         self._armed_jump: JumpRecord | None = None
         self._refine_stride: Any = None  # the stride whose hind lift-off re-plans the jump
+        self._redecide: tuple[StrideLog, BodyState] | None = None  # decided again in flight
         self._landing_index: int | None = None  # the last landing stride
         self._recover_left = 0
-        # A touchdown that found no confirmed track: (entry, state, travel, time), decided
-        # when the track is confirmed later in the same stride.
-        self._pending: tuple[StrideLog, BodyState, tuple[float, float], float] | None = None
+        # A touchdown that found no confirmed track: (entry, state, travel, time, from the
+        # landing), decided when the track is confirmed later in the same stride.
+        self._pending: tuple[StrideLog, BodyState, tuple[float, float], float, bool] | None = None
         # Deviation of the measured touchdown state from the model's orbit (z, θ, ż, θ̇).
         self.touchdown_bias = np.array(params.touchdown_bias, dtype=float)
         # Strides learned but not yet folded into the bias: an orbit solve per stride costs
@@ -268,6 +271,8 @@ class Autonomy(JumpStages):
         elif record is not None and record is self._refine_stride and record.hind_liftoff_s:
             self._refine_stride = None  # aerial II has begun: the rest is ballistic
             self._refine_jump()
+        elif record is not None and self._redecide is not None and record.hind_liftoff_s:
+            self._redecide_in_flight()
 
     def _event(self, text: str) -> None:
         self.events.append((self.sim.time_s, text))
@@ -318,6 +323,7 @@ class Autonomy(JumpStages):
         """Decide at the front touchdown that starts a stride."""
         self._pending = None
         self._refine_stride = None
+        self._redecide = None
         sim = self.sim
         record = sim.controller.current
         state = sim.state()
@@ -350,6 +356,10 @@ class Autonomy(JumpStages):
             self.mode = next_mode(before, Event.TOUCHDOWN)
             entry.mode = str(self.mode)
             entry.note = "landed; landing stance profiles applied"
+            if self.params.plan_from_landing:
+                # The next box may be 3 m on: its approach starts at this stride, not at the
+                # first recovery stride, which found it out of every horizon's reach.
+                self._decide_stride(entry, state, travel)
             return
         if before in (Mode.LANDING, Mode.RECOVERING, Mode.RUNNING):
             self._ramp_to_nominal(entry, state)
@@ -367,8 +377,25 @@ class Autonomy(JumpStages):
             # leaves no stride to spare).
         if self.mode == Mode.STOPPED:
             return
+        self._decide_stride(entry, state, travel)
+
+    def _decide_stride(
+        self, entry: StrideLog, state: BodyState, travel: tuple[float, float]
+    ) -> None:
+        """The touchdown's decision; in the strides just after a landing, again in flight.
+
+        Their touchdown predictions miss by up to half a metre (the landing stance and the
+        long flight after it are off the bound's orbit), so there the touchdown takes only
+        an approach and the stride is decided again at its hind lift-off, from the
+        ballistic prediction of the next touchdown (:mod:`sim.autonomy.in_flight`).
+        """
+        after = None if self._landing_index is None else entry.index - self._landing_index
+        ballistic = after is not None and after < self.params.ballistic_strides_after_landing
+        if ballistic:
+            self._redecide = (entry, state)
         period = self.approach_params.step_period_s
-        self._decide(entry, state, travel, period * self.params.plan_budget_fraction)
+        budget = period * self.params.plan_budget_fraction
+        self._decide(entry, state, travel, budget, approach_only=ballistic)
 
     def _decide_mid_stride(self) -> None:
         """Take the decision a touchdown could not: the track was confirmed since.
@@ -376,7 +403,7 @@ class Autonomy(JumpStages):
         The plan is for the next stride, as at a touchdown, and from the same
         touchdown state; only its wall-time budget is what is left of the stride.
         """
-        entry, state, travel, t_touchdown = self._pending
+        entry, state, travel, t_touchdown, approach_only = self._pending
         self._pending = None
         period = self.approach_params.step_period_s
         left_s = period - (self.sim.time_s - t_touchdown)
@@ -384,7 +411,8 @@ class Autonomy(JumpStages):
             return  # too late in the stride: the next touchdown decides
         entry.decision_delay_s = self.sim.time_s - t_touchdown
         self._event(f"track confirmed {entry.decision_delay_s * 1e3:.0f} ms into the stride")
-        self._decide(entry, state, travel, left_s * self.params.plan_budget_fraction)
+        budget = left_s * self.params.plan_budget_fraction
+        self._decide(entry, state, travel, budget, approach_only=approach_only)
 
     def _decide(
         self,
@@ -392,6 +420,7 @@ class Autonomy(JumpStages):
         state: BodyState,
         travel: tuple[float, float],
         deadline: float,
+        approach_only: bool = False,
     ) -> None:
         """The stride's decision: approach MPC, jump plans or stop (Sec. VI-B).
 
@@ -400,11 +429,15 @@ class Autonomy(JumpStages):
             state: The measured state at the stride's front touchdown.
             travel: Predicted speed at the next touchdown and the distance run until then.
             deadline: Wall-time budget of the jump plan, s.
+            approach_only: Take only a feasible approach (a stride re-decided at its hind
+                lift-off, ``AutonomyParams.ballistic_strides_after_landing``, whose
+                touchdown prediction is off by up to half a metre): a jump, a stop or no
+                reach is left to the re-decision.
         """
         est = self._estimate()
         if est is None:
             if self.params.decide_mid_stride and self.mode != Mode.STOPPED:
-                self._pending = (entry, state, travel, self.sim.time_s)
+                self._pending = (entry, state, travel, self.sim.time_s, approach_only)
             return
         entry.detected_height_m = est.height_m
         entry.height_spread_m = est.height_spread_m
@@ -421,6 +454,8 @@ class Autonomy(JumpStages):
         watch = self.clock.start()
         approach, fallback = self._approach_for(est)
         kind = jump_kind(d_next, approach.goal_distance_m, self.params.min_jump_distance_m)
+        if approach_only and kind != JumpKind.APPROACH:
+            return  # jumps and stops wait for the ballistic prediction
         if kind in (JumpKind.FINAL, JumpKind.EMERGENCY):  # emergency: jump now or never
             self._plan_final_jump(entry, est, d_next, v_next, watch, deadline, kind)
             return
@@ -429,6 +464,34 @@ class Autonomy(JumpStages):
             return
 
         choice = plan_approach_with_fallback(d_next, v_next, approach, fallback)
+        plan = choice.plan
+        if self._take_approach(entry, est, choice, d_next, v_next, watch, deadline):
+            return
+        entry.approach_reason = plan.reason
+        if approach_only:
+            return
+        if d_next <= self.params.max_jump_distance_m:
+            # Too close for any approach into the goal box (the next stride would start
+            # inside its near edge), yet maybe within the jump's reach beyond its far edge
+            # (which grows with speed): jump now, or stop before the obstacle.
+            self._plan_final_jump(entry, est, d_next, v_next, watch, deadline, JumpKind.STRETCH)
+        # Otherwise farther than any horizon reaches: keep running; it comes into range.
+
+    def _take_approach(
+        self,
+        entry: StrideLog,
+        est: ObstacleEstimate,
+        choice: ApproachChoice,
+        d_next: float,
+        v_next: float,
+        watch: Stopwatch,
+        deadline: float,
+    ) -> bool:
+        """Charge an approach decision and, if it is feasible, command its first speed.
+
+        With N* = 2 (the paper's convention) the jump of the stride after next is planned
+        now as the precautionary plan. Returns whether the plan was feasible (and taken).
+        """
         for tried in choice.tried:
             self._charge_approach(watch, tried)
         plan = choice.plan
@@ -458,14 +521,8 @@ class Autonomy(JumpStages):
                     # Applied two strides later at the earliest: two strides of budget.
                     entry.note = f"precautionary plan late ({elapsed * 1e3:.0f} ms)"
                     self._precaution = None
-            return
-        entry.approach_reason = plan.reason
-        if d_next <= self.params.max_jump_distance_m:
-            # Too close for any approach into the goal box (the next stride would start
-            # inside its near edge), yet maybe within the jump's reach beyond its far edge
-            # (which grows with speed): jump now, or stop before the obstacle.
-            self._plan_final_jump(entry, est, d_next, v_next, watch, deadline, JumpKind.STRETCH)
-        # Otherwise farther than any horizon reaches: keep running; it comes into range.
+            return True
+        return False
 
     def _charge_approach(self, watch: Stopwatch, plan: ApproachPlan) -> None:
         """Charge an approach MPC call to the decision's stopwatch: a call and its QPs."""

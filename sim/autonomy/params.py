@@ -87,6 +87,17 @@ class AutonomyParams:
             from the ballistic prediction, added to it.
         refine_max_iterations: SQP iteration cap of the in-flight re-plan
             (:meth:`planner.jump.JumpPlanner.refine`).
+        plan_from_landing: Plan the next box's approach at the landing touchdown (or
+            when its track is confirmed in the landing stride), so that the first recovery
+            stride's speed is the approach's; only a feasible approach is taken there.
+        stale_plan_tolerance_m: Largest difference between the jump stride's distance now
+            predicted and the one a plan was made for, for that plan to fly when the plan
+            meant to replace it fails or is late: the precautionary plan standing in for the
+            final one, or the touchdown plan when the in-flight re-plan fails (else stop).
+        stale_plan_speed_tolerance_mps: The same for the start speed.
+        ballistic_strides_after_landing: How many strides from the landing stride on are
+            decided again at their hind lift-off from the ballistic prediction of the next
+            touchdown (their touchdowns take only an approach); 0: none.
     """
 
     nominal_speed_mps: float = 2.4  # Sec. VI
@@ -150,6 +161,19 @@ class AutonomyParams:
     touchdown_shoulder_height_m: float = 0.41  # measured: 0.416 ± 0.012 m at the touchdowns
     swing_end_lead_s: float = 0.01  # fitted on the same strides (docs/tuning.md)
     refine_max_iterations: int = ROBOT_REFINE_MAX_ITERATIONS  # see planner.tuned
+    # Ours (the paper's loop waits for the recovery): with 3-4 m to the next box the first
+    # recovery stride already found its goal box out of every horizon's reach
+    # (docs/design.md, "Courses").
+    plan_from_landing: bool = True
+    # Ours: the landing stride and the one after it are off the orbit and their touchdown
+    # predictions miss by 14-17 cm (σ); they are decided again at the hind lift-off, from the
+    # ballistic prediction (sim.autonomy.in_flight, docs/design.md "Courses"). 0: never.
+    ballistic_strides_after_landing: int = 2
+    # A plan flies in place of a failed or late one only from about the start it was made
+    # for: after a landing a precautionary plan 0.9 m off flew the robot into the box, and
+    # touchdown plans whose in-flight re-plan failed fell (docs/tuning.md, "Courses").
+    stale_plan_tolerance_m: float = 0.10  # estimate: 2-3 × the steady prediction's p95
+    stale_plan_speed_tolerance_mps: float = 0.25  # estimate: a 0.44 m/s miss fell
     # Measured means (docs/tuning.md): the touchdown step's impact is in ẋ; the swinging
     # legs' reaction in θ̇ (the torso's rate, not the whole robot's).
     flight_bias: tuple[float, float, float, float, float, float] = (
@@ -190,10 +214,15 @@ class AutonomyParams:
             check_range(f"touchdown_bias ({name})", value, -limit, limit)
         object.__setattr__(self, "touchdown_bias", tuple(float(v) for v in bias))
         check_range("landing_front_share", self.landing_front_share, 0.0, 1.0)
+        if not isinstance(self.plan_from_landing, bool):
+            raise ValueError(f"plan_from_landing must be a bool, got {self.plan_from_landing!r}")
         if not isinstance(self.decide_mid_stride, bool):
             raise ValueError(f"decide_mid_stride must be a bool, got {self.decide_mid_stride!r}")
         check_range("min_mid_stride_budget_s", self.min_mid_stride_budget_s, 0.0, 1.0)
         check_range("refine_strides_after_landing", self.refine_strides_after_landing, 1, 100)
+        check_range("ballistic_strides_after_landing", self.ballistic_strides_after_landing, 0, 20)
+        check_range("stale_plan_tolerance_m", self.stale_plan_tolerance_m, 0.0, 5.0)
+        check_range("stale_plan_speed_tolerance_mps", self.stale_plan_speed_tolerance_mps, 0.0, 5.0)
         refine = RefineMode.parse("refine_in_flight", self.refine_in_flight)
         object.__setattr__(self, "refine_in_flight", refine)
         check_range("touchdown_shoulder_height_m", self.touchdown_shoulder_height_m, 0.05, 1.0)

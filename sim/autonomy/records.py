@@ -53,6 +53,8 @@ class StrideLog:
         refined_distance_m: The jump-stride distance it planned for.
         refine_shift_m: Refined minus touchdown-planned jump-stride distance.
         refine_pitch_shift_rad: Predicted minus touchdown-planned jump-stride start pitch.
+        redecided_distance_m: In a stride decided again at its hind lift-off (after a
+            landing): the next stride's CoM-to-face distance from the ballistic prediction.
         note: Free-text event (e.g. "landing profiles armed", "plan late").
     """
 
@@ -89,6 +91,7 @@ class StrideLog:
     refined_distance_m: float | None = None
     refine_shift_m: float | None = None
     refine_pitch_shift_rad: float | None = None
+    redecided_distance_m: float | None = None
     note: str = ""
 
 

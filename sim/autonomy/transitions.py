@@ -51,7 +51,8 @@ class Transition:
     why: str = ""
 
 
-_DECIDING = (Mode.RUNNING, Mode.APPROACHING, Mode.RECOVERING)  # modes whose strides decide
+# Modes whose strides decide; the landing stride too, for the next box (plan_from_landing).
+_DECIDING = (Mode.RUNNING, Mode.APPROACHING, Mode.RECOVERING, Mode.LANDING)
 
 TRANSITIONS: tuple[Transition, ...] = (
     Transition(Mode.APPROACHING, Event.JUMP_STRIDE, Mode.JUMPING, why="the armed jump flies"),

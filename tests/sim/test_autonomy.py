@@ -69,12 +69,12 @@ def test_speed_recovers_within_three_strides(paper_runs, height):
 
 
 def test_two_obstacles_four_metres_apart(planner):
-    """Both boxes cleared; the second is jumped from a recovery stride, re-planned in flight.
+    """Both boxes cleared; the second is approached from the landing and re-planned in flight.
 
     After the first landing the strides are off the orbit the touchdown plan predicts from:
     the jump stride came 9 cm farther than planned and the hind foot clipped the box. The
-    re-plan from the ballistic prediction at the hind lift-off is what clears it (seeds 1-8
-    at 30 cm and 1-4 at 27.5 and 34 cm all cleared; at 40 cm the course is not: see README).
+    re-plan from the ballistic prediction at the hind lift-off is what clears it; the
+    approach to it starts in the landing stride (tests/sim/test_next_box.py).
     """
     result = run_episode(
         Scenario([Obstacle(4.0, 0.30), Obstacle(8.05, 0.30)], seed=2), jump_planner=planner
@@ -83,14 +83,10 @@ def test_two_obstacles_four_metres_apart(planner):
     assert all(o.jumped for o in result.obstacles)
     refined = [e for e in result.strides if e.refine_status]
     assert [e.refine_status for e in refined] == ["applied"]  # the second jump only
-    assert refined[0].mode == Mode.RECOVERING
+    assert refined[0].mode == Mode.APPROACHING
     assert refined[0].refine_solve_s <= refined[0].refine_budget_s
-    # Seen at the first recovery touchdown, out of the approach's reach: the robot kept
-    # recovering (switching to APPROACHING on sight changed those strides and broke this).
-    log = result.strides
-    sighted = next(k for k, e in enumerate(log) if e.detected_height_m and k > 4)
-    assert log[sighted].approach_reason and log[sighted + 1].mode == Mode.RECOVERING
-    for before, entry in itertools.pairwise(log):
+    # Every approaching stride follows a plan (an approach or a jump) made before it.
+    for before, entry in itertools.pairwise(result.strides):
         if entry.mode == Mode.APPROACHING:
             assert before.n_star is not None or before.jump_kind, before
 

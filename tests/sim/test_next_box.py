@@ -1,0 +1,145 @@
+"""Courses: the landing and the strides after it are planned for the next box (docs/design.md).
+
+After a landing the touchdown predictions of eq. 2 miss by up to half a metre; the
+loop plans the next box's approach from the landing stride and decides the strides
+just after a landing again at their hind lift-off, from the ballistic prediction. A
+second box too near for any jump ends with a stop before it, not a fall.
+"""
+
+import dataclasses
+
+import pytest
+
+from planner.model import Obstacle
+from planner.pipeline import build_jump_planner
+from sim.autonomy import AutonomyParams, Mode
+from sim.episode import Scenario, run_episode
+
+# Two 30 cm boards, 4 m from the first's far face to the second's near face.
+TWO_BOXES = Scenario([Obstacle(4.0, 0.30), Obstacle(8.05, 0.30)], seed=2)
+
+
+@pytest.fixture(scope="module")
+def planner():
+    return build_jump_planner()
+
+
+@pytest.fixture(scope="module")
+def two_boxes(planner):
+    return run_episode(TWO_BOXES, jump_planner=planner)
+
+
+def test_the_second_box_is_approached_from_the_landing_stride(two_boxes):
+    assert two_boxes.cleared, two_boxes.reason
+    log = two_boxes.strides
+    landing = next(k for k, e in enumerate(log) if e.mode == Mode.LANDING)
+    # The approach is planned in the landing stride (the paper's loop waits for the
+    # recovery) and drives the first stride after it.
+    assert log[landing].n_star is not None and log[landing].speed_command_mps is not None
+    assert log[landing + 1].mode == Mode.APPROACHING
+
+
+def test_a_stride_decided_again_in_flight_knows_where_the_next_touchdown_lands(two_boxes):
+    """The ballistic prediction of the re-decision against the simulated touchdown."""
+    face = TWO_BOXES.obstacles[1].distance_m
+    log = two_boxes.strides
+    again = [k for k, e in enumerate(log) if e.redecided_distance_m is not None]
+    assert len(again) >= 2  # the landing stride and the one after it
+    for k in again:
+        actual = face - log[k + 1].x_m
+        # The prediction's ~1 cm and the face estimate's error (1 cm lidar noise).
+        assert abs(log[k].redecided_distance_m - actual) < 0.045, (k, actual)
+    # What the touchdown's eq. 2 predicted for the same strides was farther off.
+    misses = [
+        abs(log[k].detected_distance_m - log[k].predicted_travel_m - (face - log[k + 1].x_m))
+        for k in again
+        if log[k].predicted_travel_m is not None
+    ]
+    assert max(misses) > 0.08, misses
+
+
+def test_a_three_box_course_with_short_gaps_is_cleared(planner):
+    # Gaps of 3.9 and 4.4 m (far face to near face): before the landing was planned for the
+    # next box, the robot fell at the third (cheetah-jump evaluate --boxes-min 2 --boxes-max 4
+    # --seed 3000, episode 96).
+    course = Scenario(
+        [
+            Obstacle(6.701206398295755, 0.3967881995666529),
+            Obstacle(10.664501995391495, 0.27564024091808614),
+            Obstacle(15.123804319195326, 0.3176803610735277),
+        ],
+        seed=3096,
+    )
+    result = run_episode(course, jump_planner=planner)
+    assert result.cleared, result.reason
+    assert all(o.jumped and o.min_clearance_m > 0.0 for o in result.obstacles)
+    assert not result.fell
+
+
+@pytest.mark.parametrize("gap", [1.5, 3.0])
+def test_a_second_gap_too_short_ends_stopped_before_the_box(planner, gap):
+    # Without the ballistic re-decisions and the stale-plan checks the robot collided with
+    # the second board at 1.5 m and fell at 3.0 m (the touchdown plan, made for a start
+    # 0.1-0.9 m off, flew).
+    course = Scenario([Obstacle(4.0, 0.30), Obstacle(4.05 + gap, 0.30)], seed=1)
+    result = run_episode(course, jump_planner=planner)
+    assert result.outcome == "infeasible", result.reason
+    assert not result.fell and not result.collided
+    assert result.obstacles[0].cleared
+    face = course.obstacles[1].distance_m
+    assert result.strides[-1].x_m < face - 0.3  # stopped with the box still ahead
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("ballistic_strides_after_landing", -1),
+        ("ballistic_strides_after_landing", 21),
+        ("stale_plan_tolerance_m", -0.1),
+        ("stale_plan_speed_tolerance_mps", float("nan")),
+        ("plan_from_landing", 1),
+    ],
+)
+def test_bad_next_box_parameters_are_refused_by_name(field, value):
+    with pytest.raises(ValueError, match=field):
+        dataclasses.replace(AutonomyParams(), **{field: value})
+
+
+# Courses of `cheetah-jump evaluate --boxes-min 2 --boxes-max 4` (seeds 1004, 3038, 3018)
+# where a plan made for a start far from the one predicted later flew and the robot fell:
+# a precautionary plan 0.9 m and 0.4 m/s off (both tolerances loosened to 5), a touchdown
+# plan whose in-flight re-plan failed 0.1-0.4 m off (the distance tolerance loosened) and
+# 0.44 m/s off (the speed tolerance loosened). With the checks the loop stops instead.
+STALE_PLAN_COURSES = {
+    "precautionary plan": Scenario(
+        [
+            Obstacle(6.454888302833554, 0.3439589720914018),
+            Obstacle(10.000200976380743, 0.32363695744996474),
+        ],
+        seed=1004,
+    ),
+    "touchdown plan, distance": Scenario(
+        [
+            Obstacle(5.894536774470934, 0.2931790315060274),
+            Obstacle(11.606188033459892, 0.38707925615131183),
+            Obstacle(17.605585369946056, 0.3497757730826019),
+        ],
+        seed=3038,
+    ),
+    "touchdown plan, speed": Scenario(
+        [
+            Obstacle(4.587081104665913, 0.2944078467552965),
+            Obstacle(9.47017276102752, 0.32854252486827595),
+            Obstacle(13.62823334899549, 0.3359560223473974),
+            Obstacle(21.35637130069904, 0.39128166860955216),
+        ],
+        seed=3018,
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(STALE_PLAN_COURSES))
+def test_a_plan_made_for_another_start_does_not_fly(planner, case):
+    result = run_episode(STALE_PLAN_COURSES[case], jump_planner=planner)
+    assert result.outcome == "infeasible", result.reason
+    assert not result.fell and not result.collided
