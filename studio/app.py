@@ -21,6 +21,7 @@ import numpy as np
 import viser
 
 from planner.approach import approach_map
+from planner.tuned import robot_approach
 from studio.datafiles import DEFAULT_DATA_DIR, DataFolder
 from studio.guard import (
     HandshakeGuard,
@@ -197,6 +198,7 @@ class StudioApp:
             self.server, gui, lambda: self.settings, self.scene, folder=self.data
         )
         self._build_tabs(gui, settings)
+        self._follow_if_robot_box(settings)
         self._time.on_update(lambda _e: self._on_plan_time())
 
     def _build_tabs(self, gui: viser.GuiApi, settings: StudioSettings) -> None:
@@ -206,7 +208,7 @@ class StudioApp:
             self.obstacles = ObstaclesPanel(
                 gui, self.server.scene, self._on_change, settings.obstacles
             )
-            self.robot = RobotStatePanel(gui, self._on_change, settings.robot)
+            self.robot = RobotStatePanel(gui, self._on_speed_change, settings.robot)
             with gui.add_folder("View"):
                 self._time = gui.add_slider(
                     "plan time [s]",
@@ -297,6 +299,21 @@ class StudioApp:
         self.shapes.set_params(settings.shapes)
         self.lidar.set_params(LidarPanelParams(settings.lidar, settings.perception))
         self.compute.set_params(settings.compute)
+        self._follow_if_robot_box(settings)
+        self._on_change()
+
+    def _follow_if_robot_box(self, settings: StudioSettings) -> None:
+        """A shown goal box is kept as it is; it follows v0 only if it is the robot's there."""
+        robot = robot_approach(min(settings.robot.speed_mps, 4.0))  # its rows end at 4
+        p = settings.approach.params
+        box = (p.goal_distance_m, p.goal_speed_mps, p.speed_bounds_mps)
+        self.approach.set_follow(
+            box == (robot.goal_distance_m, robot.goal_speed_mps, robot.speed_bounds_mps)
+        )
+
+    def _on_speed_change(self) -> None:
+        """v0 changed: the approach's goal box follows it (unless set by hand), then replan."""
+        self.approach.follow_speed(self.robot.params.speed_mps)
         self._on_change()
 
     def _forget_client(self, client: viser.ClientHandle) -> None:

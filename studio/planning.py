@@ -44,8 +44,6 @@ from planner.perception import (
 )
 from planner.pipeline import (
     JUMP_PLANNERS,
-    ROBOT_FALLBACK_DISTANCE_M,
-    ROBOT_FALLBACK_SPEED_MPS,
     JumpKind,
     PlanStatus,
     RunningJumpPlan,
@@ -53,7 +51,7 @@ from planner.pipeline import (
     jump_obstacle,
     plan_running_jump,
 )
-from planner.tuned import ROBOT_TOUCHDOWN_BIAS
+from planner.tuned import ROBOT_TOUCHDOWN_BIAS, robot_goal_box
 from sim.bounding import known_periodic_orbit, periodic_orbit
 from studio.settings import LidarSettings, ShapeParams, StudioSettings
 
@@ -465,6 +463,7 @@ def _chain_stage(
         if on_stage is not None:
             on_stage(plan.result(True, "approach planned; solving the jump NLP…", True))
 
+    box = robot_goal_box(min(settings.robot.speed_mps, 4.0))  # the loop's fallback there
     try:
         chain = plan_running_jump(
             d0,
@@ -476,7 +475,7 @@ def _chain_stage(
             # The run's loop (sim.autonomy.AutonomyParams): its prior bias and fallback box.
             touchdown_bias=ROBOT_TOUCHDOWN_BIAS,
             fallback=fallback_params(
-                settings.approach.params, ROBOT_FALLBACK_DISTANCE_M, ROBOT_FALLBACK_SPEED_MPS
+                settings.approach.params, box.fallback_distance_m, box.fallback_speed_mps
             ),
             shapes=settings.shapes.force_shapes(),
             search=settings.approach.search,

@@ -87,11 +87,13 @@ class DataclassForm:
             value = getattr(instance, f.name)
             label = labels.get(f.name, f.name)
             hint = docs.get(f.name) or None
-            if value is None and _optional_float(hints.get(f.name)):
+            if _optional_float(hints.get(f.name)):
                 # An optional number: empty means "None" (the documented automatic value).
+                # By its type, not its value now: a number field could not show a preset's
+                # None (the paper's Table I reset failed after the robot's defaults).
                 widget = gui.add_text(
                     label,
-                    initial_value="auto",
+                    initial_value="auto" if value is None else f"{float(value):g}",
                     hint=(hint or "") + " (auto: the documented default)",
                 )
                 self._widgets[f.name], self._kinds[f.name] = widget, "optfloat"

@@ -8,6 +8,7 @@ from collections.abc import Callable
 import viser
 
 from planner.params import ApproachParams
+from planner.tuned import robot_approach
 from studio.panels._base import Panel
 from studio.settings import APPROACH_SEARCHES, ApproachSettings
 
@@ -42,6 +43,43 @@ class ApproachPanel(Panel[ApproachSettings]):
             self._search,
         ):
             widget.on_update(self._changed)
+        for widget in (self._goal_d, self._goal_v, self._bounds):
+            widget.on_update(self._goal_edited)
+
+    @property
+    def follows_speed(self) -> bool:
+        """Whether the goal box and speed range follow the running speed v0."""
+        return bool(self._follow.value)
+
+    def set_follow(self, on: bool) -> None:
+        """Turn following v0 on or off (without applying anything)."""
+        self._follow.value = bool(on)
+
+    def follow_speed(self, speed_mps: float) -> bool:
+        """Show the robot's goal box and speed range at v0 (if following); True if it changed.
+
+        The goal box is where the jump is feasible at that speed
+        (:func:`planner.tuned.robot_approach`, the one ``cheetah-jump evaluate`` uses), so
+        that a studio run at 3 m/s plans as the sweeps do. The caller replans.
+        """
+        if not self.follows_speed:
+            return False
+        with self._lock:
+            robot = robot_approach(min(speed_mps, 4.0))  # the rows end at 4 m/s
+            params = dataclasses.replace(
+                self._params.params,
+                goal_distance_m=robot.goal_distance_m,
+                goal_speed_mps=robot.goal_speed_mps,
+                speed_bounds_mps=robot.speed_bounds_mps,
+            )
+            if params == self._params.params:
+                return False
+            self.set_params(ApproachSettings(params, self._params.search))
+            return True
+
+    def _goal_edited(self, _event: object = None) -> None:
+        if not self._muted:  # an edit by hand: the box is the user's from now on
+            self._follow.value = False
 
     def _add_weights(self, gui: viser.GuiApi, p: ApproachParams) -> None:
         """β and the weights: μ, μ_min and Q_F."""
@@ -80,6 +118,12 @@ class ApproachPanel(Panel[ApproachSettings]):
 
     def _add_goal(self, gui: viser.GuiApi, p: ApproachParams) -> None:
         """The goal box at the jump stride and the speed bounds of every stride."""
+        self._follow = gui.add_checkbox(
+            "goal box follows v0",
+            initial_value=True,
+            hint="The robot's goal box and speed range at the running speed (as cheetah-jump "
+            "evaluate plans); editing them by hand turns this off.",
+        )
         self._goal_d = gui.add_vector2(
             "goal distance range [m]",
             initial_value=p.goal_distance_m,

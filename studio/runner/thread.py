@@ -284,7 +284,8 @@ class LiveRunner:
                 approach=settings.approach.params,
                 jump=settings.jump,
                 perception=perception_params(settings),
-                autonomy=AutonomyParams(nominal_speed_mps=scenario.speed_mps),
+                # The loop's reach and fallback box at this speed, as cheetah-jump evaluate.
+                autonomy=AutonomyParams.for_speed(scenario.speed_mps),
                 jump_planner=planner,
                 step_every=1,
             )
