@@ -62,8 +62,9 @@ class InFlightDecisions:
         approach, fallback = self._approach_for(est)
         kind = jump_kind(d_next, approach.goal_distance_m, p.min_jump_distance_m)
         if kind == JumpKind.APPROACH:
-            choice = plan_approach_with_fallback(d_next, v_next, approach, fallback)
-            if self._take_approach(entry, est, choice, d_next, v_next, watch, budget):
+            d_plan = d_next - self._long_stride_extra_m(entry, v_next)
+            choice = plan_approach_with_fallback(d_plan, v_next, approach, fallback)
+            if self._take_approach(entry, est, choice, d_plan, v_next, watch, budget):
                 entry.note = _joined(entry.note, f"re-decided in flight: {d_next:.2f} m")
                 return
             entry.approach_reason = choice.plan.reason

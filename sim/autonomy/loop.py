@@ -463,9 +463,10 @@ class Autonomy(JumpStages, InFlightDecisions):
             self._stop(entry, f"obstacle seen too late: {d_next:.2f} m left at the next stride")
             return
 
-        choice = plan_approach_with_fallback(d_next, v_next, approach, fallback)
+        d_plan = d_next - self._long_stride_extra_m(entry, v_next)
+        choice = plan_approach_with_fallback(d_plan, v_next, approach, fallback)
         plan = choice.plan
-        if self._take_approach(entry, est, choice, d_next, v_next, watch, deadline):
+        if self._take_approach(entry, est, choice, d_plan, v_next, watch, deadline):
             return
         entry.approach_reason = plan.reason
         if approach_only:
@@ -476,6 +477,18 @@ class Autonomy(JumpStages, InFlightDecisions):
             # (which grows with speed): jump now, or stop before the obstacle.
             self._plan_final_jump(entry, est, d_next, v_next, watch, deadline, JumpKind.STRETCH)
         # Otherwise farther than any horizon reaches: keep running; it comes into range.
+
+    def _long_stride_extra_m(self, entry: StrideLog, v_next: float) -> float:
+        """How much farther than the approach's model the next stride runs, if it is long.
+
+        The stride after the landing stride lasts ``post_landing_stride_period_s``, not
+        T*: its flight is long. The approach plans from the landing stride as if the next
+        stride were a normal one starting this much nearer (κ = 0: a stride covers T*·v).
+        """
+        period = self.params.post_landing_stride_period_s
+        if period is None or entry.index != self._landing_index:
+            return 0.0
+        return (period - self.approach_params.step_period_s) * max(v_next, 0.0)
 
     def _take_approach(
         self,

@@ -90,6 +90,8 @@ class AutonomyParams:
         plan_from_landing: Plan the next box's approach at the landing touchdown (or
             when its track is confirmed in the landing stride), so that the first recovery
             stride's speed is the approach's; only a feasible approach is taken there.
+        post_landing_stride_period_s: How long the stride after the landing stride lasts,
+            for the approach planned in the landing stride (None: the approach's T*).
         stale_plan_tolerance_m: Largest difference between the jump stride's distance now
             predicted and the one a plan was made for, for that plan to fly when the plan
             meant to replace it fails or is late: the precautionary plan standing in for the
@@ -169,6 +171,11 @@ class AutonomyParams:
     # predictions miss by 14-17 cm (σ); they are decided again at the hind lift-off, from the
     # ballistic prediction (sim.autonomy.in_flight, docs/design.md "Courses"). 0: never.
     ballistic_strides_after_landing: int = 2
+    # Measured: the stride after the landing stride is long (the landing stance leaves the
+    # body low and rising: a long flight before the hind touchdown), 0.39 s median (p5 0.29,
+    # p95 0.48) in this loop, not T* = 0.33 s. Planned as a normal stride, the approach from
+    # the landing missed the next goal box (docs/tuning.md, "Courses"). None: T*.
+    post_landing_stride_period_s: float | None = 0.40
     # A plan flies in place of a failed or late one only from about the start it was made
     # for: after a landing a precautionary plan 0.9 m off flew the robot into the box, and
     # touchdown plans whose in-flight re-plan failed fell (docs/tuning.md, "Courses").
@@ -222,6 +229,10 @@ class AutonomyParams:
         check_range("refine_strides_after_landing", self.refine_strides_after_landing, 1, 100)
         check_range("ballistic_strides_after_landing", self.ballistic_strides_after_landing, 0, 20)
         check_range("stale_plan_tolerance_m", self.stale_plan_tolerance_m, 0.0, 5.0)
+        if self.post_landing_stride_period_s is not None:
+            check_range(
+                "post_landing_stride_period_s", self.post_landing_stride_period_s, 0.05, 2.0
+            )
         check_range("stale_plan_speed_tolerance_mps", self.stale_plan_speed_tolerance_mps, 0.0, 5.0)
         refine = RefineMode.parse("refine_in_flight", self.refine_in_flight)
         object.__setattr__(self, "refine_in_flight", refine)

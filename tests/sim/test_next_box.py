@@ -58,17 +58,18 @@ def test_a_stride_decided_again_in_flight_knows_where_the_next_touchdown_lands(t
     assert max(misses) > 0.08, misses
 
 
-def test_a_three_box_course_with_short_gaps_is_cleared(planner):
-    # Gaps of 3.9 and 4.4 m (far face to near face): before the landing was planned for the
+def test_a_three_box_course_is_cleared(planner):
+    # Gaps of 5.8 and 4.2 m (far face to near face): before the landing was planned for the
     # next box, the robot fell at the third (cheetah-jump evaluate --boxes-min 2 --boxes-max 4
-    # --seed 3000, episode 96).
+    # --seed 3000, episode 36); planned with a normal stride after the landing stride
+    # (post_landing_stride_period_s None), it stops before the third.
     course = Scenario(
         [
-            Obstacle(6.701206398295755, 0.3967881995666529),
-            Obstacle(10.664501995391495, 0.27564024091808614),
-            Obstacle(15.123804319195326, 0.3176803610735277),
+            Obstacle(5.047121775909318, 0.3145574604794822),
+            Obstacle(10.910472174840294, 0.29025492225801375),
+            Obstacle(15.147485312241507, 0.30911018516824296),
         ],
-        seed=3096,
+        seed=3036,
     )
     result = run_episode(course, jump_planner=planner)
     assert result.cleared, result.reason
@@ -98,6 +99,7 @@ def test_a_second_gap_too_short_ends_stopped_before_the_box(planner, gap):
         ("stale_plan_tolerance_m", -0.1),
         ("stale_plan_speed_tolerance_mps", float("nan")),
         ("plan_from_landing", 1),
+        ("post_landing_stride_period_s", 0.0),
     ],
 )
 def test_bad_next_box_parameters_are_refused_by_name(field, value):
@@ -105,35 +107,25 @@ def test_bad_next_box_parameters_are_refused_by_name(field, value):
         dataclasses.replace(AutonomyParams(), **{field: value})
 
 
-# Courses of `cheetah-jump evaluate --boxes-min 2 --boxes-max 4` (seeds 1004, 3038, 3018)
-# where a plan made for a start far from the one predicted later flew and the robot fell:
-# a precautionary plan 0.9 m and 0.4 m/s off (both tolerances loosened to 5), a touchdown
-# plan whose in-flight re-plan failed 0.1-0.4 m off (the distance tolerance loosened) and
-# 0.44 m/s off (the speed tolerance loosened). With the checks the loop stops instead.
+# Courses of `cheetah-jump evaluate --boxes-min 2 --boxes-max 4 --seed 2000` (episodes 88
+# and 80) where the in-flight re-plan failed and the touchdown plan, made for a start far
+# from the one predicted in flight, would fly: with the distance tolerance loosened to 5 m
+# the first fell, with the speed tolerance loosened to 5 m/s the second. The loop stops.
 STALE_PLAN_COURSES = {
-    "precautionary plan": Scenario(
+    "distance": Scenario(
         [
-            Obstacle(6.454888302833554, 0.3439589720914018),
-            Obstacle(10.000200976380743, 0.32363695744996474),
+            Obstacle(4.717066025306748, 0.29502744784031626),
+            Obstacle(11.220571743932156, 0.38246062022187843),
         ],
-        seed=1004,
+        seed=2088,
     ),
-    "touchdown plan, distance": Scenario(
+    "speed": Scenario(
         [
-            Obstacle(5.894536774470934, 0.2931790315060274),
-            Obstacle(11.606188033459892, 0.38707925615131183),
-            Obstacle(17.605585369946056, 0.3497757730826019),
+            Obstacle(5.321112885725485, 0.27879888543547177),
+            Obstacle(11.266210895821661, 0.28226730472099976),
+            Obstacle(15.107751477662038, 0.3282454245426908),
         ],
-        seed=3038,
-    ),
-    "touchdown plan, speed": Scenario(
-        [
-            Obstacle(4.587081104665913, 0.2944078467552965),
-            Obstacle(9.47017276102752, 0.32854252486827595),
-            Obstacle(13.62823334899549, 0.3359560223473974),
-            Obstacle(21.35637130069904, 0.39128166860955216),
-        ],
-        seed=3018,
+        seed=2080,
     ),
 }
 
