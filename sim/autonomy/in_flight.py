@@ -21,7 +21,7 @@ from planner.clock import Stopwatch
 from planner.model import BodyState
 from planner.perception import ObstacleEstimate
 from planner.pipeline import JumpKind, jump_kind, jump_obstacle, plan_approach_with_fallback
-from sim.autonomy.flight import predict_front_touchdown
+from sim.autonomy.jumps import log_jump
 from sim.autonomy.records import StrideLog
 from sim.autonomy.transitions import Mode
 
@@ -44,14 +44,7 @@ class InFlightDecisions:
         if swing_end is None or est is None:
             return  # no box tracked: the next touchdown decides
         try:
-            start, t_left = predict_front_touchdown(
-                sim.state(),
-                swing_end - sim.time_s,
-                self.robot,
-                p.touchdown_shoulder_height_m,
-                p.swing_end_lead_s,
-                p.flight_bias,
-            )
+            start, t_left = self._predict_touchdown(swing_end)
         except ValueError:  # e.g. a state past the prediction's range: the touchdown decides
             return
         watch = self.clock.start()
@@ -108,13 +101,7 @@ class InFlightDecisions:
             self._stop(entry, f"no feasible jump: {err}")
             return
         watch.charge_s(sol.compute_time_s)
-        entry.jump_kind = kind
-        entry.jump_success = sol.success
-        entry.jump_status = sol.status
-        entry.jump_reason = sol.reason
-        entry.jump_solve_s = watch.elapsed_s
-        entry.jump_wall_s = watch.measured_s
-        entry.jump_distance_m = distance
+        log_jump(entry, sol, kind, distance, watch.elapsed_s, watch.measured_s)
         self._approaching()
         if sol.success and watch.elapsed_s <= budget:
             self._arm_jump(entry.index + 1, sol, est.face_x_m)

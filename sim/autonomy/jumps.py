@@ -36,13 +36,7 @@ class JumpStages:
         obstacle = jump_obstacle(distance, height, self._plan_depth(est))
         sol = solve_jump(self.planner, state, obstacle, self.jump_shapes, self.clock)
         watch.charge_s(sol.compute_time_s)
-        entry.jump_kind = kind
-        entry.jump_success = sol.success
-        entry.jump_status = sol.status
-        entry.jump_reason = sol.reason
-        entry.jump_solve_s = sol.compute_time_s
-        entry.jump_wall_s = sol.solve_time_s
-        entry.jump_distance_m = distance
+        log_jump(entry, sol, kind, distance, sol.compute_time_s, sol.solve_time_s)
         return (sol, est.face_x_m) if sol.success else None
 
     def _plan_depth(self, est: ObstacleEstimate) -> float:
@@ -153,14 +147,7 @@ class JumpStages:
             return
         entry = self.log[-1]
         watch = self.clock.start()
-        state, t_left = predict_front_touchdown(
-            sim.state(),
-            swing_end - sim.time_s,
-            self.robot,
-            p.touchdown_shoulder_height_m,
-            p.swing_end_lead_s,
-            p.flight_bias,
-        )
+        state, t_left = self._predict_touchdown(swing_end)
         est = self._estimate()  # the scans since the touchdown refine the face and height
         face_x = jump.face_x_m if est is None else est.face_x_m
         depth = jump.solution.obstacle.depth_m if est is None else self._plan_depth(est)
@@ -217,6 +204,18 @@ class JumpStages:
             self._arm_jump(jump.stride_index, sol, face_x)
             self._event(f"re-planned in flight: {distance:.3f} m ({entry.refine_shift_m:+.2f})")
 
+    def _predict_touchdown(self, swing_end_s: float) -> tuple[BodyState, float]:
+        """The next front touchdown and the time to it, predicted ballistically from now."""
+        p, sim = self.params, self.sim
+        return predict_front_touchdown(
+            sim.state(),
+            swing_end_s - sim.time_s,
+            self.robot,
+            p.touchdown_shoulder_height_m,
+            p.swing_end_lead_s,
+            p.flight_bias,
+        )
+
     def _arm_landing(self, entry: StrideLog) -> None:
         """The jump stride has begun: prepare the landing stride that follows it."""
         jump = self._armed_jump
@@ -256,3 +255,16 @@ class JumpStages:
         self.stop_reason = reason
         entry.note = reason
         self._event(f"stopped: {reason}")
+
+
+def log_jump(
+    entry: StrideLog, sol: JumpSolution, kind: str, distance: float, solve_s: float, wall_s: float
+) -> None:
+    """Record a jump plan in the stride's log entry."""
+    entry.jump_kind = kind
+    entry.jump_success = sol.success
+    entry.jump_status = sol.status
+    entry.jump_reason = sol.reason
+    entry.jump_solve_s = solve_s
+    entry.jump_wall_s = wall_s
+    entry.jump_distance_m = distance
