@@ -21,7 +21,6 @@ import numpy as np
 import viser
 
 from planner.approach import approach_map
-from planner.tuned import robot_approach
 from studio.datafiles import DEFAULT_DATA_DIR, DataFolder
 from studio.guard import (
     HandshakeGuard,
@@ -304,12 +303,8 @@ class StudioApp:
 
     def _follow_if_robot_box(self, settings: StudioSettings) -> None:
         """A shown goal box is kept as it is; it follows v0 only if it is the robot's there."""
-        robot = robot_approach(min(settings.robot.speed_mps, 4.0))  # its rows end at 4
-        p = settings.approach.params
-        box = (p.goal_distance_m, p.goal_speed_mps, p.speed_bounds_mps)
-        self.approach.set_follow(
-            box == (robot.goal_distance_m, robot.goal_speed_mps, robot.speed_bounds_mps)
-        )
+        speed = settings.robot.speed_mps
+        self.approach.set_follow(ApproachPanel.is_robot_box(settings.approach.params, speed))
 
     def _on_speed_change(self) -> None:
         """v0 changed: the approach's goal box follows it (unless set by hand), then replan."""

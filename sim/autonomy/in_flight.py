@@ -34,7 +34,7 @@ class InFlightDecisions:
 
     def _redecide_in_flight(self) -> None:
         """Decide the stride again at its hind lift-off, from the ballistic prediction."""
-        entry, _ = self._redecide
+        entry = self._redecide
         self._redecide = None
         if self.mode == Mode.STOPPED or self._armed_jump is not None:
             return

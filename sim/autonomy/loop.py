@@ -115,7 +115,7 @@ class Autonomy(JumpStages, InFlightDecisions):
         self._precaution: tuple[JumpSolution, float] | None = None  # (plan, face x)
         self._armed_jump: JumpRecord | None = None
         self._refine_stride: Any = None  # the stride whose hind lift-off re-plans the jump
-        self._redecide: tuple[StrideLog, BodyState] | None = None  # decided again in flight
+        self._redecide: StrideLog | None = None  # the stride to decide again in flight
         self._landing_index: int | None = None  # the last landing stride
         self._recover_left = 0
         # A touchdown that found no confirmed track: (entry, state, travel, time, from the
@@ -392,7 +392,7 @@ class Autonomy(JumpStages, InFlightDecisions):
         after = None if self._landing_index is None else entry.index - self._landing_index
         ballistic = after is not None and after < self.params.ballistic_strides_after_landing
         if ballistic:
-            self._redecide = (entry, state)
+            self._redecide = entry
         period = self.approach_params.step_period_s
         budget = period * self.params.plan_budget_fraction
         self._decide(entry, state, travel, budget, approach_only=ballistic)

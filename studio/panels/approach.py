@@ -55,27 +55,40 @@ class ApproachPanel(Panel[ApproachSettings]):
         """Turn following v0 on or off (without applying anything)."""
         self._follow.value = bool(on)
 
-    def follow_speed(self, speed_mps: float) -> bool:
-        """Show the robot's goal box and speed range at v0 (if following); True if it changed.
+    @staticmethod
+    def robot_box(speed_mps: float) -> ApproachParams:
+        """The robot's approach at a running speed (its goal box rows end at 4 m/s)."""
+        return robot_approach(min(speed_mps, 4.0))
+
+    @staticmethod
+    def is_robot_box(params: ApproachParams, speed_mps: float) -> bool:
+        """Whether ``params`` has the robot's goal box and speed range at this speed."""
+        robot = ApproachPanel.robot_box(speed_mps)
+        return (params.goal_distance_m, params.goal_speed_mps, params.speed_bounds_mps) == (
+            robot.goal_distance_m,
+            robot.goal_speed_mps,
+            robot.speed_bounds_mps,
+        )
+
+    def follow_speed(self, speed_mps: float) -> None:
+        """Show the robot's goal box and speed range at v0, if following.
 
         The goal box is where the jump is feasible at that speed
         (:func:`planner.tuned.robot_approach`, the one ``cheetah-jump evaluate`` uses), so
         that a studio run at 3 m/s plans as the sweeps do. The caller replans.
         """
         if not self.follows_speed:
-            return False
+            return
         with self._lock:
-            robot = robot_approach(min(speed_mps, 4.0))  # the rows end at 4 m/s
+            robot = self.robot_box(speed_mps)
             params = dataclasses.replace(
                 self._params.params,
                 goal_distance_m=robot.goal_distance_m,
                 goal_speed_mps=robot.goal_speed_mps,
                 speed_bounds_mps=robot.speed_bounds_mps,
             )
-            if params == self._params.params:
-                return False
-            self.set_params(ApproachSettings(params, self._params.search))
-            return True
+            if params != self._params.params:
+                self.set_params(ApproachSettings(params, self._params.search))
 
     def _goal_edited(self, _event: object = None) -> None:
         if not self._muted:  # an edit by hand: the box is the user's from now on

@@ -40,6 +40,11 @@ def _no_work(*_args, **_kwargs):
     ],
 )
 def test_run_refuses_bad_flags_before_any_work(monkeypatch, capsys, flags, needle):
+    _assert_run_refuses(monkeypatch, capsys, flags, needle)
+
+
+def _assert_run_refuses(monkeypatch, capsys, flags, needle):
+    """`run` exits with the usage status and names ``needle`` before simulating anything."""
     monkeypatch.setattr(commands, "run_episode", _no_work)
     with pytest.raises(SystemExit) as info:
         commands.run(**flags)
@@ -232,11 +237,7 @@ def test_run_takes_one_value_per_box(monkeypatch, flags, boxes):
     ],
 )  # fmt: skip
 def test_run_refuses_a_course_that_does_not_fit(monkeypatch, capsys, flags, needle):
-    monkeypatch.setattr(commands, "run_episode", _no_work)
-    with pytest.raises(SystemExit) as info:
-        commands.run(**flags)
-    assert info.value.code == commands.EXIT_USAGE
-    assert needle in capsys.readouterr().err
+    _assert_run_refuses(monkeypatch, capsys, flags, needle)
 
 
 def test_results_are_rewritten_as_rows_come(tmp_path):
