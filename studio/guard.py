@@ -269,6 +269,12 @@ def _finite_number(value: Any) -> bool:
     )
 
 
+def _fits_int64(value: int | float) -> bool:
+    # viser casts an int input's value with int() and forwards it to the other tabs;
+    # msgpack cannot encode an int past 64 bits, and the failed send closes those tabs.
+    return -(2**63) <= value < 2**63
+
+
 def _within(value: float, low: Any, high: Any) -> bool:
     return (low is None or value >= low) and (high is None or value <= high)
 
@@ -296,6 +302,8 @@ def acceptable_input(handle: Any, updates: dict[str, Any]) -> str:
     if isinstance(current, int | float):
         if not _finite_number(value):
             return f"a number input got {type(value).__name__}"
+        if isinstance(current, int) and not _fits_int64(value):
+            return "an integer input out of the 64-bit range"
         low, high = getattr(props, "min", None), getattr(props, "max", None)
         return "" if _within(float(value), low, high) else "a number out of the input's range"
     if isinstance(current, str):

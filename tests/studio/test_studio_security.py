@@ -275,6 +275,24 @@ def test_a_button_group_click_passes_the_input_filter():
         server.stop()
 
 
+def test_an_integer_input_refuses_a_value_past_64_bits():
+    """viser casts an int input's value with int() and forwards it to the other tabs;
+    int(-1e300) cannot be encoded, and the failed send closed every other tab (CI stop 25)."""
+    from studio.guard import acceptable_input
+
+    server = viser.ViserServer(port=free_port(), verbose=False)
+    try:
+        count = server.gui.add_number("n", initial_value=3, step=1)
+        real = server.gui.add_number("x", initial_value=0.5)
+        for ok in (7, 7.0, -(2**63), 2**63 - 1):
+            assert acceptable_input(count, {"value": ok}) == "", ok
+        for junk in (-1e300, 1e19, 2**63, -(2**63) - 1):
+            assert "64-bit" in acceptable_input(count, {"value": junk}), junk
+        assert acceptable_input(real, {"value": -1e300}) == ""  # a float input holds it
+    finally:
+        server.stop()
+
+
 def test_the_preset_buttons_work_from_chromium(studio, chromium):
     """Clicking Save in the Presets tab of a real page saves (end to end through the filter)."""
     from playwright.sync_api import sync_playwright
