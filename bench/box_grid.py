@@ -1,13 +1,13 @@
 """Single-box episodes drawn one seed each: the deep-box sweeps of docs/tuning.md.
 
-Run: ``python bench/box_grid.py [--deep] SEED0 N HMIN HMAX DMIN DMAX [SPEED_MIN SPEED_MAX]``
+Run: ``python bench/box_grid.py [--board] SEED0 N HMIN HMAX DMIN DMAX [SPEED_MIN SPEED_MAX]``
 
 Episode k uses ``numpy.random.default_rng(SEED0 + k)`` to draw, in this order, the
 box's height in [HMIN, HMAX] m, its depth in [DMIN, DMAX] m, the speed in
 [SPEED_MIN, SPEED_MAX] m/s (2.4 when not given) and the start distance in [3, 7] m,
-and runs it with lidar seed SEED0 + k on the modelled clock (reproducible); ``--deep``
-turns on the loop's deep-box trigger (``AutonomyParams.deep_depth_m``, off by default:
-docs/design.md, "Deep boxes"). It prints
+and runs it with lidar seed SEED0 + k on the modelled clock (reproducible); ``--board``
+turns off the loop's deep-box trigger (``AutonomyParams.deep_depth_m``: every box is then
+planned as the paper's 5 cm board; docs/design.md, "Deep boxes"). It prints
 one line per episode (outcome, contacts, clearance, reason) and the total.
 ``cheetah-jump evaluate --depth-min/--depth-max`` samples courses the same way in
 spirit but from its own stream; this script is what the tuning tables were made with.
@@ -24,7 +24,7 @@ from sim.episode import Scenario, run_episode
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--deep", action="store_true", help="the deep-box trigger on")
+    parser.add_argument("--board", action="store_true", help="the deep-box trigger off")
     parser.add_argument("seed0", type=int)
     parser.add_argument("n", type=int)
     for name in ("hmin", "hmax", "dmin", "dmax"):
@@ -42,7 +42,7 @@ def main() -> None:
         depth = rng.uniform(args.dmin, args.dmax)
         v = rng.uniform(smin, smax)
         dist = rng.uniform(3.0, 7.0)
-        loop = AutonomyParams.for_speed(v, deep_depth_m=DEEP_DEPTH_M if args.deep else None)
+        loop = AutonomyParams.for_speed(v, deep_depth_m=None if args.board else DEEP_DEPTH_M)
         scenario = Scenario([Obstacle(dist, h, depth)], speed_mps=v, seed=seed)
         r = run_episode(scenario, autonomy=loop)
         o = r.obstacles[0]

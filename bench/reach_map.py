@@ -1,4 +1,4 @@
-"""The jump NLP's reach map: where the loop's jump is feasible, by speed and height.
+"""The jump NLP's reach map: where the loop's jump is feasible, by speed, height and depth.
 
 For each jump-stride speed v and box height h, the loop's jump planner
 (``sim.autonomy.build_jump_planner``) solves from the bound's touchdown state at v plus
@@ -9,7 +9,8 @@ stay infeasible). The goal boxes of ``planner.tuned.ROBOT_GOAL_BOXES`` sit insid
 (docs/tuning.md, "Speed range").
 
 Run: ``python bench/reach_map.py [--speeds 2.4 2.8 3.2] [--heights 0.30 0.35 0.40 0.43 0.46]
-[--start 0.6] [--stop 1.35]``.
+[--depths 0.05] [--start 0.6] [--stop 1.35]``. A depth is the one the NLP plans for (the
+loop plans a deep box for the lidar's upper bound plus ``depth_margin_m``).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--speeds", type=float, nargs="+", default=[2.4, 2.6, 2.8, 3.0, 3.2])
     parser.add_argument("--heights", type=float, nargs="+", default=[0.30, 0.35, 0.40, 0.43, 0.46])
+    parser.add_argument("--depths", type=float, nargs="+", default=[0.05])
     parser.add_argument("--start", type=float, default=0.6)
     parser.add_argument("--stop", type=float, default=1.35)
     args = parser.parse_args()
@@ -47,7 +49,7 @@ def main() -> None:
             vz_mps=s.vz_mps + bias[2],
             pitch_rate_radps=s.pitch_rate_radps + bias[3],
         )
-        for h in args.heights:
+        for h, depth in ((h, depth) for depth in args.depths for h in args.heights):
             marks, feasible, times = [], [], []
             failures, seen = 0, False
             for d in distances:
@@ -55,7 +57,7 @@ def main() -> None:
                     marks.append(" ")
                     continue
                 planner.reset()
-                sol = planner.solve(start, Obstacle(float(d), h), clock=MODELLED)
+                sol = planner.solve(start, Obstacle(float(d), h, depth), clock=MODELLED)
                 marks.append("#" if sol.success else ".")
                 if sol.success:
                     seen, failures = True, 0
@@ -65,7 +67,8 @@ def main() -> None:
                     failures += 1
             span = f"{feasible[0]:.3f}-{feasible[-1]:.3f} m" if feasible else "none"
             timing = f"median {np.median(times):.0f} ms, max {max(times):.0f} ms" if times else ""
-            print(f"v = {v:.2f} m/s, h = {h:.3f} m: {span:16s} {''.join(marks)}  {timing}")
+            where = f"v = {v:.2f} m/s, h = {h:.3f} m, depth {depth:.2f} m"
+            print(f"{where}: {span:16s} {''.join(marks)}  {timing}")
 
 
 if __name__ == "__main__":

@@ -50,6 +50,11 @@ FLAG_TOP_SURFACE_SEEN = "top surface seen"  # height read off beams that hit the
 _MIN_LEAN_POINTS = 5  # face points needed to call a face leaning (3 dof for its test)
 _MIN_GROUND_TOL = 1e-3  # floor of the ground inlier band, for noise-free scans
 _MAX_GAP = 2  # outliers tolerated inside a face run (3σ noise at the threshold)
+# Longest step between two returns taken as one top surface. From afar the beams land on a
+# top metres apart, and the next box's face near the same height passes for more of this
+# top: a 5 cm board seen 4 m deep. 0.6 m is the deepest box the loop plans for
+# (AutonomyParams.max_plan_depth_m); a 0.3 m cap saw a 40 cm deep top 12 cm deep too late.
+_MAX_TOP_STEP_M = 0.6
 
 
 # --------------------------------------------------------------------------- results
@@ -390,18 +395,40 @@ def depth_bounds(
     x, z = ret.raw[:, 0], ret.raw[:, 1]
     x_face, z_plane = face_top[0], float(z[last])
     j, seen = last + 1, 0.0
+    prev, prev_cross = float(x[last]), _plane_crossing(ret, last, pitch, z_plane)
     while j < x.size and abs(z[j] - z_plane) <= tol_m and x[j] >= x_face - tol_m:
+        cross = _plane_crossing(ret, j, pitch, z_plane)
+        # On the top, consecutive beams land about their crossings of its plane apart. A
+        # return much farther is another surface near that height (the next box's face,
+        # seen over this top at a grazing angle), and the top ended before it.
+        step = float(x[j]) - prev
+        if not step <= 2.0 * (cross - prev_cross) + tol_m:
+            break
+        if step > _MAX_TOP_STEP_M:
+            return seen, math.inf  # too sparse to tell this top from what is beyond it
         seen = max(seen, float(x[j]) - x_face)  # on the top surface
+        prev, prev_cross = float(x[j]), cross
         j += 1
     if j >= x.size:
         return seen, math.inf
-    phi = float(ret.angles[ret.beam[j]]) + pitch
-    if phi >= -1e-6 or z_plane >= 0.0:
+    x_cross = _plane_crossing(ret, j, pitch, z_plane)
+    if math.isinf(x_cross):
         return seen, math.inf  # a beam going up never meets the top's plane beyond the face
-    x_cross = z_plane / math.tan(phi)
     if x[j] < x_cross - tol_m:
         return seen, math.inf  # it stopped short of the plane, above it: not a plain box
     return seen, max(x_cross - x_face, seen)
+
+
+def _plane_crossing(ret: Returns, k: int, pitch: float, z_plane: float) -> float:
+    """Where return ``k``'s beam crosses the horizontal plane z = ``z_plane`` (lidar frame).
+
+    ``inf`` when it never does going forward: the beam rises, or the plane is not below
+    the lidar (no beam can land on a top above it).
+    """
+    phi = float(ret.angles[ret.beam[k]]) + pitch
+    if phi >= -1e-6 or z_plane >= 0.0:
+        return math.inf
+    return z_plane / math.tan(phi)
 
 
 def _fit_ground(scan: _Segmented, p: PerceptionParams) -> tuple[float, float] | str:

@@ -132,10 +132,9 @@ class AutonomyParams:
     # tuning.md, "Deep boxes"); None: the board's box for every depth. The trigger is the seen
     # (lower) bound: the upper one is still loose for a board at the decision (a trigger on it
     # moved boards too: 18/30 on evaluate --seed 1).
-    # Off by default (None: every box is the board): on two-box courses the seen bound
-    # passed 12 cm for a 5 cm board after the first landing (`cheetah-jump evaluate --seed 1
-    # --gap 4`: the second board planned deep and found infeasible); DEEP_DEPTH_M turns it on.
-    deep_depth_m: float | None = None
+    # None turns it off (every box is the board). It was off while a board with a box of its
+    # height behind it was seen 4 m deep from afar (planner.perception.detect._MAX_TOP_STEP_M).
+    deep_depth_m: float | None = DEEP_DEPTH_M
     deep_goal_distance_m: tuple[float, float] | None = (0.79, 0.86)
     deep_goal_speed_mps: tuple[float, float] | None = (2.8, 3.0)  # None: the approach's own
     # The simulated bound touches down higher and pitching down slower than the model's

@@ -630,6 +630,33 @@ def test_the_depth_bound_is_an_upper_bound_that_tightens_as_the_box_nears(depth,
         assert det.depth_seen_m > 0.0
 
 
+@pytest.mark.parametrize("height", [0.30, 0.34])
+@pytest.mark.parametrize("distance", [1.4, 3.0, 5.0, 6.8])
+def test_the_next_box_is_not_read_as_more_of_this_top(height, distance):
+    # A board with a box of the same height 4 m beyond it: from 5-7 m the beams over the
+    # board's top land metres apart, and the one that hit the next box's face near its top
+    # was taken for more of the board's top (a 5 cm board seen 4 m deep: the loop planned a
+    # deep box). Both bounds must still hold, at every pitch the bound sweeps through.
+    boxes = [Obstacle(distance, height, 0.05), Obstacle(distance + 4.05, height, 0.05)]
+    for pitch in (-0.1, -0.05, 0.0, 0.05, 0.1):
+        for sensor_z in (0.40, 0.44):
+            r, a = synthetic_scan(0.0, sensor_z, pitch, boxes, noise_m=0.01, seed=1)
+            det = detect_obstacle(r, a, pitch)
+            if det is None:
+                continue
+            assert det.distance_m == pytest.approx(distance, abs=0.05)
+            assert det.depth_seen_m <= 0.05 + 0.02, (pitch, sensor_z)  # 2 noise σ past the edge
+            assert det.depth_bound_m >= 0.05 - 0.02, (pitch, sensor_z)
+
+
+@pytest.mark.parametrize(("height", "distance"), [(0.30, 2.0), (0.38, 1.0)])
+def test_a_deep_top_is_still_seen_deep_from_the_decision(height, distance):
+    # The loop's deep trigger needs beams 12 cm along a 40 cm top from ~1-2 m.
+    r, a = synthetic_scan(0.0, 0.44, -0.05, [Obstacle(distance, height, 0.40)], noise_m=0.01)
+    det = detect_obstacle(r, a, -0.05)
+    assert det is not None and 0.12 <= det.depth_seen_m <= 0.40 + 0.02
+
+
 def test_a_top_above_the_lidar_is_not_bounded():
     r, a = synthetic_scan(0.0, 0.44, 0.0, [Obstacle(1.0, 0.46, 0.05)])
     det = detect_obstacle(r, a, 0.0)

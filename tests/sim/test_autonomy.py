@@ -408,7 +408,10 @@ def test_a_40_cm_deep_box_is_cleared(planner):
     # (AutonomyParams.deep_goal_distance_m). Planned as the board, the hind leg hits and the
     # robot falls.
     scenario = Scenario([Obstacle(5.51, 0.283, 0.40)], seed=304)
-    deep = AutonomyParams.for_speed(scenario.speed_mps, deep_depth_m=DEEP_DEPTH_M)
-    result = run_episode(scenario, jump_planner=planner, autonomy=deep)
+    result = run_episode(scenario, jump_planner=planner)  # the trigger is on by default
+    assert AutonomyParams().deep_depth_m == DEEP_DEPTH_M
     assert result.cleared, result.reason
     assert result.obstacles[0].jumped and result.obstacles[0].min_clearance_m > 0.0
+    board = AutonomyParams.for_speed(scenario.speed_mps, deep_depth_m=None)
+    result = run_episode(scenario, jump_planner=planner, autonomy=board)
+    assert not result.cleared  # planned as the paper's 5 cm board, the hind leg hits
