@@ -29,8 +29,14 @@ def solver_options(params: JumpParams, solver: str | None = None) -> tuple[str, 
     # share the stride's polynomials; it halves the Jacobian evaluation (measured 10.5 →
     # 5.7 ms per SQP solve), which dominates the solve time.
     oracle = {"cse": True}
+    # A start from which the model overflows (a long flight of a far box) fails with an
+    # Inf the solver reports: the start is dropped and the plan's reason names the closest
+    # one (planner.jump.diagnosis). CasADi would also print a warning per evaluation, and
+    # one more when the parameters' multipliers (never used) cannot be computed after it.
+    quiet = {"show_eval_warnings": False, "calc_lam_p": False}
     if solver == "ipopt":
         return "ipopt", {
+            **quiet,
             "oracle_options": oracle,
             "print_time": False,
             "ipopt.print_level": 0,
@@ -43,6 +49,7 @@ def solver_options(params: JumpParams, solver: str | None = None) -> tuple[str, 
             "ipopt.hessian_approximation": params.hessian_approximation,
         }
     return "sqpmethod", {
+        **quiet,
         "oracle_options": oracle,
         "print_time": False,
         "print_header": False,

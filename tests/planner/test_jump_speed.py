@@ -27,6 +27,7 @@ import pytest
 from test_jump import feet_positions, h_obs, resimulate, shoulder, sim_knee
 
 from planner import bezier
+from planner.clock import MODELLED
 from planner.jump import box_clearance
 from planner.model import (
     BodyState,
@@ -300,6 +301,17 @@ def test_refine_after_a_landing_is_feasible_at_its_first_start(
     assert ref.success, ref.reason
     assert ref.starts == 1 and ref.iterations <= 12
     check_loop_plan(moved, farther, ref)
+
+
+def test_a_start_the_model_overflows_on_fails_without_a_warning(loop_planner, capfd):
+    # From 1.0 m a 40 cm board is out of reach at 2.4 m/s; a start's flight overflows the
+    # model (Inf in a gradient). It must end as a plan with a reason, and CasADi's warnings
+    # ("nlp_grad failed: Inf detected", "Failed to calculate multipliers") must not print.
+    loop_planner.reset()
+    sol = loop_planner.solve(_biased_start(2.4), Obstacle(1.0, 0.40), clock=MODELLED)
+    assert not sol.success and "closest plan" in sol.reason
+    err = capfd.readouterr().err
+    assert "WARNING" not in err, err[:300]
 
 
 def test_mx_and_sx_formulations_are_the_same_functions():
