@@ -142,7 +142,8 @@ def print_result(result: EpisodeResult) -> None:
     """
     print(f"outcome: {result.outcome}")
     print(
-        f"{'box':>3} {'height [m]':>10} {'at [m]':>7} {'result':>11} {'jumped':>6} "
+        f"{'box':>3} {'height [m]':>10} {'depth [m]':>9} {'at [m]':>7} {'result':>11} "
+        f"{'jumped':>6} "
         f"{'min clearance [m]':>17} {'apex plan [m]':>13} {'apex sim [m]':>12} "
         f"{'speed after [m/s]':>17}"
     )
@@ -163,7 +164,7 @@ def print_result(result: EpisodeResult) -> None:
         # short of it is not a margin.
         clearance = _cell(ob.min_clearance_m, 1.0, 3) if ob.jumped else NA
         print(
-            f"{i + 1:>3} {o.height_m:>10.2f} {o.distance_m:>7.2f} {verdict:>11} "
+            f"{i + 1:>3} {o.height_m:>10.2f} {o.depth_m:>9.2f} {o.distance_m:>7.2f} {verdict:>11} "
             f"{_yes(ob.jumped):>6} {clearance:>17} {_cell(ob.predicted_apex_m):>13} "
             f"{_cell(ob.simulated_apex_m):>12} {after:>17}"
         )
@@ -172,7 +173,7 @@ def print_result(result: EpisodeResult) -> None:
     print(
         f"{'stride':>6} {'t [s]':>6} {'mode':>11} {'v [m/s]':>7} {'d [m]':>6} {'h [m]':>6} "
         f"{'N*':>3} {'Δv* [m/s]':>9} {'v cmd [m/s]':>11} {'jump plan':>13} {'plan ok':>7} "
-        f"{'solve [ms]':>10}  note"
+        f"{'for depth [m]':>13} {'solve [ms]':>10}  note"
     )
     for e in result.strides:
         ok = _yes(bool(e.jump_success)) if e.jump_kind else NA
@@ -181,12 +182,15 @@ def print_result(result: EpisodeResult) -> None:
             f"{_cell(e.detected_distance_m):>6} {_cell(e.detected_height_m, 1.0, 3):>6} "
             f"{e.n_star if e.n_star is not None else NA:>3} {_cell(e.speed_change_mps):>9} "
             f"{_cell(e.speed_command_mps):>11} {e.jump_kind or NA:>13} {ok:>7} "
+            f"{_cell(e.jump_depth_m):>13} "
             f"{_cell(e.jump_solve_s, 1e3, 1):>10}  {e.note or e.approach_reason}{_refine_note(e)}"
         )
     print(
         "d, h: the box as the lidar sees it (CoM to near face, height); N*: strides to the "
         "jump (approach MPC); Δv*: the speed change it plans for this stride; v cmd: the "
-        f"speed commanded; solve: the jump NLP's time on the {clock} clock"
+        "speed commanded; for depth: the box depth the jump plan is for (the 5 cm board, or "
+        "the lidar's bound on a box seen deep); solve: the jump NLP's time on the "
+        f"{clock} clock"
     )
     print(
         f"simulated {result.sim_time_s:.2f} s in {result.wall_time_s:.2f} s wall; "

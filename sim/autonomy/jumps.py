@@ -268,3 +268,4 @@ def log_jump(
     entry.jump_solve_s = solve_s
     entry.jump_wall_s = wall_s
     entry.jump_distance_m = distance
+    entry.jump_depth_m = sol.obstacle.depth_m

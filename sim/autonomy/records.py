@@ -37,6 +37,8 @@ class StrideLog:
             lateness check used).
         jump_wall_s: Its wall time, as measured on this machine.
         jump_distance_m: Obstacle distance the jump was planned for (from the jump stride's CoM).
+        jump_depth_m: Obstacle depth the jump was planned for: the paper's 5 cm board, or on
+            a box the lidar saw deep its upper depth bound plus a margin.
         predicted_travel_m: Distance the robot is predicted to run until the next
             touchdown (eq. 2).
         start_distance_error_m: On the jump stride: its actual CoM-to-face distance at
@@ -80,6 +82,7 @@ class StrideLog:
     jump_solve_s: float | None = None
     jump_wall_s: float | None = None
     jump_distance_m: float | None = None
+    jump_depth_m: float | None = None
     predicted_travel_m: float | None = None
     start_distance_error_m: float | None = None
     start_speed_error_mps: float | None = None

@@ -297,7 +297,7 @@ def _stride(index, mode="approaching", distance=1.3, kind=None, ok=None):
         detected_distance_m=distance, detected_height_m=0.4 if distance else None,
         n_star=None, speed_change_mps=None, speed_command_mps=None, jump_kind=kind,
         jump_success=ok, jump_solve_s=0.02 if kind else None, note="", approach_reason="",
-        refine_status="",
+        refine_status="", jump_depth_m=0.05 if kind else None,
     )  # fmt: skip
 
 
@@ -323,8 +323,8 @@ def test_a_box_never_jumped_has_no_clearance_and_the_table_says_why_it_stopped(c
     out = capsys.readouterr().out
     lines = out.splitlines()
     box = lines[2].split()
-    assert box[:5] == ["1", "0.40", "4.00", "not", "passed"] and box[5] == "no"
-    assert box[6:] == ["–"] * 4  # clearance, apex planned, apex simulated, speeds after
+    assert box[:6] == ["1", "0.40", "0.05", "4.00", "not", "passed"] and box[6] == "no"
+    assert box[7:] == ["–"] * 4  # clearance, apex planned, apex simulated, speeds after
     assert "0.723" not in out and "72.3" not in out  # a robot that stopped has no margin
     assert "True" not in out and "False" not in out
     assert lines[-1] == (
@@ -332,6 +332,7 @@ def test_a_box_never_jumped_has_no_clearance_and_the_table_says_why_it_stopped(c
         "(0.20 m left at the next stride)."
     )
     assert "emergency" in lines[6] and " no " in lines[6]  # the failed plan: kind and "no"
+    assert lines[6].split()[11] == "0.05" and lines[5].split()[11] == "–"  # planned depth
 
 
 def test_the_closing_sentence_of_a_cleared_and_a_collided_run():
@@ -366,7 +367,7 @@ def test_a_box_passed_before_a_fall_says_passed_and_a_stop_keeps_the_planners_re
     )  # fmt: skip
     commands.print_result(fell)
     box = capsys.readouterr().out.splitlines()[2].split()
-    assert box[3] == "passed" and box[4] == "yes"
+    assert box[4] == "passed" and box[5] == "yes"
     why = "the closest plan has the front foot 9.7 cm into the ground at landing at t = 0.59 s (31)"
     stopped = _episode(
         "infeasible", [_ob(jumped=False, cleared=False)], [_stride(0, distance=0.75)],
