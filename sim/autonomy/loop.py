@@ -373,6 +373,7 @@ class Autonomy(JumpStages, InFlightDecisions):
             # The next obstacle may already be tracked (seen during the landing stride).
         elif before == Mode.RECOVERING and self.mode == Mode.RUNNING:
             entry.note = "recovered"
+            self.sim.controller.set_speed_weight(None)
             # An obstacle already in view is planned now (a course of obstacles 4 m apart
             # leaves no stride to spare).
         if self.mode == Mode.STOPPED:

@@ -65,6 +65,8 @@ class AutonomyParams:
         approach_speed_weight: Weight of the lift-off speed error in the bound's stance
             plans while approaching (``BoundingParams.weight_speed`` otherwise); None keeps
             the bound's own throughout.
+        recovery_speed_weight: The same weight in the landing and recovery strides, until
+            the robot has recovered or approaches the next box; None: the bound's own.
         decide_mid_stride: When a touchdown finds no confirmed track and the track is
             confirmed later in that stride, take the stride's decision then (for the
             next stride, as at a touchdown) instead of a stride later.
@@ -150,6 +152,10 @@ class AutonomyParams:
     # back within three strides): at 10 a speed step took the front pair's vertical push
     # down and the next touchdown came low, under the jump stride's plan (docs/tuning.md).
     approach_speed_weight: float | None = 1.0
+    # After the last box of a course the landing stride (0.45-0.55 s, the landing stance
+    # pushes the body up) was followed by ever shorter, slower strides at the bound's own
+    # weight (10), and 3 of the 5 falls of 100 courses (docs/tuning.md, "Courses").
+    recovery_speed_weight: float | None = 1.0
     min_mid_stride_budget_s: float = 0.1  # estimate: a jump plan's p95 with margin
     # Ours (the paper plans at the touchdown only): after a landing the recovery strides are
     # off the orbit the touchdown plan predicts from, while from hind lift-off the flight is
@@ -249,10 +255,9 @@ class AutonomyParams:
         for (name, limit), value in zip(limits, fb, strict=True):
             check_range(f"flight_bias ({name})", value, -limit, limit)
         object.__setattr__(self, "flight_bias", tuple(float(v) for v in fb))
-        if self.approach_speed_weight is not None:
-            check_range(
-                "approach_speed_weight", self.approach_speed_weight, 0.0, 1000.0, low_open=True
-            )
+        for name in ("approach_speed_weight", "recovery_speed_weight"):
+            if getattr(self, name) is not None:
+                check_range(name, getattr(self, name), 0.0, 1000.0, low_open=True)
         check_range(
             "recovery_speed_step_mps", self.recovery_speed_step_mps, 0.0, 6.0, low_open=True
         )

@@ -77,6 +77,40 @@ def test_a_three_box_course_is_cleared(planner):
     assert not result.fell
 
 
+# Courses of `cheetah-jump evaluate --boxes-min 2 --boxes-max 4 --seed 2000` (episodes 23
+# and 9) that fell 3 m after their last box: the last landing stride (0.48 s: the landing
+# stance pushed the body up) was followed by ever shorter and slower strides at the bound's
+# own speed weight. At the approach's weight (AutonomyParams.recovery_speed_weight) the
+# robot recovers and runs on.
+RECOVERY_COURSES = {
+    "two boxes": Scenario(
+        [
+            Obstacle(5.9534510803610345, 0.3696881646807858),
+            Obstacle(11.959566788646468, 0.33366018843700995),
+        ],
+        seed=2023,
+    ),
+    "three boxes": Scenario(
+        [
+            Obstacle(6.111282984923998, 0.2896974409435452),
+            Obstacle(12.761250326712435, 0.3977187763780125),
+            Obstacle(18.620370509487678, 0.36038536357275935),
+        ],
+        seed=2009,
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(RECOVERY_COURSES))
+def test_the_robot_recovers_from_the_last_landing_of_a_course(planner, case):
+    course = RECOVERY_COURSES[case]
+    result = run_episode(course, jump_planner=planner)
+    assert result.cleared and not result.fell, result.reason
+    last = course.obstacles[-1]
+    assert result.strides[-1].x_m > last.far_face_m + 3.5  # ran on past where it fell
+    assert result.strides[-1].mode == "running"
+
+
 @pytest.mark.parametrize("gap", [1.5, 3.0])
 def test_a_second_gap_too_short_ends_stopped_before_the_box(planner, gap):
     # Without the ballistic re-decisions and the stale-plan checks the robot collided with
