@@ -59,17 +59,17 @@ def test_a_stride_decided_again_in_flight_knows_where_the_next_touchdown_lands(t
 
 
 def test_a_three_box_course_is_cleared(planner):
-    # Gaps of 5.8 and 4.2 m (far face to near face): before the landing was planned for the
-    # next box, the robot fell at the third (cheetah-jump evaluate --boxes-min 2 --boxes-max 4
-    # --seed 3000, episode 36); planned with a normal stride after the landing stride
-    # (post_landing_stride_period_s None), it stops before the third.
+    # Gaps of 3.1 and 6.4 m (far face to near face; cheetah-jump evaluate --boxes-min 2
+    # --boxes-max 4 --seed 3000, episode 15). The loop of session 9 stopped before the
+    # second box ("no feasible jump" from the strides after the first landing); with the
+    # landing stride at the approach's speed weight (recovery_speed_weight) it clears all.
     course = Scenario(
         [
-            Obstacle(5.047121775909318, 0.3145574604794822),
-            Obstacle(10.910472174840294, 0.29025492225801375),
-            Obstacle(15.147485312241507, 0.30911018516824296),
+            Obstacle(3.225438014280475, 0.31363582301973775),
+            Obstacle(6.411015242445768, 0.33630094862995946),
+            Obstacle(12.819124182988554, 0.2967551277798528),
         ],
-        seed=3036,
+        seed=3015,
     )
     result = run_episode(course, jump_planner=planner)
     assert result.cleared, result.reason
@@ -166,6 +166,11 @@ STALE_PLAN_COURSES = {
 
 @pytest.mark.parametrize("case", list(STALE_PLAN_COURSES))
 def test_a_plan_made_for_another_start_does_not_fly(planner, case):
-    result = run_episode(STALE_PLAN_COURSES[case], jump_planner=planner)
+    # Found with the landing stride at the bound's own speed weight: at the approach's
+    # (the default since) the distance course's strides reach a fresh plan and it is
+    # cleared; these courses are kept for the plan that would fly.
+    course = STALE_PLAN_COURSES[case]
+    loop = AutonomyParams.for_speed(course.speed_mps, recovery_speed_weight=None)
+    result = run_episode(course, jump_planner=planner, autonomy=loop)
     assert result.outcome == "infeasible", result.reason
     assert not result.fell and not result.collided

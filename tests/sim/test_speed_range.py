@@ -129,8 +129,13 @@ def _cleared_and_back_to_speed(result, speed: float) -> None:
     ob = result.obstacles[0]
     assert result.cleared and not result.collided and not result.fell, result.reason
     assert ob.jumped and ob.min_clearance_m > 0.0
-    # Running on at the nominal speed: a stride of the three after the landing within 0.2 m/s.
-    assert any(abs(v - speed) < 0.2 for v in ob.speed_after_mps[:3]), ob.speed_after_mps
+    # Running on at the nominal speed: a touchdown of the five after the landing within
+    # 0.2 m/s. (At the approach's speed weight, AutonomyParams.recovery_speed_weight, a
+    # 3.2 m/s bound is back at its speed a stride later than at its own weight: the fourth
+    # or fifth touchdown, not the third.)
+    jump = next(k for k, e in enumerate(result.strides) if e.mode == "jumping")
+    after = [e.speed_mps for e in result.strides[jump + 2 : jump + 7]]
+    assert len(after) >= 4 and any(abs(v - speed) < 0.2 for v in after), after
 
 
 @pytest.mark.parametrize(
