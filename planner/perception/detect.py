@@ -368,7 +368,9 @@ def depth_bounds(
 ) -> tuple[float, float]:
     """Lower and upper bounds of the box's depth: how far its top reaches from the face.
 
-    The lower bound is the farthest of the returns on the top surface (0 without one).
+    The lower bound is the farthest of the returns on the top surface (0 without one),
+    followed from the face while consecutive returns are spaced as beams landing on one
+    plane are: a farther one is another surface near that height (the next box's face).
 
     A sagittal lidar sees the top surface only from above it, and at a grazing
     angle; it rarely sees the far edge. But the first beam above the face that

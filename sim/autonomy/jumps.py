@@ -241,6 +241,7 @@ class JumpStages:
         self._armed_jump = None
         start = self.sim.state().vx_mps if jump is None else jump.solution.state.vx_mps
         self.sim.set_speed(self._landing_speed(start))  # from the landing stride on
+        # Landing and recovery: the approach's weight until "recovered" (recovery_speed_weight).
         self.sim.controller.set_speed_weight(self.params.recovery_speed_weight)
 
     def _landing_speed(self, jump_speed_mps: float) -> float:
