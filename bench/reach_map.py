@@ -16,6 +16,7 @@ loop plans a deep box for the lidar's upper bound plus ``depth_margin_m``).
 from __future__ import annotations
 
 import argparse
+import itertools
 from dataclasses import replace
 
 import numpy as np
@@ -49,7 +50,7 @@ def main() -> None:
             vz_mps=s.vz_mps + bias[2],
             pitch_rate_radps=s.pitch_rate_radps + bias[3],
         )
-        for h, depth in ((h, depth) for depth in args.depths for h in args.heights):
+        for depth, h in itertools.product(args.depths, args.heights):
             marks, feasible, times = [], [], []
             failures, seen = 0, False
             for d in distances:
