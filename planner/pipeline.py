@@ -243,11 +243,17 @@ def solve_jump(
     obstacle: Obstacle,
     shapes: ForceShapes | None = None,
     clock: ComputeClock | None = None,
+    time_budget_s: float | None = None,
 ) -> JumpSolution:
-    """The jump NLP from a start state over an obstacle (the loop's and the preview's call)."""
+    """The jump NLP from a start state over an obstacle (the loop's and the preview's call).
+
+    ``time_budget_s``: no new start begins after it (``JumpParams.max_solve_time_s`` when
+    None).
+    """
+    budget = {} if time_budget_s is None else {"time_budget_s": time_budget_s}
     if clock is None:
-        return planner.solve(state, obstacle, shapes=shapes)
-    return planner.solve(state, obstacle, shapes=shapes, clock=clock)
+        return planner.solve(state, obstacle, shapes=shapes, **budget)
+    return planner.solve(state, obstacle, shapes=shapes, clock=clock, **budget)
 
 
 def build_jump_planner(

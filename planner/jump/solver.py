@@ -198,12 +198,13 @@ class JumpPlanner(MultiStart):
         initial_guess: Sequence[float] | None = None,
         landing_target: tuple[float, float] | None = None,
         clock: ComputeClock | None = None,
+        time_budget_s: float | None = None,
     ) -> JumpSolution:
         """Plan the jump stride from front touchdown over an obstacle (holds ``CASADI_LOCK``).
 
         Tries the last solution, then ``initial_guess``, then the cold guesses, until one
-        satisfies every constraint or ``JumpParams.max_solve_time_s`` of ``clock``'s time
-        has passed (no new start begins after it).
+        satisfies every constraint or ``time_budget_s`` of ``clock``'s time has passed (no
+        new start begins after it; a start begun may end after it).
 
         Args:
             state: State at front touchdown (the start of the jump stride).
@@ -217,6 +218,8 @@ class JumpPlanner(MultiStart):
                 objective lands in; None: the start state's (a bound's touchdown).
             clock: The compute clock of the budget; the modelled one when None, so the
                 result does not depend on the machine (:mod:`planner.clock`).
+            time_budget_s: Compute time after which no new start begins, 0–60 s;
+                ``JumpParams.max_solve_time_s`` when None.
 
         Returns:
             The :class:`JumpSolution`; ``success`` False with a reason when no
@@ -225,10 +228,13 @@ class JumpPlanner(MultiStart):
         Raises:
             ValueError: If the inputs are of the wrong type or out of range.
         """
+        if time_budget_s is not None:
+            check_range("time_budget_s", time_budget_s, 0.0, 60.0)
         with CASADI_LOCK:
             return self._solve_unlocked(
-                state, obstacle, shapes, warm_start, initial_guess, landing_target, clock
-            )
+                state, obstacle, shapes, warm_start, initial_guess, landing_target, clock,
+                _budget_s=time_budget_s,
+            )  # fmt: skip
 
     def refine(
         self,

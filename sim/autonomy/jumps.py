@@ -32,9 +32,12 @@ class JumpStages:
         height: float,
         kind: str,
         watch: Stopwatch,
+        depth: float | None = None,
+        time_budget_s: float | None = None,
     ) -> tuple[JumpSolution, float] | None:
-        obstacle = jump_obstacle(distance, height, self._plan_depth(est))
-        sol = solve_jump(self.planner, state, obstacle, self.jump_shapes, self.clock)
+        depth = self._plan_depth(est) if depth is None else depth
+        obstacle = jump_obstacle(distance, height, depth)
+        sol = solve_jump(self.planner, state, obstacle, self.jump_shapes, self.clock, time_budget_s)
         watch.charge_s(sol.compute_time_s)
         log_jump(entry, sol, kind, distance, sol.compute_time_s, sol.solve_time_s)
         return (sol, est.face_x_m) if sol.success else None
@@ -58,6 +61,28 @@ class JumpStages:
         bound = est.depth_bound_m + p.depth_margin_m
         return min(max(bound, p.min_plan_depth_m), p.max_plan_depth_m)
 
+    def _provisional_depth(self, est: ObstacleEstimate, planned_m: float) -> float | None:
+        """A shallower depth to plan a deep box for at the touchdown, or None.
+
+        At the touchdown (~1.6 m from the face) the upper bound is still 10–25 cm long, and
+        a jump for it is often infeasible where one for the true depth is not. The lower
+        bound plus ``provisional_depth_margin_m`` is planned instead, and the in-flight
+        re-plan (for the bound then, within 3–6 cm of the depth) must confirm it: the
+        touchdown plan itself never flies. Only where the stride's hind lift-off, and so
+        the re-plan, is still to come.
+        """
+        p = self.params
+        current = self.sim.controller.current
+        if (
+            p.provisional_depth_margin_m is None
+            or planned_m <= p.min_plan_depth_m
+            or current is None
+            or current.hind_liftoff_s
+        ):
+            return None
+        depth = max(est.depth_seen_m + p.provisional_depth_margin_m, p.min_plan_depth_m)
+        return depth if depth < planned_m - 1e-9 else None
+
     def _plan_final_jump(
         self,
         entry: StrideLog,
@@ -70,8 +95,23 @@ class JumpStages:
     ) -> None:
         self._approaching()
         state_j = self._jump_start_state(v_next)
-        found = self._solve_jump(entry, est, state_j, d_next, est.height_m, kind, watch)
+        provisional = self._provisional_depth(est, self._plan_depth(est))
+        found = self._solve_jump(
+            entry, est, state_j, d_next, est.height_m, kind, watch, depth=provisional
+        )
         elapsed = watch.elapsed_s
+        if found is not None and provisional is not None and elapsed < deadline:
+            # Armed now; the plan for the lidar's bound replaces it if it is found in time
+            # (then nothing waits for the re-plan). A late or infeasible one is dropped.
+            firm = self._solve_jump(
+                entry, est, state_j, d_next, est.height_m, kind, watch,
+                time_budget_s=deadline - elapsed,
+            )  # fmt: skip
+            if firm is not None and watch.elapsed_s <= deadline:
+                found, provisional, elapsed = firm, None, watch.elapsed_s
+            else:
+                sol = found[0]
+                log_jump(entry, sol, kind, d_next, sol.compute_time_s, sol.solve_time_s)
         if found is not None and elapsed > deadline:
             entry.note = f"jump plan late ({elapsed * 1e3:.0f} ms > {deadline * 1e3:.0f} ms)"
             found = None
@@ -99,10 +139,17 @@ class JumpStages:
         current = self.sim.controller.current
         mode = self.params.refine_in_flight
         after = None if self._landing_index is None else entry.index - self._landing_index
-        if mode == RefineMode.ALWAYS or (
-            mode == RefineMode.AFTER_LANDING
-            and after is not None
-            and after <= self.params.refine_strides_after_landing
+        if found is not self._precaution and provisional is not None:
+            self._armed_jump.provisional = True
+            entry.note = f"planned {sol.obstacle.depth_m * 100:.0f} cm deep until the re-plan"
+        if (
+            self._armed_jump.provisional
+            or mode == RefineMode.ALWAYS
+            or (
+                mode == RefineMode.AFTER_LANDING
+                and after is not None
+                and after <= self.params.refine_strides_after_landing
+            )
         ):
             if current is not None and not current.hind_liftoff_s:
                 self._refine_stride = current
@@ -143,12 +190,17 @@ class JumpStages:
         """
         jump, p, sim = self._armed_jump, self.params, self.sim
         swing_end = sim.controller.swing_end_s("front")
-        if jump is None or swing_end is None or not self.log:
+        if jump is None or not self.log:
             return
         entry = self.log[-1]
+        est = self._estimate()  # the scans since the touchdown refine the face and height
+        if jump.provisional and (swing_end is None or est is None):
+            self._stop(entry, "no feasible jump: the provisional deep plan could not be re-planned")
+            return
+        if swing_end is None:
+            return
         watch = self.clock.start()
         state, t_left = self._predict_touchdown(swing_end)
-        est = self._estimate()  # the scans since the touchdown refine the face and height
         face_x = jump.face_x_m if est is None else est.face_x_m
         depth = jump.solution.obstacle.depth_m if est is None else self._plan_depth(est)
         height = jump.solution.obstacle.height_m if est is None else est.height_m
@@ -177,6 +229,8 @@ class JumpStages:
             )
         except ValueError as err:  # e.g. a state the planner rejects: keep the touchdown plan
             entry.refine_status = f"failed: {err}"
+            if jump.provisional:
+                self._stop(entry, f"no feasible jump: the in-flight re-plan failed ({err})")
             return
         watch.charge_s(sol.compute_time_s)
         elapsed = watch.elapsed_s
@@ -186,6 +240,17 @@ class JumpStages:
             entry.refine_status = "failed" if not sol.success else "late"
             why = sol.reason if not sol.success else f"{elapsed * 1e3:.0f} ms"
             dv = state.vx_mps - jump.solution.state.vx_mps
+            planned = jump.solution.obstacle.depth_m
+            if planned < depth - 1e-9:
+                # Made for a shallower box than the lidar now bounds: the hind leg would
+                # land on its far part.
+                self._stop(
+                    entry,
+                    f"no feasible jump: the in-flight re-plan {entry.refine_status} ({why}) "
+                    f"and the touchdown plan is for a {planned * 100:.0f} cm deep box, the "
+                    f"lidar's bound now {depth * 100:.0f} cm",
+                )
+                return
             if abs(entry.refine_shift_m) > p.stale_plan_tolerance_m or (
                 abs(dv) > p.stale_plan_speed_tolerance_mps
             ):

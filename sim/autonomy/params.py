@@ -139,6 +139,12 @@ class AutonomyParams:
     deep_depth_m: float | None = DEEP_DEPTH_M
     deep_goal_distance_m: tuple[float, float] | None = (0.79, 0.86)
     deep_goal_speed_mps: tuple[float, float] | None = (2.8, 3.0)  # None: the approach's own
+    # Ours: at the touchdown the upper bound is still 10-25 cm long (the decision is ~1.6 m
+    # from the face); when no jump clears it, the touchdown plans for the lower bound plus
+    # this, and that plan flies only if the in-flight re-plan, for the bound then (within
+    # 3-6 cm of the depth at ~1 m), succeeds in time; otherwise the loop stops
+    # (docs/design.md, "Deep boxes"). None: a failed plan for the bound stops.
+    provisional_depth_margin_m: float | None = 0.05
     # The simulated bound touches down higher and pitching down slower than the model's
     # orbit (legs with mass, the foot PD): see planner.tuned.ROBOT_TOUCHDOWN_BIAS.
     touchdown_bias: tuple[float, float, float, float] = ROBOT_TOUCHDOWN_BIAS
@@ -209,6 +215,8 @@ class AutonomyParams:
         check_range("depth_margin_m", self.depth_margin_m, 0.0, 0.5)
         check_range("min_plan_depth_m", self.min_plan_depth_m, 0.0, 2.0, low_open=True)
         check_range("max_plan_depth_m", self.max_plan_depth_m, self.min_plan_depth_m, 2.0)
+        if self.provisional_depth_margin_m is not None:
+            check_range("provisional_depth_margin_m", self.provisional_depth_margin_m, 0.0, 0.5)
         if self.deep_depth_m is not None:
             check_range("deep_depth_m", self.deep_depth_m, 0.0, 2.0)
         if self.deep_goal_distance_m is not None:

@@ -105,9 +105,11 @@ class JumpRecord:
     Attributes:
         stride_index: Index of the jump stride.
         solution: The NLP solution that drove it.
-        obstacle_index: Which obstacle of the course it was for (by face position).
         face_x_m: World x of the near face as estimated when planned.
         predicted_apex_m: Highest CoM height of the planned trajectory.
+        obstacle_index: Which obstacle of the course it was for (by face position).
+        provisional: Planned at the touchdown for a deep box's lower depth bound (plus
+            ``AutonomyParams.provisional_depth_margin_m``): it flies only once re-planned.
     """
 
     stride_index: int
@@ -115,3 +117,4 @@ class JumpRecord:
     face_x_m: float
     predicted_apex_m: float
     obstacle_index: int | None = None
+    provisional: bool = False

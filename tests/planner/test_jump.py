@@ -582,6 +582,21 @@ def test_refine_far_from_the_last_plan_falls_back_to_cold_guesses(planner, start
         planner.refine(start, obstacle, time_budget_s=-1.0)
 
 
+def test_a_solve_begins_no_start_after_its_time_budget(planner, start):
+    """An infeasible box: every start is tried, unless the budget ends first (the loop's
+    second plan of a stride, for a deep box's bound, gets what is left of the stride)."""
+    tall = Obstacle(0.80, 0.70)  # 70 cm: no start clears it
+    planner.reset()
+    full = planner.solve(start, tall)
+    planner.reset()
+    one = planner.solve(start, tall, time_budget_s=0.0)
+    assert not full.success and not one.success
+    assert one.starts == 1 < full.starts
+    assert one.compute_time_s < full.compute_time_s
+    with pytest.raises(ValueError, match="time_budget_s"):
+        planner.solve(start, tall, time_budget_s=-1.0)
+
+
 def test_landing_target_sets_where_nominal_landing_lands(start):
     """The nominal-landing optimum follows its target: closer to it than the default's."""
     landing = JumpPlanner(ROBOT, GAIT, replace(PARAMS, objective="nominal_landing"))

@@ -5,6 +5,7 @@ obstacle with its lidar, adjusts its approach, jumps and lands; contacts,
 clearances and speeds are measured in MuJoCo.
 """
 
+import dataclasses
 import itertools
 import time
 
@@ -415,3 +416,56 @@ def test_a_40_cm_deep_box_is_cleared(planner):
     board = AutonomyParams.for_speed(scenario.speed_mps, deep_depth_m=None)
     result = run_episode(scenario, jump_planner=planner, autonomy=board)
     assert not result.cleared  # planned as the paper's 5 cm board, the hind leg hits
+
+
+# Of the single-box target sweep (seed 5088): 2.72 m/s, a 41 cm × 27 cm box 5.4 m away. At the
+# final decision the lidar's upper bound on the depth is 54 cm (the face is ~1.6 m away) and
+# no jump clears a box that deep; at the in-flight re-plan it is 31 cm.
+LOOSE_BOUND = Scenario(
+    [Obstacle(5.396571040042831, 0.41438778453374325, 0.27416035050724036)],
+    speed_mps=2.7163720273846916,
+    seed=5088,
+)
+
+
+def _run_keeping_loop(scenario, planner, **kwargs):
+    loops = []
+    result = run_episode(
+        scenario, lambda loop: loops or loops.append(loop), jump_planner=planner, **kwargs
+    )
+    return result, loops[0]
+
+
+def test_a_deep_box_bounded_loosely_at_the_decision_is_planned_provisionally(planner):
+    # The touchdown plans for the lower bound plus 5 cm, and an in-flight re-plan runs for the
+    # bound then: the plan that flies is for at least the box's real depth.
+    result, loop = _run_keeping_loop(LOOSE_BOUND, planner)
+    assert result.cleared, result.reason
+    assert result.obstacles[0].min_clearance_m > 0.0
+    decided = [e for e in result.strides if "until the re-plan" in e.note]
+    assert len(decided) == 1 and decided[0].refine_status in ("applied", "failed")
+    (flown,) = loop.jumps
+    assert flown.solution.obstacle.depth_m >= LOOSE_BOUND.obstacles[0].depth_m
+    firm_only = AutonomyParams.for_speed(LOOSE_BOUND.speed_mps, provisional_depth_margin_m=None)
+    result = run_episode(LOOSE_BOUND, jump_planner=planner, autonomy=firm_only)
+    assert result.infeasible and "no feasible jump over the" in result.reason
+
+
+def test_a_provisional_deep_plan_never_flies_unconfirmed(planner, monkeypatch):
+    # Planted: every in-flight re-plan fails. The touchdown plan was made for a shallower box
+    # than the lidar bounds by then: the loop stops before the box instead of flying it.
+    refine = planner.refine
+
+    def failing(*args, **kwargs):
+        sol = refine(*args, **kwargs)
+        return dataclasses.replace(sol, success=False, reason="planted failure")
+
+    monkeypatch.setattr(planner, "refine", failing)
+    # Seed 5060 of the target sweep: 1.89 m/s, 36 cm × 38 cm; planned 39 cm deep at the
+    # touchdown, bounded at 40 cm (with the margin) at the re-plan.
+    box = Obstacle(6.411167546114719, 0.3562192679193489, 0.38441971762531246)
+    slow_deep = Scenario([box], speed_mps=1.8938630708608033, seed=5060)
+    result, loop = _run_keeping_loop(slow_deep, planner)
+    assert result.infeasible and not result.collided and not result.fell
+    assert "the touchdown plan is for a" in result.reason, result.reason
+    assert loop.jumps == []
