@@ -189,7 +189,8 @@ def print_result(result: EpisodeResult) -> None:
         "d, h: the box as the lidar sees it (CoM to near face, height); N*: strides to the "
         "jump (approach MPC); Δv*: the speed change it plans for this stride; v cmd: the "
         "speed commanded; for depth: the box depth the jump plan is for (the 5 cm board, or "
-        "the lidar's bound on a box seen deep); solve: the jump NLP's time on the "
+        "the lidar's bound on a box seen deep, or until the in-flight re-plan its lower "
+        "bound plus 5 cm); solve: the jump NLP's time on the "
         f"{clock} clock"
     )
     print(

@@ -263,6 +263,12 @@ class JumpStages:
                     "off this start",
                 )
                 return
+            if jump.provisional:
+                # Say why a provisional plan may fly: the bound has come down to it.
+                entry.note = (
+                    f"{entry.note}; the {planned * 100:.0f} cm plan flies (bound + margin "
+                    f"now {depth * 100:.0f} cm)"
+                )
             self._event(f"in-flight re-plan {entry.refine_status} ({why}): touchdown plan flies")
         else:
             entry.refine_status = "applied"
