@@ -67,9 +67,9 @@ class JumpStages:
         At the touchdown (~1.6 m from the face) the upper bound is still 10–25 cm long, and
         a jump for it is often infeasible where one for the true depth is not. The lower
         bound plus ``provisional_depth_margin_m`` is planned instead, and the in-flight
-        re-plan (for the bound then, within 3–6 cm of the depth) must confirm it: the
-        touchdown plan itself never flies. Only where the stride's hind lift-off, and so
-        the re-plan, is still to come.
+        re-plan (for the bound then, within 3–6 cm of the depth) replaces it; if that
+        fails, it flies only if it is at least as deep as the bound then, else the loop
+        stops. Only where the stride's hind lift-off, and so the re-plan, is still to come.
         """
         p = self.params
         current = self.sim.controller.current
