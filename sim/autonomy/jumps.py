@@ -64,7 +64,7 @@ class JumpStages:
     def _provisional_depth(self, est: ObstacleEstimate, planned_m: float) -> float | None:
         """A shallower depth to plan a deep box for at the touchdown, or None.
 
-        At the touchdown (~1.6 m from the face) the upper bound is still 10–25 cm long, and
+        At the touchdown (~1.6 m from the face) the upper bound is still 7–27 cm long, and
         a jump for it is often infeasible where one for the true depth is not. The lower
         bound plus ``provisional_depth_margin_m`` is planned instead, and the in-flight
         re-plan (for the bound then, within 3–6 cm of the depth) replaces it; if that

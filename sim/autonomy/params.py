@@ -139,7 +139,7 @@ class AutonomyParams:
     deep_depth_m: float | None = DEEP_DEPTH_M
     deep_goal_distance_m: tuple[float, float] | None = (0.79, 0.86)
     deep_goal_speed_mps: tuple[float, float] | None = (2.8, 3.0)  # None: the approach's own
-    # Ours: at the touchdown the upper bound is still 10-25 cm long (the decision is ~1.6 m
+    # Ours: at the touchdown the upper bound is still 7-27 cm long (the decision is ~1.6 m
     # from the face); when no jump clears it, the touchdown plans for the lower bound plus
     # this, and that plan flies only if the in-flight re-plan, for the bound then (within
     # 3-6 cm of the depth at ~1 m), succeeds in time; otherwise the loop stops
