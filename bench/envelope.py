@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import replace
 from multiprocessing import Pool
 
 import numpy as np
@@ -32,7 +31,7 @@ import numpy as np
 from planner.clock import MODELLED
 from planner.model import Obstacle
 from planner.params import GaitParams, RobotParams
-from planner.pipeline import build_jump_planner
+from planner.pipeline import build_jump_planner, jump_start_state
 from sim.autonomy import AutonomyParams
 from sim.evaluate import Sweep
 from sim.simulator import orbit_touchdown_state
@@ -45,15 +44,9 @@ _PLANNER = None
 
 
 def _start(speed_mps: float):
-    bias = AutonomyParams().touchdown_bias
-    s = orbit_touchdown_state(speed_mps, RobotParams(), GaitParams())
-    return replace(
-        s,
-        z_m=s.z_m + bias[0],
-        pitch_rad=s.pitch_rad + bias[1],
-        vz_mps=s.vz_mps + bias[2],
-        pitch_rate_radps=s.pitch_rate_radps + bias[3],
-    )
+    """The loop's jump start at a speed: the orbit plus its touchdown-bias prior."""
+    orbit = lambda v: orbit_touchdown_state(v, RobotParams(), GaitParams())  # noqa: E731
+    return jump_start_state(speed_mps, AutonomyParams().touchdown_bias, orbit)
 
 
 def _box_envelope(job: tuple[float, float, tuple[float, ...], tuple[float, ...]]) -> list:
